@@ -1,0 +1,61 @@
+"""MessagePack codec for the typed messages.
+
+``encode`` writes a struct as a MessagePack map; ``decode`` validates against the topic's type and raises one
+:class:`MessageError` that names the topic, the sender (when the payload says it) and the bad field.
+"""
+
+from __future__ import annotations
+
+import re
+
+import msgspec
+
+from .keys import message_type
+from .types import Message
+
+_encoder = msgspec.msgpack.Encoder()
+_decoders: dict[tuple[str, str], msgspec.msgpack.Decoder] = {}
+_any = msgspec.msgpack.Decoder()
+_AT = re.compile(r"\s*-\s*at\s*`([^`]*)`\s*$")
+
+
+class MessageError(ValueError):
+    """A payload that does not decode or validate as its topic's message type."""
+
+    def __init__(self, topic: str, reason: str, field: str = "$", source: str = "?"):
+        self.topic, self.reason, self.field, self.source = topic, reason, field, source
+        super().__init__(f"bad message on {topic} from {source}: {reason} (field {field})")
+
+
+def encode(msg: Message) -> bytes:
+    return _encoder.encode(msg)
+
+
+def decode(service: str, topic: str, data: bytes) -> Message:
+    """Decode the payload of ``<service>/<topic>``; MessageError on any problem."""
+    key = (service, topic)
+    dec = _decoders.get(key)
+    if dec is None:
+        dec = _decoders[key] = msgspec.msgpack.Decoder(message_type(service, topic))
+    try:
+        return dec.decode(data)
+    except (msgspec.DecodeError, msgspec.ValidationError, ValueError, TypeError) as exc:
+        reason, field = _split(str(exc))
+        raise MessageError(f"{service}/{topic}", reason, field, _sender(data)) from None
+
+
+def _split(text: str) -> tuple[str, str]:
+    m = _AT.search(text)
+    if not m:
+        return text, "$"
+    return text[: m.start()], m.group(1)
+
+
+def _sender(data: bytes) -> str:
+    """Best effort: the ``source`` field of an undecodable payload, for the log line."""
+    try:
+        obj = _any.decode(data)
+    except Exception:
+        return "?"
+    src = obj.get("source") if isinstance(obj, dict) else None
+    return src if isinstance(src, str) else "?"

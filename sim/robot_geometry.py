@@ -1,0 +1,67 @@
+"""The robot's geometry: one description shared by the URDF generator, the arm's kinematics and the planner.
+
+Pure data (no pybullet), so services may import it the way a real stack reads its robot description.
+
+Frames (ROS REP 103): the *base frame* has its origin on the ground under the axle midpoint, x forward,
+y left, z up. Robot poses everywhere are poses of this frame (paper eq. 1-5, 23-25).
+
+The arm is a planar 3R arm whose three joints all turn about vertical axes, mounted at the front of the base:
+
+    grasp point = mount + l1 ∠ q1 + l2 ∠ (q1 + q2) + l3 ∠ (q1 + q2 + q3)      (in the base frame's x-y plane)
+
+The links run at ``arm_z`` (above the object's top, so the object passes under them); two parallel fingers hang
+down from the wrist, straddling heights 0.005..0.06 m, separated across the wrist's axis, and point along
+``phi = q1 + q2 + q3``. The object enters between the finger tips moving in the direction ``phi + pi`` and
+stops against the palm; the grasp point is the midpoint between the fingers, ``l3`` beyond the wrist joint.
+In the *ready* pose (q = 0) the arm points straight ahead, so the grasp point lies ``grasp_offset`` ahead of the
+axle midpoint.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class RobotGeometry:
+    wheel_base: float = 0.30  # m, distance between the wheels' contact points (paper's L)
+    wheel_radius: float = 0.05
+    wheel_width: float = 0.025
+    base_length: float = 0.34
+    base_width: float = 0.22
+    base_height: float = 0.08
+    base_clearance: float = 0.03  # bottom of the base above the ground
+    mast_x: float = -0.08  # mast position in the base frame
+    camera_height: float = 0.45  # tilt axis height above the ground
+    camera_forward: float = 0.03  # camera optical centre ahead of the tilt axis
+    pan_limit: float = math.radians(170.0)  # |pan| <= pan_limit, pan 0 = straight ahead, positive = left
+    tilt_min: float = math.radians(-70.0)  # negative tilt looks down
+    tilt_max: float = math.radians(20.0)
+    pan_tilt_speed: float = 2.0  # rad/s, both joints
+    mount_x: float = 0.19  # arm mount (first joint axis) in the base frame
+    arm_z: float = 0.075  # height of the arm links
+    l1: float = 0.12
+    l2: float = 0.10
+    l3: float = 0.06  # wrist joint to the grasp point between the fingers
+    joint_limit: float = math.radians(150.0)  # |q_i| <= joint_limit for the three arm joints
+    arm_joint_speed: float = 3.0  # rad/s
+    finger_length: float = 0.08
+    gripper_open: float = 0.11  # m between the fingers when open
+    gripper_speed: float = 0.2  # m/s finger closing speed (both together)
+    object_size: float = 0.06  # edge of the cubic object; the finger gap when holding it
+
+    @property
+    def half_track(self) -> float:
+        """b = L / 2: the lever of each wheel about the axle midpoint."""
+        return self.wheel_base / 2.0
+
+    @property
+    def grasp_offset(self) -> float:
+        """Distance from the axle midpoint to the grasp point in the ready pose (arm straight ahead)."""
+        return self.mount_x + self.l1 + self.l2 + self.l3
+
+    @property
+    def reach_max(self) -> float:
+        """The farthest the open gripper's grasp point can be from the axle midpoint (the oracle's r)."""
+        return self.mount_x + self.l1 + self.l2 + self.l3 + self.gripper_open / 2.0
