@@ -176,27 +176,46 @@ def _parse(path: Path, read):
 
 
 def scenario_from_dict(data: dict, where: str = "<scenario>") -> Scenario:
-    try:
-        sf = msgspec.convert(data, ScenarioFile)
-    except msgspec.ValidationError as exc:
-        raise _key_error(where, str(exc)) from None
+    if not isinstance(data, dict):
+        raise ScenarioError(where, "(top level)", "a scenario is a table of keys")
+    data = dict(data)
+    faults = data.pop("faults", {})
+    sf = _convert(data, ScenarioFile, where, "")
+    if not isinstance(faults, dict):
+        raise ScenarioError(where, "faults", "must be a table of [faults.\"<service>/<topic>\"] tables")
+    # dict keys are invisible in msgspec's error paths, so each fault table is converted under its own key
+    sf.faults = {k: _convert(v, FaultSection, where, f"faults.{k}") for k, v in faults.items()}
     return _checked(sf, where)
 
 
-def _key_error(where: str, text: str) -> ScenarioError:
+def _convert(data, kind: type, where: str, prefix: str):
+    try:
+        return msgspec.convert(data, kind)
+    except msgspec.ValidationError as exc:
+        raise _key_error(where, str(exc), prefix, kind) from None
+
+
+def _key_error(where: str, text: str, prefix: str, kind: type) -> ScenarioError:
     m = _AT.match(text)
-    if not m:
-        return ScenarioError(where, "(top level)", text)
-    reason, key = m.group(1), m.group(2) or "(top level)"
-    unknown = re.match(r"Object contains unknown field `([^`]*)`", reason)
-    if unknown:
-        key = f"{key}.{unknown.group(1)}" if key != "(top level)" else unknown.group(1)
-        reason = "unknown key"
-    missing = re.match(r"Object missing required field `([^`]*)`", reason)
-    if missing:
-        key = f"{key}.{missing.group(1)}" if key != "(top level)" else missing.group(1)
-        reason = "missing required key"
-    return ScenarioError(where, key, reason)
+    reason, key = (m.group(1), m.group(2)) if m else (text, "")
+    for pattern, says in ((r"Object contains unknown field `([^`]*)`", "unknown key"),
+                          (r"Object missing required field `([^`]*)`", "missing required key")):
+        if found := re.match(pattern, reason):
+            key, reason = ".".join(x for x in (key, found.group(1)) if x), says
+    if reason.startswith("Invalid enum value"):
+        reason += f"; expected one of {', '.join(map(repr, _choices(kind, key)))}"
+    full = ".".join(x for x in (prefix, key) if x) or "(top level)"
+    return ScenarioError(where, full, reason)
+
+
+def _choices(kind: type, dotted: str) -> tuple:
+    """The allowed values of the Literal field at ``dotted`` (for enum errors)."""
+    import typing
+
+    t = kind
+    for part in dotted.split("."):
+        t = typing.get_type_hints(t, include_extras=False).get(part)
+    return typing.get_args(t)
 
 
 def _checked(sf: ScenarioFile, where: str) -> Scenario:

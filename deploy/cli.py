@@ -1,0 +1,183 @@
+"""The `capture` command line: run, service, echo (bench and stress: deploy/bench.py, deploy/stress.py).
+
+Bad input (scenario, flags, graph) is reported before anything starts, with exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+import time
+from pathlib import Path
+
+from services.runtime.graph import GRAPH_FILE, Graph, GraphError, load_graph
+from services.runtime.session import ZenohSettings
+from sim.scenario import Scenario, ScenarioError, load_scenario, with_overrides
+
+EXIT_BAD_INPUT = 2
+
+
+class BadInput(Exception):
+    pass
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except BadInput as exc:
+        print(f"capture: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+# ---------------------------------------------------------------- shared flag handling -------------------------
+
+
+def _scenario(args) -> Scenario:
+    try:
+        scenario = load_scenario(args.scenario)
+        overrides = {
+            "seed": getattr(args, "seed", None),
+            "planner.name": getattr(args, "planner", None),
+            "camera.mode": getattr(args, "camera_mode", None),
+            "clock.mode": getattr(args, "clock_mode", None),
+            "perception.detector": getattr(args, "detector", None),
+            "estimator.filter": getattr(args, "filter", None),
+            "time_limit_s": getattr(args, "time_limit", None),
+        }
+        overrides = {k: v for k, v in overrides.items() if v is not None}
+        return with_overrides(scenario, **overrides) if overrides else scenario
+    except ScenarioError as exc:
+        raise BadInput(str(exc)) from None
+
+
+def _graph(args, scenario: Scenario) -> Graph:
+    try:
+        graph = load_graph(args.graph)
+    except GraphError as exc:
+        raise BadInput(str(exc)) from None
+    for key in scenario.faults:
+        if (reason := graph.check_fault_key(key)) is not None:
+            raise BadInput(f"{args.scenario or 'paper scenario'}: faults.{key}: {reason}")
+    return graph
+
+
+def _zenoh(args) -> ZenohSettings:
+    try:
+        return ZenohSettings(
+            mode=args.mode, connect=tuple(args.connect), listen=tuple(args.listen), multicast=args.multicast
+        )
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+
+
+def _add_zenoh_flags(p: argparse.ArgumentParser, default_mode: str) -> None:
+    p.add_argument("--mode", default=default_mode, choices=["peer", "client", "router"], help="zenoh mode")
+    p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="e.g. tcp/10.0.0.1:7447")
+    p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="e.g. tcp/0.0.0.0:7447")
+    p.add_argument("--multicast", action="store_true", help="turn zenoh multicast scouting on (off by default)")
+
+
+def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--planner", choices=["paper", "pursuit", "pn", "intercept"])
+    p.add_argument("--seed", type=int)
+    p.add_argument("--camera-mode", choices=["render", "model"])
+    p.add_argument("--clock-mode", choices=["lockstep", "realtime"])
+    p.add_argument("--detector", choices=["blocks", "blob"])
+    p.add_argument("--filter", choices=["ekf", "ukf", "cv"])
+    p.add_argument("--time-limit", type=float, metavar="S")
+    p.add_argument("--graph", default=str(GRAPH_FILE), help="dataflow graph file")
+
+
+# ---------------------------------------------------------------- verbs ----------------------------------------
+
+
+def cmd_run(args) -> int:
+    from .launcher import RunOptions, run_episode
+    from .report import finish_run
+
+    scenario = _scenario(args)
+    graph = _graph(args, scenario)
+    out = Path(args.out or f"runs/{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    opts = RunOptions(out=out, gui=args.gui, record_images=not args.no_images)
+    result = run_episode(scenario, graph, opts)
+    report = finish_run(scenario, result)
+    _print_summary(report, result)
+    return result.status
+
+
+def _print_summary(report: dict, result) -> None:
+    if result.status != 0:
+        print(f"capture: run failed: {result.reason}", file=sys.stderr)
+    ct = report.get("capture_time_s")
+    verdict = f"captured at {ct:.2f} s" if report.get("captured") else "not captured"
+    ratio = report.get("time_ratio")
+    ratio_s = f", time ratio {ratio:.3f}" if ratio else ""
+    print(f"{report['scenario']} [{report['planner']}]: {verdict}{ratio_s}; {report.get('end_reason', '')}")
+    print(f"report: {result.out / 'report.json'}")
+
+
+def cmd_service(args) -> int:
+    from services.runtime.node import RunContext
+
+    scenario = _scenario(args)
+    graph = _graph(args, scenario)
+    if args.name not in graph.services:
+        raise BadInput(f"unknown service {args.name!r}; the graph has {', '.join(graph.services)}")
+    ctx = RunContext(
+        run_id=args.run_id,
+        service=args.name,
+        scenario=scenario,
+        zenoh=_zenoh(args),
+        graph=graph,
+        artifacts=Path(args.artifacts) if args.artifacts else None,
+        gui=args.gui,
+    )
+    logging.basicConfig(
+        level=logging.INFO, format=f"%(asctime)s {args.name} %(levelname)s %(message)s", stream=sys.stderr
+    )
+    module = importlib.import_module(graph.services[args.name].module)
+    return module.main(ctx)
+
+
+def cmd_echo(args) -> int:
+    from .echo import echo
+
+    return echo(args.key, _zenoh(args), args.count)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="capture", description=__doc__)
+    sub = parser.add_subparsers(dest="verb", required=True)
+
+    run = sub.add_parser("run", help="run the whole system for one episode")
+    run.add_argument("scenario", nargs="?", help="scenario TOML (default: the paper's Fig. 5 case)")
+    run.add_argument("--out", help="output folder (default runs/<scenario>-<time>)")
+    run.add_argument("--gui", action="store_true", help="open the PyBullet window")
+    run.add_argument("--no-images", action="store_true", help="record camera frames without their images")
+    _add_scenario_flags(run)
+    run.set_defaults(func=cmd_run)
+
+    svc = sub.add_parser("service", help="run one service alone (multi-host runs)")
+    svc.add_argument("name")
+    svc.add_argument("--run-id", required=True)
+    svc.add_argument("--scenario", help="scenario file (.toml or a run folder's scenario.json)")
+    svc.add_argument("--artifacts", help="folder for the service's files (world: overview images)")
+    svc.add_argument("--gui", action="store_true")
+    _add_scenario_flags(svc)
+    _add_zenoh_flags(svc, default_mode="peer")
+    svc.set_defaults(func=cmd_service)
+
+    echo = sub.add_parser("echo", help="decode and print live messages")
+    echo.add_argument("key", help="a key expression, e.g. capture/<run_id>/estimator/estimate or capture/**")
+    echo.add_argument("--count", type=int, default=0, help="stop after N messages (0: until Ctrl-C)")
+    _add_zenoh_flags(echo, default_mode="peer")
+    echo.set_defaults(func=cmd_echo)
+    return parser
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,101 @@
+"""Metrics of one episode against ground truth, computed from the recording (never inside a service).
+
+Every figure is a function of message contents joined on ``tick`` (never of arrival order or wall time), so a
+lockstep run with the same seed gives the same figures.
+
+- perception: ``found_rate`` = found detections / frames; ``ground_rmse_m`` = RMS distance between a found
+  detection's ground point and the object's true position at that frame's exposure tick.
+- estimator (over estimates whose status is tracking or coasting): ``pos_rmse_m`` position error at the
+  estimate's stamp; ``pred1s_rmse_m`` error of the predicted path 1 s ahead (interpolated) against the truth 1 s
+  later; ``nees_mean`` mean of e^T P^-1 e over the 5-state [x, y, heading, speed, turn_rate] (heading wrapped).
+- latency: exposure of the camera frame behind the applied wheel command to the sim time the world applied it,
+  one sample per distinct command, in ms.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from messages import Estimate, RobotState, Truth
+
+TRACKED = ("tracking", "coasting")
+
+
+def _rms(errors: list[float]) -> float | None:
+    return float(math.sqrt(np.mean(np.square(errors)))) if errors else None
+
+
+def truth_by_tick(truth: list[Truth]) -> dict[int, Truth]:
+    return {t.tick: t for t in truth}
+
+
+def path_length(truth: list[Truth]) -> float:
+    xy = np.array([[t.robot_x, t.robot_y] for t in sorted(truth, key=lambda t: t.tick)])
+    if len(xy) < 2:
+        return 0.0
+    return float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
+
+
+def perception_metrics(detections, truth: dict[int, Truth]) -> dict:
+    if not detections:
+        return {"found_rate": None, "ground_rmse_m": None, "frames": 0}
+    found = [d for d in detections if d.found and d.x is not None]
+    errors = [math.hypot(d.x - truth[d.tick].object_x, d.y - truth[d.tick].object_y) for d in found
+              if d.tick in truth]
+    return {"found_rate": len(found) / len(detections), "ground_rmse_m": _rms(errors), "frames": len(detections)}
+
+
+def _truth_state(t: Truth) -> np.ndarray:
+    return np.array([t.object_x, t.object_y, t.object_heading, t.object_speed, t.object_turn_rate])
+
+
+def _nees(e: Estimate, t: Truth) -> float | None:
+    err = np.asarray(e.state) - _truth_state(t)
+    err[2] = math.remainder(err[2], 2 * math.pi)
+    cov = np.asarray(e.cov).reshape(5, 5)
+    try:
+        return float(err @ np.linalg.solve(cov, err))
+    except np.linalg.LinAlgError:
+        return None
+
+
+def _predicted_at(e: Estimate, when: float) -> tuple[float, float] | None:
+    if len(e.path_t) < 2 or not (e.path_t[0] <= when <= e.path_t[-1]):
+        return None
+    return float(np.interp(when, e.path_t, e.path_x)), float(np.interp(when, e.path_t, e.path_y))
+
+
+def estimator_metrics(estimates: list[Estimate], truth: dict[int, Truth], tick_s: float) -> dict:
+    pos, pred, nees = [], [], []
+    ahead = round(1.0 / tick_s)
+    for e in estimates:
+        if e.status not in TRACKED or e.tick not in truth:
+            continue
+        t = truth[e.tick]
+        pos.append(math.hypot(e.state[0] - t.object_x, e.state[1] - t.object_y))
+        if (n := _nees(e, t)) is not None:
+            nees.append(n)
+        later = truth.get(e.tick + ahead)
+        p = _predicted_at(e, later.stamp) if later is not None else None
+        if p is not None:
+            pred.append(math.hypot(p[0] - later.object_x, p[1] - later.object_y))
+    return {
+        "pos_rmse_m": _rms(pos),
+        "pred1s_rmse_m": _rms(pred),
+        "nees_mean": float(np.mean(nees)) if nees else None,
+        "tracked_ticks": len(pos),
+    }
+
+
+def latency_ms(robot_states: list[RobotState]) -> dict:
+    samples = {
+        (r.cmd_exposure_stamp, r.cmd_received_stamp)
+        for r in robot_states
+        if r.cmd_exposure_stamp is not None and r.cmd_received_stamp is not None
+    }
+    ms = [1000.0 * (received - exposure) for exposure, received in samples]
+    if not ms:
+        return {"p50": None, "p99": None, "samples": 0}
+    return {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)), "samples": len(ms)}

@@ -1,0 +1,221 @@
+"""`capture run`: start the five services as OS processes, supervise one episode, stop every one of them.
+
+The launcher's own zenoh session is the run's router (loopback, a free port); every service connects to it as a
+client. It records every message, waits for every liveliness token, watches for the world's ``end`` or
+``failure`` event and for children that die, then asks each service for its counters, stops the children by
+their PIDs (SIGTERM, then SIGKILL after a grace period) and writes the report.
+
+Exit status (DESIGN.md): 0 the episode ran to its end (captured or not), 1 the system failed (a service died, a
+tick timed out, start-up timed out), 2 bad input (handled before this module runs).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import logging
+import signal
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from messages import NodeStats, alive_pattern, decode, stats_key
+from services.runtime.graph import Graph
+from services.runtime.session import ZenohSettings, free_tcp_port, open_session
+from sim.scenario import Scenario, dump_scenario
+
+from .recorder import Recorder
+
+log = logging.getLogger("capture.launcher")
+
+STARTUP_TIMEOUT_S = 60.0
+STOP_GRACE_S = 5.0
+
+
+@dataclass
+class RunOptions:
+    out: Path
+    gui: bool = False
+    record_images: bool = True
+    wall_timeout_s: float | None = None  # None: derived from the scenario's time limit
+    quiet: bool = False
+
+
+@dataclass
+class RunResult:
+    status: int
+    reason: str
+    run_id: str
+    out: Path
+    stats: dict[str, NodeStats] = field(default_factory=dict)
+    wall_s: float = 0.0
+    episode_wall_s: float = 0.0
+
+
+class _Watch:
+    """What the launcher learns from the bus while it supervises (filled from zenoh threads)."""
+
+    def __init__(self):
+        self.alive: set[str] = set()
+        self.ended = threading.Event()
+        self.end_kind = ""
+        self.end_reason = ""
+        self.first_clock_wall: float | None = None
+        self.last_clock_wall: float | None = None
+
+    def on_message(self, wall: float, service: str, topic: str, payload: bytes) -> None:
+        if topic == "clock":
+            self.first_clock_wall = self.first_clock_wall if self.first_clock_wall is not None else wall
+            self.last_clock_wall = wall
+        elif topic == "event":
+            try:
+                event = decode(service, topic, payload)
+            except ValueError:
+                return
+            if event.kind in ("end", "failure"):
+                self.end_kind, self.end_reason = event.kind, event.reason
+                self.ended.set()
+
+    def on_alive(self, sample) -> None:
+        name = str(sample.key_expr).rsplit("/", 1)[-1]
+        if str(sample.kind).endswith("PUT"):
+            self.alive.add(name)
+        else:
+            self.alive.discard(name)
+
+
+def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult:
+    run_id = "r" + uuid.uuid4().hex[:12]
+    out = opts.out
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    scenario_path = dump_scenario(scenario, out / "scenario.json")
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    session = open_session(ZenohSettings(mode="router", listen=(endpoint,)))
+    watch = _Watch()
+    recorder = Recorder(session, run_id, out / "recording.msgpack", opts.record_images, watch.on_message)
+    alive_sub = session.liveliness().declare_subscriber(alive_pattern(run_id), watch.on_alive, history=True)
+    t0 = time.monotonic()
+    procs: dict[str, subprocess.Popen] = {}
+    result = RunResult(1, "", run_id, out)
+    try:
+        procs = _start(graph, run_id, scenario_path, endpoint, out, opts)
+        result.status, result.reason = _supervise(graph, scenario, procs, watch, opts, t0)
+        result.stats = _collect_stats(session, run_id, procs)
+    except KeyboardInterrupt:
+        result.status, result.reason = 130, "interrupted (Ctrl-C)"
+    finally:
+        _stop(procs)
+        alive_sub.undeclare()
+        recorder.close()
+        session.close()
+    result.wall_s = time.monotonic() - t0
+    if watch.first_clock_wall is not None and watch.last_clock_wall is not None:
+        result.episode_wall_s = watch.last_clock_wall - watch.first_clock_wall
+    return result
+
+
+def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: Path, opts: RunOptions):
+    procs = {}
+    for name in graph.services:
+        cmd = [
+            sys.executable, "-m", "deploy.cli", "service", name,
+            "--run-id", run_id, "--scenario", str(scenario_path),
+            "--mode", "client", "--connect", endpoint, "--artifacts", str(out),
+        ]  # fmt: skip
+        if opts.gui and name == "world":
+            cmd.append("--gui")
+        logf = (out / "logs" / f"{name}.log").open("wb")
+        procs[name] = subprocess.Popen(
+            cmd, stdout=logf, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent
+        )
+        logf.close()
+    return procs
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM if the launcher dies, so no service outlives its run."""
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+def _dead(procs: dict[str, subprocess.Popen]) -> str | None:
+    for name, p in procs.items():
+        code = p.poll()
+        if code is not None:
+            return f"service {name} exited with status {code} (see logs/{name}.log)"
+    return None
+
+
+def _supervise(graph, scenario, procs, watch: _Watch, opts: RunOptions, t0: float) -> tuple[int, str]:
+    deadline = t0 + STARTUP_TIMEOUT_S
+    while not set(graph.services) <= watch.alive:
+        if died := _dead(procs):
+            return 1, died
+        if time.monotonic() > deadline:
+            missing = ", ".join(sorted(set(graph.services) - watch.alive))
+            return 1, f"start-up timed out after {STARTUP_TIMEOUT_S:g} s: no liveliness token from {missing}"
+        time.sleep(0.05)
+    limit = opts.wall_timeout_s or _wall_budget(scenario)
+    deadline = time.monotonic() + limit
+    while not watch.ended.wait(0.05):
+        if died := _dead(procs):
+            if watch.ended.wait(0.5):  # the world may have published its failure just before exiting
+                break
+            return 1, died
+        if time.monotonic() > deadline:
+            return 1, f"the episode did not end within {limit:g} s of wall time"
+    if watch.end_kind == "failure":
+        return 1, f"world: {watch.end_reason}"
+    return 0, watch.end_reason
+
+
+def _wall_budget(scenario: Scenario) -> float:
+    """A generous wall-clock cap: realtime needs the time limit / rate; lockstep is normally faster."""
+    c = scenario.clock
+    pace = scenario.time_limit_s / c.rate if c.mode == "realtime" else scenario.time_limit_s * 4
+    return pace + c.tick_timeout_s + 60.0
+
+
+def _collect_stats(session, run_id: str, procs) -> dict[str, NodeStats]:
+    stats = {}
+    for name in procs:
+        for reply in session.get(stats_key(run_id, name), timeout=2.0):
+            if reply.ok is not None:
+                try:
+                    stats[name] = decode_stats(reply.ok.payload.to_bytes())
+                except ValueError:
+                    pass
+    return stats
+
+
+def decode_stats(payload: bytes) -> NodeStats:
+    import msgspec
+
+    return msgspec.msgpack.decode(payload, type=NodeStats)
+
+
+def _stop(procs: dict[str, subprocess.Popen]) -> None:
+    for p in procs.values():
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + STOP_GRACE_S
+    for name, p in procs.items():
+        try:
+            p.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            log.warning("service %s (pid %d) ignored SIGTERM; killing it", name, p.pid)
+            p.kill()
+            p.wait()
+
+
+def write_json(path: Path, data) -> None:
+    Path(path).write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+

@@ -1,0 +1,57 @@
+"""The trajectory plot of a run in the style of the paper's Fig. 5/6 (degrees-free: metres on both axes).
+
+Robot path, object path, the first prediction of the object's path (the paper's F') and the corrected one used
+when the robot committed to the capture (F), the planner's intercept points, and the capture point.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from .recorder import Recording  # noqa: E402
+
+
+def _tracked(estimates):
+    return [e for e in estimates if e.status == "tracking" and len(e.path_x) > 1]
+
+
+def plot_trajectory(rec: Recording, scenario, report: dict, path: Path) -> Path:
+    truth = sorted(rec["truth"], key=lambda t: t.tick)
+    fig, ax = plt.subplots(figsize=(6.4, 7.2), dpi=110)
+    ax.plot([t.robot_x for t in truth], [t.robot_y for t in truth], "-", color="tab:blue", label="robot path")
+    ax.plot([t.object_x for t in truth], [t.object_y for t in truth], "-", color="tab:orange", label="object path")
+    tracked = _tracked(rec["estimate"])
+    if tracked:
+        first = tracked[0]
+        ax.plot(first.path_x, first.path_y, ":", color="tab:red", label=f"first prediction (t={first.stamp:.1f} s)")
+        plans = [p for p in rec["plan"] if p.mode == "capture"]
+        commit_tick = plans[0].tick if plans else tracked[len(tracked) // 2].tick
+        corrected = min(tracked, key=lambda e: abs(e.tick - commit_tick))
+        ax.plot(corrected.path_x, corrected.path_y, "--", color="tab:green",
+                label=f"corrected prediction (t={corrected.stamp:.1f} s)")
+    intercepts = [(p.intercept_x, p.intercept_y) for p in rec["plan"] if p.intercept_x is not None]
+    if intercepts:
+        xs, ys = zip(*intercepts[:: max(1, len(intercepts) // 40)], strict=False)
+        ax.scatter(xs, ys, s=6, color="tab:purple", alpha=0.5, label="planned intercepts")
+    if truth:
+        ax.plot(truth[0].robot_x, truth[0].robot_y, "s", color="tab:blue", label="robot start P")
+        ax.plot(truth[0].object_x, truth[0].object_y, "o", color="tab:orange", label="object start")
+    if report.get("capture_point"):
+        cx, cy = report["capture_point"]
+        ax.plot(cx, cy, "*", ms=14, color="black", label=f"capture at {report['capture_time_s']:.1f} s")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    verdict = "captured" if report.get("captured") else "not captured"
+    ax.set_title(f"{scenario.name} [{scenario.planner.name}]: {verdict}")
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path

@@ -1,0 +1,110 @@
+"""The run folder's report.json (keys of DESIGN.md) and trajectory plot, from the recording."""
+
+from __future__ import annotations
+
+import logging
+
+from sim.scenario import Scenario
+
+from . import evaluation as ev
+from .launcher import RunResult, write_json
+from .recorder import Recording
+
+log = logging.getLogger("capture.report")
+
+#: report keys that depend on the wall clock (everything else is identical for the same scenario and seed)
+WALL_CLOCK_KEYS = ("wall_s", "realtime_factor", "episode_wall_s", "run_id", "latency_wall_ms")
+
+
+def finish_run(scenario: Scenario, result: RunResult) -> dict:
+    """Build and write report.json (and the trajectory plot) for a finished run."""
+    rec = Recording(result.out / "recording.msgpack", skip=("camera",))
+    report = build_report(scenario, rec, result)
+    write_json(result.out / "report.json", report)
+    try:
+        from .plot import plot_trajectory
+
+        plot_trajectory(rec, scenario, report, result.out / "trajectory.png")
+    except Exception as exc:  # a plot must never cost the report
+        log.warning("trajectory plot failed: %s", exc)
+    return report
+
+
+def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
+    truth = rec["truth"]
+    by_tick = ev.truth_by_tick(truth)
+    events = rec["event"]
+    capture = next((e for e in events if e.kind == "capture"), None)
+    end = next((e for e in events if e.kind in ("end", "failure")), None)
+    capture_time = capture.stamp if capture is not None else None
+    bound = _lower_bound(scenario, truth)
+    sim_s = max((t.stamp for t in truth), default=0.0)
+    return {
+        "scenario": scenario.name,
+        "seed": scenario.seed,
+        "planner": scenario.planner.name,
+        "clock": scenario.clock.mode,
+        "camera": scenario.camera.mode,
+        "status": result.status,
+        "end_reason": result.reason or (end.reason if end else ""),
+        "captured": capture is not None,
+        "capture_time_s": capture_time,
+        "capture_point": [capture.x, capture.y] if capture is not None else None,
+        "lower_bound_s": bound,
+        "time_ratio": capture_time / bound if capture_time is not None and bound else None,
+        "path_length_m": ev.path_length(truth),
+        "ticks": len(truth),
+        "sim_s": sim_s,
+        "wall_s": result.wall_s,
+        "episode_wall_s": result.episode_wall_s,
+        "realtime_factor": sim_s / result.episode_wall_s if result.episode_wall_s > 0 else None,
+        "perception": ev.perception_metrics(rec["detection"], by_tick),
+        "estimator": ev.estimator_metrics(rec["estimate"], by_tick, scenario.clock.tick_s),
+        "latency_ms": ev.latency_ms(rec["robot_state"]),
+        "limits": _limit_check(scenario, truth),
+        "messages": _message_totals(result),
+        "run_id": result.run_id,
+    }
+
+
+def _lower_bound(scenario: Scenario, truth) -> float | None:
+    from sim.oracle import lower_bound_from_truth
+
+    return lower_bound_from_truth(scenario, truth)
+
+
+def _limit_check(scenario: Scenario, truth) -> dict:
+    """The robot's speed and acceleration as the truth shows them (the world enforces the limits)."""
+    ordered = sorted(truth, key=lambda t: t.tick)
+    v = [t.robot_v for t in ordered]
+    dt = scenario.clock.tick_s
+    acc = [abs(b - a) / dt for a, b in zip(v, v[1:], strict=False)]
+    b = scenario.geometry.half_track
+    wheel = [max(abs(t.wheel_left), abs(t.wheel_right)) for t in ordered]
+    return {
+        "v_max_seen": max((abs(x) for x in v), default=0.0),
+        "a_max_seen": max(acc, default=0.0),
+        "wheel_max_seen": max(wheel, default=0.0),
+        "v_max": scenario.v_max,
+        "a_max": scenario.a_max,
+        "half_track": b,
+    }
+
+
+def _message_totals(result: RunResult) -> dict:
+    totals = {"published": 0, "received": 0, "rejected": 0, "dropped_by_faults": 0}
+    per_service = {}
+    for name, s in result.stats.items():
+        row = {
+            "published": sum(s.published.values()),
+            "received": sum(s.received.values()),
+            "rejected": sum(s.rejected.values()),
+            "dropped_by_faults": sum(s.dropped_by_faults.values()),
+        }
+        per_service[name] = row | {"by_topic": {
+            "received": s.received, "rejected": s.rejected, "dropped_by_faults": s.dropped_by_faults,
+            "delayed_by_faults": s.delayed_by_faults,
+        }}
+        for k in totals:
+            totals[k] += row[k]
+    return totals | {"services": per_service, "answered": sorted(result.stats)}

@@ -1,0 +1,99 @@
+"""The dataflow graph (deploy/graph.toml): which service publishes and subscribes to what.
+
+Loaded and checked once against the topic table of ``messages.keys.TOPICS``; the launcher starts services from
+it and the node runtime declares each service's inputs and outputs from it, so the dataflow is written once.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from messages import TOPICS
+
+GRAPH_FILE = Path(__file__).resolve().parents[2] / "deploy" / "graph.toml"
+
+
+class GraphError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class Input:
+    publisher: str
+    topic: str
+
+    @property
+    def name(self) -> str:
+        return f"{self.publisher}/{self.topic}"
+
+
+@dataclass(frozen=True)
+class ServiceSpec:
+    name: str
+    module: str
+    publishes: tuple[str, ...]
+    subscribes: tuple[Input, ...]
+    trigger: Input | None
+
+    def input_named(self, topic: str) -> Input | None:
+        return next((i for i in self.subscribes if i.topic == topic), None)
+
+
+@dataclass(frozen=True)
+class Graph:
+    services: dict[str, ServiceSpec]
+
+    def publisher_of(self, topic: str) -> str:
+        for spec in self.services.values():
+            if topic in spec.publishes:
+                return spec.name
+        raise GraphError(f"no service publishes {topic!r}")
+
+    def check_fault_key(self, key: str) -> str | None:
+        """None when ``<receiver>/<topic>`` names a real subscription, else the reason it does not."""
+        receiver, _, topic = key.partition("/")
+        spec = self.services.get(receiver)
+        if spec is None:
+            return f"no service named {receiver!r} (services: {', '.join(self.services)})"
+        if spec.input_named(topic) is None:
+            subs = ", ".join(i.topic for i in spec.subscribes)
+            return f"{receiver} does not subscribe to {topic!r} (it subscribes to: {subs})"
+        return None
+
+
+def load_graph(path: str | Path = GRAPH_FILE) -> Graph:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise GraphError(f"{path}: {exc}") from None
+    services = {}
+    for name, body in data.get("services", {}).items():
+        services[name] = _service(path, name, body)
+    if "world" not in services:
+        raise GraphError(f"{path}: a graph needs the world service")
+    return Graph(services)
+
+
+def _service(path: Path, name: str, body: dict) -> ServiceSpec:
+    where = f"{path}: services.{name}"
+    for key in ("module", "publishes", "subscribes"):
+        if key not in body:
+            raise GraphError(f"{where}.{key}: missing")
+    for topic in body["publishes"]:
+        if (name, topic) not in TOPICS:
+            raise GraphError(f"{where}.publishes: {name}/{topic} is not in the message table")
+    inputs = tuple(_input(where, s) for s in body["subscribes"])
+    trigger = _input(where, body["trigger"]) if "trigger" in body else None
+    if trigger is not None and trigger not in inputs:
+        raise GraphError(f"{where}.trigger: {trigger.name} is not one of its subscriptions")
+    return ServiceSpec(name, body["module"], tuple(body["publishes"]), inputs, trigger)
+
+
+def _input(where: str, text: str) -> Input:
+    publisher, _, topic = text.partition("/")
+    if (publisher, topic) not in TOPICS:
+        raise GraphError(f"{where}.subscribes: {text} is not in the message table")
+    return Input(publisher, topic)

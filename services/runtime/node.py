@@ -1,0 +1,313 @@
+"""The node runtime shared by every process: binds a pure algorithm to the bus.
+
+A :class:`Node` opens the zenoh session, declares the service's inputs and outputs from the graph file, counts
+what it publishes, receives, rejects and what its fault gates drop, answers those counters on a queryable, and
+declares a liveliness token once everything else is declared (so a token that is up means the service hears).
+
+Zenoh callbacks only queue raw bytes; decoding, fault injection and stepping all happen on the node's main thread,
+in arrival order, so a service's algorithm never sees concurrency.
+
+Pacing (DESIGN.md "Clock"):
+
+- lockstep: :meth:`Node.wait_tick` joins the inputs on ``tick``. It waits until every subscribed topic's raw
+  message for tick k has arrived, then delivers what the fault gates release at tick k (in sim time). Upstream
+  publishes exactly one message per topic per tick, so the join always completes and the run is deterministic.
+- realtime: :meth:`Node.serve` steps whenever the service's trigger input is released, with everything released
+  since the last step; the current sim time is extrapolated from the world's last clock message.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import logging
+import queue
+import signal
+import threading
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from messages import Clock, Message, MessageError, NodeStats, alive_key, decode, encode, stats_key, topic_key
+from sim.scenario import Scenario
+
+from .faults import FaultGate
+from .graph import Graph, ServiceSpec
+from .session import ZenohSettings, open_session
+
+log = logging.getLogger("capture.node")
+
+Inbox = dict[str, list[Message]]
+Step = Callable[[int, float, Inbox], dict[str, Message]]
+
+
+@dataclass(frozen=True)
+class RunContext:
+    """Everything a service process is started with."""
+
+    run_id: str
+    service: str
+    scenario: Scenario
+    zenoh: ZenohSettings
+    graph: Graph
+    artifacts: Path | None = None  # where the service may write files (the world's overview images)
+    gui: bool = False
+
+    @property
+    def spec(self) -> ServiceSpec:
+        return self.graph.services[self.service]
+
+
+class StopRequested(Exception):
+    pass
+
+
+class Node:
+    def __init__(self, ctx: RunContext):
+        self.ctx = ctx
+        self.spec = ctx.spec
+        self.tick_s = ctx.scenario.clock.tick_s
+        self.lockstep = ctx.scenario.clock.mode == "lockstep"
+        self.stop = threading.Event()
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._held: list = []  # heap of (release tick or wall time, seq, topic, message)
+        self._seq = itertools.count()
+        self._arrived: dict[int, set[str]] = defaultdict(set)
+        self._inputs = {i.topic for i in self.spec.subscribes}
+        self._logged_rejects: set[tuple[str, str]] = set()
+        self._clock: tuple[float, float] | None = None  # (stamp, monotonic arrival) of the last clock
+        self.last_tick = -1
+        self.steps = 0
+        self.published: dict[str, int] = dict.fromkeys(self.spec.publishes, 0)
+        self.received: dict[str, int] = dict.fromkeys(self._inputs, 0)
+        self.rejected: dict[str, int] = dict.fromkeys(self._inputs, 0)
+        self.gates = {i.topic: self._gate(i.topic) for i in self.spec.subscribes}
+        self.session = open_session(ctx.zenoh)
+        self._declare()
+
+    # ------------------------------------------------------------------ declarations -------------------------
+
+    def _gate(self, topic: str) -> FaultGate:
+        f = self.ctx.scenario.faults.get(f"{self.ctx.service}/{topic}")
+        seed = self.ctx.scenario.seed
+        if f is None:
+            return FaultGate(seed, self.ctx.service, topic)
+        return FaultGate(seed, self.ctx.service, topic, f.delay_s, f.jitter_s, f.drop, f.duplicate)
+
+    def _declare(self) -> None:
+        import zenoh
+
+        run = self.ctx.run_id
+        self._subs = []
+        for inp in self.spec.subscribes:
+            self._subs.append(
+                self.session.declare_subscriber(topic_key(run, inp.publisher, inp.topic), self._enqueue(inp))
+            )
+        if not self.lockstep and self.ctx.service != "world":
+            self._subs.append(self.session.declare_subscriber(topic_key(run, "world", "clock"), self._on_clock))
+        congestion = zenoh.CongestionControl.BLOCK
+        self._pubs = {
+            t: self.session.declare_publisher(topic_key(run, self.ctx.service, t), congestion_control=congestion)
+            for t in self.spec.publishes
+        }
+        self._stats_q = self.session.declare_queryable(stats_key(run, self.ctx.service), self._answer_stats)
+        self._token = self.session.liveliness().declare_token(alive_key(run, self.ctx.service))
+
+    def _enqueue(self, inp):
+        topic, publisher, q = inp.topic, inp.publisher, self._queue
+
+        def callback(sample) -> None:
+            q.put((publisher, topic, sample.payload.to_bytes(), time.monotonic()))
+
+        return callback
+
+    def _on_clock(self, sample) -> None:
+        try:
+            clock = decode("world", "clock", sample.payload.to_bytes())
+        except MessageError:
+            return
+        self._clock = (clock.stamp, time.monotonic())
+
+    def _answer_stats(self, query) -> None:
+        query.reply(query.key_expr, encode(self.stats()))
+
+    def stats(self) -> NodeStats:
+        gates = self.gates.items()
+        return NodeStats(
+            tick=max(self.last_tick, 0),
+            stamp=max(self.last_tick, 0) * self.tick_s,
+            source=self.ctx.service,
+            published=dict(self.published),
+            received=dict(self.received),
+            rejected=dict(self.rejected),
+            dropped_by_faults={t: g.counters.dropped for t, g in gates},
+            delayed_by_faults={t: g.counters.delayed for t, g in gates},
+            duplicated_by_faults={t: g.counters.duplicated for t, g in gates},
+            steps=self.steps,
+        )
+
+    # ------------------------------------------------------------------ publishing ---------------------------
+
+    def publish(self, topic: str, msg: Message) -> None:
+        self._pubs[topic].put(encode(msg))
+        self.published[topic] += 1
+
+    def publish_all(self, outputs: dict[str, Message]) -> None:
+        for topic, msg in outputs.items():
+            self.publish(topic, msg)
+
+    # ------------------------------------------------------------------ receiving ----------------------------
+
+    def _take(self, timeout: float) -> bool:
+        """Move one raw arrival (if any within ``timeout``) through decoding and the fault gate."""
+        try:
+            publisher, topic, payload, arrival = self._queue.get(timeout=timeout)
+        except queue.Empty:
+            return False
+        try:
+            msg = decode(publisher, topic, payload)
+        except MessageError as exc:
+            self._reject(topic, exc)
+            return True
+        self.received[topic] += 1
+        gate = self.gates[topic]
+        if self.lockstep:
+            self._arrived[msg.tick].add(topic)
+            releases = gate.release_ticks(msg.stamp, msg.tick, self.tick_s)
+        else:
+            releases = gate.release_times(arrival)
+        for when in releases:
+            heapq.heappush(self._held, (when, next(self._seq), topic, msg))
+        return True
+
+    def _reject(self, topic: str, exc: MessageError) -> None:
+        self.rejected[topic] += 1
+        if (topic, exc.source) not in self._logged_rejects:
+            self._logged_rejects.add((topic, exc.source))
+            log.warning("%s: rejected (counted; further rejects from this sender are not logged): %s",
+                        self.ctx.service, exc)
+
+    def _release(self, upto: float) -> Inbox:
+        inbox: Inbox = defaultdict(list)
+        while self._held and self._held[0][0] <= upto:
+            _, _, topic, msg = heapq.heappop(self._held)
+            inbox[topic].append(msg)
+        for msgs in inbox.values():
+            msgs.sort(key=lambda m: (m.stamp, m.tick))
+        return dict(inbox)
+
+    def missing(self, k: int) -> list[str]:
+        """Inputs whose raw message for tick k has not arrived yet (for timeout messages)."""
+        return sorted(self._inputs - self._arrived.get(k, set()))
+
+    def wait_tick(self, k: int, timeout: float | None = None) -> Inbox | None:
+        """Lockstep join for tick k; None on timeout. Raises StopRequested on shutdown."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not self._inputs <= self._arrived.get(k, set()):
+            if self.stop.is_set():
+                raise StopRequested
+            wait = 0.1 if deadline is None else min(0.1, deadline - time.monotonic())
+            if wait <= 0:
+                return None
+            self._take(wait)
+        self._arrived.pop(k, None)
+        for old in [t for t in self._arrived if t < k]:
+            del self._arrived[old]
+        return self._release(k)
+
+    def collect_until(self, deadline: float) -> Inbox:
+        """Realtime: take arrivals until the wall-clock ``deadline`` and return what the gates released."""
+        pending: Inbox = defaultdict(list)
+        while not self.stop.is_set():
+            now = time.monotonic()
+            if now >= deadline:
+                break
+            self._take(deadline - now if not self._held else max(0.0, min(deadline, self._held[0][0]) - now))
+            for topic, msgs in self._release(time.monotonic()).items():
+                pending[topic].extend(msgs)
+        return dict(pending)
+
+    def sim_now(self) -> float:
+        """Realtime: the world's sim time now, extrapolated from its last clock message."""
+        if self._clock is None:
+            return 0.0
+        stamp, arrival = self._clock
+        return stamp + (time.monotonic() - arrival) * self.ctx.scenario.clock.rate
+
+    # ------------------------------------------------------------------ service loops ------------------------
+
+    def serve(self, step: Step) -> None:
+        """Run a service: one step per tick (lockstep) or per released trigger message (realtime)."""
+        if self.lockstep:
+            self._serve_lockstep(step)
+        else:
+            self._serve_realtime(step)
+
+    def _serve_lockstep(self, step: Step) -> None:
+        k = 0
+        try:
+            while True:
+                inbox = self.wait_tick(k)
+                self._step(step, k, k * self.tick_s, inbox)
+                k += 1
+        except StopRequested:
+            return
+
+    def _serve_realtime(self, step: Step) -> None:
+        trigger = self.spec.trigger.topic if self.spec.trigger else None
+        pending: Inbox = defaultdict(list)
+        while not self.stop.is_set():
+            wait = 0.05
+            if self._held:
+                wait = max(0.0, min(wait, self._held[0][0] - time.monotonic()))
+            self._take(wait)
+            for topic, msgs in self._release(time.monotonic()).items():
+                pending[topic].extend(msgs)
+            if trigger in pending:
+                tick = pending[trigger][-1].tick
+                self._step(step, tick, self.sim_now(), dict(pending))
+                pending = defaultdict(list)
+
+    def _step(self, step: Step, tick: int, now: float, inbox: Inbox) -> None:
+        outputs = step(tick, now, inbox)
+        if self.lockstep and set(outputs) != set(self.spec.publishes):
+            raise RuntimeError(
+                f"{self.ctx.service} step for tick {tick} returned {sorted(outputs)}, "
+                f"but lockstep needs exactly one of each of {sorted(self.spec.publishes)}"
+            )
+        self.publish_all(outputs)
+        self.last_tick = tick
+        self.steps += 1
+
+    # ------------------------------------------------------------------ shutdown -----------------------------
+
+    def close(self) -> None:
+        """Undeclare and close the session: an unclosed zenoh session hangs the interpreter at exit."""
+        try:
+            self._token.undeclare()
+        finally:
+            self.session.close()
+
+
+def install_signal_handlers(stop: threading.Event) -> None:
+    """SIGINT/SIGTERM ask the main loop to finish; the session is then closed in order."""
+
+    def handler(signum, _frame):
+        stop.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def run_service(ctx: RunContext, make_step: Callable[[RunContext], Step]) -> int:
+    """The whole life of an ordinary service process: build the algorithm, serve, close."""
+    step = make_step(ctx)
+    node = Node(ctx)
+    install_signal_handlers(node.stop)
+    try:
+        node.serve(step)
+    finally:
+        node.close()
+    return 0

@@ -1,0 +1,84 @@
+"""Codec round trips, rejections with the field named, and interop with the plain msgpack package."""
+
+import math
+
+import msgpack
+import pytest
+
+from messages import TOPICS, MessageError, decode, encode, parse_key, topic_key
+from messages.types import CameraFrame, Detection, Estimate, WheelCmd
+
+
+def _detection(**kw):
+    base = dict(tick=3, stamp=0.15, source="perception", found=True, detector="blob", score=0.9, u=80.5, v=60.25,
+                x=0.2, y=1.5, cov=[1e-4, 0.0, 0.0, 2e-4])
+    return Detection(**(base | kw))
+
+
+def test_round_trip_every_topic_type():
+    det = _detection()
+    assert decode("perception", "detection", encode(det)) == det
+    frame = CameraFrame(tick=0, stamp=0.0, source="world", mode="render", width=2, height=1, encoding="rgb8",
+                        image=bytes(range(6)), fx=100.0, fy=100.0, cx=0.5, cy=0.0, pan=0.1, tilt=-0.3,
+                        cam_pos=[0.0, 0.0, 0.45], cam_rot=[1.0, 0, 0, 0, 1, 0, 0, 0, 1], robot_pose=[0, 0, 2.0])
+    assert decode("world", "camera", encode(frame)) == frame
+    assert len(TOPICS) == 12
+
+
+def test_plain_msgpack_reads_and_writes_the_wire():
+    wire = encode(_detection())
+    plain = msgpack.unpackb(wire, raw=False)
+    assert plain["tick"] == 3 and plain["source"] == "perception" and plain["schema"] == 1
+    assert plain["cov"] == [1e-4, 0.0, 0.0, 2e-4] and plain["u"] == 80.5
+    # a non-Python client writing a map with the same field names is understood
+    foreign = msgpack.packb({"tick": 7, "stamp": 0.35, "source": "c-client", "left": 0.1, "right": 0.12})
+    cmd = decode("planner", "wheel_cmd", foreign)
+    assert isinstance(cmd, WheelCmd) and cmd.right == 0.12 and cmd.exposure_stamp is None
+
+
+@pytest.mark.parametrize(
+    ("payload", "field", "fragment"),
+    [
+        ({"tick": "x"}, "$.tick", "Expected `int`"),
+        ({"tick": -1}, "$.tick", ">= 0"),
+        ({"x": math.nan}, "$.x", "not a finite"),
+        ({"cov": [1.0, math.inf, 0.0, 1.0]}, "$.cov[1]", "not a finite"),
+        ({"cov": [1.0, 0.0, 1.0]}, "$.cov", "length"),
+        ({"schema": 9}, "$.schema", "schema 9"),
+    ],
+)
+def test_rejections_name_topic_and_field(payload, field, fragment):
+    good = msgpack.unpackb(encode(_detection()), raw=False)
+    with pytest.raises(MessageError) as info:
+        decode("perception", "detection", msgpack.packb(good | payload))
+    err = info.value
+    assert err.topic == "perception/detection" and err.field == field and err.source == "perception"
+    assert fragment in err.reason
+    assert "perception/detection" in str(err) and field in str(err)
+
+
+def test_garbage_and_missing_fields():
+    with pytest.raises(MessageError, match="malformed"):
+        decode("perception", "detection", b"\xc1\x00")
+    with pytest.raises(MessageError, match="missing required field `found`"):
+        decode("perception", "detection", msgpack.packb({"tick": 1, "stamp": 0.0, "source": "p", "detector": "b"}))
+    with pytest.raises(MessageError, match="Expected `object`"):
+        decode("estimator", "estimate", msgpack.packb([1, 2, 3]))
+
+
+def test_constructing_with_nan_is_refused_at_the_sender_too():
+    with pytest.raises(ValueError, match=r"\$\.state\[2\]"):
+        Estimate(tick=0, stamp=0.0, source="estimator", status="tracking", state=[0, 0, math.nan, 0, 0],
+                 cov=[0.0] * 25)
+
+
+def test_keys_are_namespaced_by_run():
+    key = topic_key("run42", "estimator", "estimate")
+    assert key == "capture/run42/estimator/estimate"
+    assert parse_key(key) == ("run42", "estimator", "estimate")
+    with pytest.raises(ValueError):
+        topic_key("bad/run", "world", "clock")
+    with pytest.raises(ValueError):
+        parse_key("capture/run42/alive")
+    with pytest.raises(ValueError, match="unknown topic"):
+        decode("world", "nope", b"")
