@@ -42,9 +42,12 @@ def perception_metrics(detections, truth: dict[int, Truth]) -> dict:
     if not detections:
         return {"found_rate": None, "ground_rmse_m": None, "frames": 0}
     found = [d for d in detections if d.found and d.x is not None]
-    errors = [math.hypot(d.x - truth[d.tick].object_x, d.y - truth[d.tick].object_y) for d in found
-              if d.tick in truth]
-    return {"found_rate": len(found) / len(detections), "ground_rmse_m": _rms(errors), "frames": len(detections)}
+    errors = [math.hypot(d.x - truth[d.tick].object_x, d.y - truth[d.tick].object_y) for d in found if d.tick in truth]
+    return {
+        "found_rate": len(found) / len(detections),
+        "ground_rmse_m": _rms(errors),
+        "frames": len(detections),
+    }
 
 
 def _truth_state(t: Truth) -> np.ndarray:

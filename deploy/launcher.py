@@ -11,6 +11,7 @@ tick timed out, start-up timed out), 2 bad input (handled before this module run
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import json
 import logging
@@ -188,10 +189,8 @@ def _collect_stats(session, run_id: str, procs) -> dict[str, NodeStats]:
     for name in procs:
         for reply in session.get(stats_key(run_id, name), timeout=2.0):
             if reply.ok is not None:
-                try:
+                with contextlib.suppress(ValueError):
                     stats[name] = decode_stats(reply.ok.payload.to_bytes())
-                except ValueError:
-                    pass
     return stats
 
 
@@ -217,5 +216,3 @@ def _stop(procs: dict[str, subprocess.Popen]) -> None:
 
 def write_json(path: Path, data) -> None:
     Path(path).write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
-
-

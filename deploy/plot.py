@@ -11,9 +11,9 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from .recorder import Recording  # noqa: E402
+from .recorder import Recording
 
 
 def _tracked(estimates):
@@ -28,12 +28,23 @@ def plot_trajectory(rec: Recording, scenario, report: dict, path: Path) -> Path:
     tracked = _tracked(rec["estimate"])
     if tracked:
         first = tracked[0]
-        ax.plot(first.path_x, first.path_y, ":", color="tab:red", label=f"first prediction (t={first.stamp:.1f} s)")
+        ax.plot(
+            first.path_x,
+            first.path_y,
+            ":",
+            color="tab:red",
+            label=f"first prediction (t={first.stamp:.1f} s)",
+        )
         plans = [p for p in rec["plan"] if p.mode == "capture"]
         commit_tick = plans[0].tick if plans else tracked[len(tracked) // 2].tick
         corrected = min(tracked, key=lambda e: abs(e.tick - commit_tick))
-        ax.plot(corrected.path_x, corrected.path_y, "--", color="tab:green",
-                label=f"corrected prediction (t={corrected.stamp:.1f} s)")
+        ax.plot(
+            corrected.path_x,
+            corrected.path_y,
+            "--",
+            color="tab:green",
+            label=f"corrected prediction (t={corrected.stamp:.1f} s)",
+        )
     intercepts = [(p.intercept_x, p.intercept_y) for p in rec["plan"] if p.intercept_x is not None]
     if intercepts:
         xs, ys = zip(*intercepts[:: max(1, len(intercepts) // 40)], strict=False)

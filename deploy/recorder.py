@@ -63,8 +63,7 @@ def _strip_image(service: str, payload: bytes) -> bytes:
 
 def read_recording(path: Path) -> Iterator[tuple[float, str, bytes]]:
     with Path(path).open("rb") as f:
-        for wall, key, payload in msgpack.Unpacker(f, raw=False):
-            yield wall, key, payload
+        yield from msgpack.Unpacker(f, raw=False)
 
 
 class Recording:

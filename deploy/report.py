@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import logging
 
 from sim.scenario import Scenario
@@ -78,7 +79,7 @@ def _limit_check(scenario: Scenario, truth) -> dict:
     ordered = sorted(truth, key=lambda t: t.tick)
     v = [t.robot_v for t in ordered]
     dt = scenario.clock.tick_s
-    acc = [abs(b - a) / dt for a, b in zip(v, v[1:], strict=False)]
+    acc = [abs(b - a) / dt for a, b in itertools.pairwise(v)]
     b = scenario.geometry.half_track
     wheel = [max(abs(t.wheel_left), abs(t.wheel_right)) for t in ordered]
     return {
@@ -101,10 +102,14 @@ def _message_totals(result: RunResult) -> dict:
             "rejected": sum(s.rejected.values()),
             "dropped_by_faults": sum(s.dropped_by_faults.values()),
         }
-        per_service[name] = row | {"by_topic": {
-            "received": s.received, "rejected": s.rejected, "dropped_by_faults": s.dropped_by_faults,
-            "delayed_by_faults": s.delayed_by_faults,
-        }}
+        per_service[name] = row | {
+            "by_topic": {
+                "received": s.received,
+                "rejected": s.rejected,
+                "dropped_by_faults": s.dropped_by_faults,
+                "delayed_by_faults": s.delayed_by_faults,
+            }
+        }
         for k in totals:
             totals[k] += row[k]
     return totals | {"services": per_service, "answered": sorted(result.stats)}

@@ -63,8 +63,14 @@ def _publish_tick(ctx: RunContext, node: Node, world: World) -> bool:
     sc = ctx.scenario
     node.publish(
         "clock",
-        Clock(tick=world.tick, stamp=world.now, source=ctx.service, tick_s=sc.clock.tick_s,
-              mode=sc.clock.mode, time_limit_s=sc.time_limit_s),
+        Clock(
+            tick=world.tick,
+            stamp=world.now,
+            source=ctx.service,
+            tick_s=sc.clock.tick_s,
+            mode=sc.clock.mode,
+            time_limit_s=sc.time_limit_s,
+        ),
     )
     node.publish("robot_state", robot)
     node.publish("truth", truth)
@@ -108,8 +114,7 @@ def _fail(ctx: RunContext, node: Node, world: World) -> int:
     who = ", ".join(f"{t} from {ctx.graph.publisher_of(t)}" for t in missing)
     reason = f"tick {world.tick} timed out after {ctx.scenario.clock.tick_timeout_s:g} s waiting for {who}"
     log.error(reason)
-    node.publish("event", Event(tick=world.tick, stamp=world.now, source=ctx.service, kind="failure",
-                                reason=reason))
+    node.publish("event", Event(tick=world.tick, stamp=world.now, source=ctx.service, kind="failure", reason=reason))
     return 1
 
 

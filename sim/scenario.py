@@ -182,7 +182,7 @@ def scenario_from_dict(data: dict, where: str = "<scenario>") -> Scenario:
     faults = data.pop("faults", {})
     sf = _convert(data, ScenarioFile, where, "")
     if not isinstance(faults, dict):
-        raise ScenarioError(where, "faults", "must be a table of [faults.\"<service>/<topic>\"] tables")
+        raise ScenarioError(where, "faults", 'must be a table of [faults."<service>/<topic>"] tables')
     # dict keys are invisible in msgspec's error paths, so each fault table is converted under its own key
     sf.faults = {k: _convert(v, FaultSection, where, f"faults.{k}") for k, v in faults.items()}
     return _checked(sf, where)
@@ -198,8 +198,10 @@ def _convert(data, kind: type, where: str, prefix: str):
 def _key_error(where: str, text: str, prefix: str, kind: type) -> ScenarioError:
     m = _AT.match(text)
     reason, key = (m.group(1), m.group(2)) if m else (text, "")
-    for pattern, says in ((r"Object contains unknown field `([^`]*)`", "unknown key"),
-                          (r"Object missing required field `([^`]*)`", "missing required key")):
+    for pattern, says in (
+        (r"Object contains unknown field `([^`]*)`", "unknown key"),
+        (r"Object missing required field `([^`]*)`", "missing required key"),
+    ):
         if found := re.match(pattern, reason):
             key, reason = ".".join(x for x in (key, found.group(1)) if x), says
     if reason.startswith("Invalid enum value"):
@@ -251,9 +253,7 @@ def _checked(sf: ScenarioFile, where: str) -> Scenario:
         perception=sf.perception,
         estimator=sf.estimator,
         planner=sf.planner,
-        faults={
-            k: Fault(f.delay_ms / 1000.0, f.jitter_ms / 1000.0, f.drop, f.duplicate) for k, f in sf.faults.items()
-        },
+        faults={k: Fault(f.delay_ms / 1000.0, f.jitter_ms / 1000.0, f.drop, f.duplicate) for k, f in sf.faults.items()},
         source=sf,
     )
 

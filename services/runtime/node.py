@@ -30,7 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from messages import Clock, Message, MessageError, NodeStats, alive_key, decode, encode, stats_key, topic_key
+from messages import Message, MessageError, NodeStats, alive_key, decode, encode, stats_key, topic_key
 from sim.scenario import Scenario
 
 from .faults import FaultGate
@@ -58,6 +58,21 @@ class RunContext:
     @property
     def spec(self) -> ServiceSpec:
         return self.graph.services[self.service]
+
+
+class Latest:
+    """The newest message of each input: a step whose input was dropped or delayed reuses the last one."""
+
+    def __init__(self):
+        self.values: dict[str, Message] = {}
+
+    def update(self, inbox: Inbox) -> None:
+        for topic, msgs in inbox.items():
+            if msgs:
+                self.values[topic] = msgs[-1]
+
+    def get(self, topic: str) -> Message | None:
+        return self.values.get(topic)
 
 
 class StopRequested(Exception):
@@ -186,8 +201,11 @@ class Node:
         self.rejected[topic] += 1
         if (topic, exc.source) not in self._logged_rejects:
             self._logged_rejects.add((topic, exc.source))
-            log.warning("%s: rejected (counted; further rejects from this sender are not logged): %s",
-                        self.ctx.service, exc)
+            log.warning(
+                "%s: rejected (counted; further rejects from this sender are not logged): %s",
+                self.ctx.service,
+                exc,
+            )
 
     def _release(self, upto: float) -> Inbox:
         inbox: Inbox = defaultdict(list)

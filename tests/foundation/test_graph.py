@@ -10,7 +10,10 @@ def test_graph_matches_the_design_dataflow():
     assert set(g.services) == {"world", "perception", "estimator", "planner", "capture"}
     assert g.services["perception"].trigger.name == "world/camera"
     assert {i.name for i in g.services["world"].subscribes} == {
-        "planner/wheel_cmd", "capture/arm_cmd", "perception/pan_tilt_cmd"}
+        "planner/wheel_cmd",
+        "capture/arm_cmd",
+        "perception/pan_tilt_cmd",
+    }
     assert g.publisher_of("estimate") == "estimator"
     for spec in g.services.values():
         for inp in spec.subscribes:

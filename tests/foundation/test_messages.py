@@ -10,17 +10,44 @@ from messages.types import CameraFrame, Detection, Estimate, WheelCmd
 
 
 def _detection(**kw):
-    base = dict(tick=3, stamp=0.15, source="perception", found=True, detector="blob", score=0.9, u=80.5, v=60.25,
-                x=0.2, y=1.5, cov=[1e-4, 0.0, 0.0, 2e-4])
+    base = dict(
+        tick=3,
+        stamp=0.15,
+        source="perception",
+        found=True,
+        detector="blob",
+        score=0.9,
+        u=80.5,
+        v=60.25,
+        x=0.2,
+        y=1.5,
+        cov=[1e-4, 0.0, 0.0, 2e-4],
+    )
     return Detection(**(base | kw))
 
 
 def test_round_trip_every_topic_type():
     det = _detection()
     assert decode("perception", "detection", encode(det)) == det
-    frame = CameraFrame(tick=0, stamp=0.0, source="world", mode="render", width=2, height=1, encoding="rgb8",
-                        image=bytes(range(6)), fx=100.0, fy=100.0, cx=0.5, cy=0.0, pan=0.1, tilt=-0.3,
-                        cam_pos=[0.0, 0.0, 0.45], cam_rot=[1.0, 0, 0, 0, 1, 0, 0, 0, 1], robot_pose=[0, 0, 2.0])
+    frame = CameraFrame(
+        tick=0,
+        stamp=0.0,
+        source="world",
+        mode="render",
+        width=2,
+        height=1,
+        encoding="rgb8",
+        image=bytes(range(6)),
+        fx=100.0,
+        fy=100.0,
+        cx=0.5,
+        cy=0.0,
+        pan=0.1,
+        tilt=-0.3,
+        cam_pos=[0.0, 0.0, 0.45],
+        cam_rot=[1.0, 0, 0, 0, 1, 0, 0, 0, 1],
+        robot_pose=[0, 0, 2.0],
+    )
     assert decode("world", "camera", encode(frame)) == frame
     assert len(TOPICS) == 12
 
@@ -61,15 +88,25 @@ def test_garbage_and_missing_fields():
     with pytest.raises(MessageError, match="malformed"):
         decode("perception", "detection", b"\xc1\x00")
     with pytest.raises(MessageError, match="missing required field `found`"):
-        decode("perception", "detection", msgpack.packb({"tick": 1, "stamp": 0.0, "source": "p", "detector": "b"}))
+        decode(
+            "perception",
+            "detection",
+            msgpack.packb({"tick": 1, "stamp": 0.0, "source": "p", "detector": "b"}),
+        )
     with pytest.raises(MessageError, match="Expected `object`"):
         decode("estimator", "estimate", msgpack.packb([1, 2, 3]))
 
 
 def test_constructing_with_nan_is_refused_at_the_sender_too():
     with pytest.raises(ValueError, match=r"\$\.state\[2\]"):
-        Estimate(tick=0, stamp=0.0, source="estimator", status="tracking", state=[0, 0, math.nan, 0, 0],
-                 cov=[0.0] * 25)
+        Estimate(
+            tick=0,
+            stamp=0.0,
+            source="estimator",
+            status="tracking",
+            state=[0, 0, math.nan, 0, 0],
+            cov=[0.0] * 25,
+        )
 
 
 def test_keys_are_namespaced_by_run():

@@ -35,8 +35,16 @@ def test_paper_scenario_in_si_units():
         (lambda t: t.replace("[8.0, 0.16, 4.0]", "[8.0, -0.16, 4.0]"), "object.legs[0][1]", "speed"),
         (lambda t: t.replace("[8.0, 0.16, 4.0]", "[0.0, 0.16, 4.0]"), "object.legs[0][0]", "duration"),
         (lambda t: t.replace("seed = 7", "seed = 7\nsede = 8"), "sede", "unknown key"),
-        (lambda t: t + '\n[faults."estimator"]\ndelay_ms = 5\n', "faults.estimator", "<receiving service>/<topic>"),
-        (lambda t: t + '\n[faults."estimator/detection"]\ndrop = 1.5\n', "faults.estimator/detection.drop", "<="),
+        (
+            lambda t: t + '\n[faults."estimator"]\ndelay_ms = 5\n',
+            "faults.estimator",
+            "<receiving service>/<topic>",
+        ),
+        (
+            lambda t: t + '\n[faults."estimator/detection"]\ndrop = 1.5\n',
+            "faults.estimator/detection.drop",
+            "<=",
+        ),
         (lambda t: t.replace("name = ", "name == "), "(syntax)", ""),
     ],
 )
@@ -61,5 +69,5 @@ def test_overrides_revalidate_and_round_trip_through_json(tmp_path):
     assert (s.seed, s.planner.name, s.camera.mode) == (3, "paper", "model")
     again = load_scenario(dump_scenario(s, tmp_path / "scenario.json"))
     assert again == s
-    with pytest.raises(ScenarioError, match="planner.name"):
+    with pytest.raises(ScenarioError, match=r"planner\.name"):
         with_overrides(s, **{"planner.name": "teleport"})

@@ -1,0 +1,40 @@
+"""The manipulator-capture process: newest estimate and robot state in, one arm command and one status out."""
+
+from __future__ import annotations
+
+from messages import ArmCmd, CaptureStatus
+from services.runtime.node import Inbox, Latest, RunContext, run_service
+
+from .controller import CaptureController
+
+
+class CaptureStep:
+    def __init__(self, ctx: RunContext):
+        self.source = ctx.service
+        self.controller = CaptureController(ctx.scenario.geometry)
+        self.latest = Latest()
+
+    def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
+        self.latest.update(inbox)
+        rs, est = self.latest.get("robot_state"), self.latest.get("estimate")
+        if rs is None:
+            pose, v, omega = None, 0.0, 0.0
+        else:
+            pose, v, omega = (rs.x, rs.y, rs.heading), rs.v, rs.omega
+        cmd = self.controller.step(now, pose, v, omega, est)
+        return {
+            "arm_cmd": ArmCmd(
+                tick=tick,
+                stamp=now,
+                source=self.source,
+                joints=[float(q) for q in cmd.joints],
+                gripper=float(cmd.gripper),
+            ),
+            "capture_status": CaptureStatus(
+                tick=tick, stamp=now, source=self.source, phase=cmd.phase, attempts=int(cmd.attempts)
+            ),
+        }
+
+
+def main(ctx: RunContext) -> int:
+    return run_service(ctx, CaptureStep)

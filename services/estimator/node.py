@@ -1,0 +1,61 @@
+"""The estimator process: detections in (applied at their exposure stamps), one Estimate per step out."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from messages import Estimate
+from services.runtime.node import Inbox, RunContext, run_service
+
+from .tracker import ObjectTracker, TrackerConfig
+
+log = logging.getLogger("capture.estimator")
+
+
+class EstimatorStep:
+    def __init__(self, ctx: RunContext):
+        sc = ctx.scenario.estimator
+        self.source = ctx.service
+        self.tracker = ObjectTracker(TrackerConfig(filter=sc.filter, delay_compensation=sc.delay_compensation))
+        self.exposure: float | None = None
+        self.refused = 0
+
+    def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
+        for det in inbox.get("detection", []):
+            self._apply(det)
+        return {"estimate": self._estimate(tick, now)}
+
+    def _apply(self, det) -> None:
+        self.exposure = det.stamp if self.exposure is None else max(self.exposure, det.stamp)
+        if not det.found or det.x is None or det.cov is None:
+            self.tracker.miss(det.stamp)
+            return
+        try:
+            self.tracker.update(det.stamp, np.array([det.x, det.y]), np.asarray(det.cov).reshape(2, 2))
+        except ValueError as exc:
+            self.refused += 1
+            if self.refused == 1:
+                log.warning("refused a detection from %s (counted, logged once): %s", det.source, exc)
+
+    def _estimate(self, tick: int, now: float) -> Estimate:
+        e = self.tracker.estimate(now)
+        return Estimate(
+            tick=tick,
+            stamp=now,
+            source=self.source,
+            status=e.status,
+            state=[float(x) for x in e.state],
+            cov=[float(x) for x in np.asarray(e.cov).ravel()],
+            nis=None if e.nis is None else float(e.nis),
+            last_measurement_stamp=e.last_measurement_stamp,
+            exposure_stamp=self.exposure,
+            path_t=[float(t) for t in e.path_t],
+            path_x=[float(p[0]) for p in e.path_xy],
+            path_y=[float(p[1]) for p in e.path_xy],
+        )
+
+
+def main(ctx: RunContext) -> int:
+    return run_service(ctx, EstimatorStep)

@@ -1,0 +1,86 @@
+"""The planner process: the newest estimate and robot state in, one wheel command and one plan out per step."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from messages import Plan, WheelCmd
+from services.runtime.node import Inbox, Latest, RunContext, run_service
+
+from . import make_planner
+from .types import RobotLimits, RobotSnapshot, TargetForecast
+
+
+def forecast(est) -> TargetForecast | None:
+    """The bus's Estimate as the planners' TargetForecast (None when there is nothing to chase)."""
+    if est is None or est.status in ("none", "lost"):
+        return None
+    x, y, heading, speed, turn_rate = est.state
+    return TargetForecast(
+        stamp=est.stamp, status=est.status, x=x, y=y, heading=heading, speed=speed, turn_rate=turn_rate,
+        path_t=np.asarray(est.path_t), path_xy=np.column_stack([est.path_x, est.path_y]),
+    )  # fmt: skip
+
+
+def snapshot(rs) -> RobotSnapshot:
+    return RobotSnapshot(x=rs.x, y=rs.y, heading=rs.heading, v=rs.v, omega=rs.omega)
+
+
+class PlannerStep:
+    def __init__(self, ctx: RunContext):
+        sc = ctx.scenario
+        self.source = ctx.service
+        self.name = sc.planner.name
+        self.dt = sc.clock.tick_s
+        self.planner = make_planner(self.name, RobotLimits(sc.v_max, sc.a_max, sc.geometry.wheel_base), sc.geometry)
+        self.latest = Latest()
+
+    def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
+        self.latest.update(inbox)
+        rs, est = self.latest.get("robot_state"), self.latest.get("estimate")
+        if rs is None:  # realtime start-up: nothing to act on yet, so stand still
+            stop = Plan(
+                tick=tick,
+                stamp=now,
+                source=self.source,
+                mode="search",
+                planner=self.name,
+                v=0.0,
+                omega=0.0,
+                speed=0.0,
+                curvature=0.0,
+            )
+            return {
+                "wheel_cmd": WheelCmd(tick=tick, stamp=now, source=self.source, left=0.0, right=0.0),
+                "plan": stop,
+            }
+        cmd = self.planner.plan(now, self.dt, snapshot(rs), forecast(est))
+        exposure = est.exposure_stamp if est is not None else None
+        return {
+            "wheel_cmd": WheelCmd(
+                tick=tick,
+                stamp=now,
+                source=self.source,
+                left=float(cmd.wheel_left),
+                right=float(cmd.wheel_right),
+                exposure_stamp=exposure,
+            ),
+            "plan": _plan(tick, now, self.source, self.name, cmd),
+        }
+
+
+def _opt(x):
+    return None if x is None else float(x)
+
+
+def _plan(tick, now, source, name, cmd) -> Plan:
+    ix, iy = (None, None) if cmd.intercept_xy is None else (float(cmd.intercept_xy[0]), float(cmd.intercept_xy[1]))
+    return Plan(
+        tick=tick, stamp=now, source=source, mode=cmd.mode, planner=name, v=float(cmd.v), omega=float(cmd.omega),
+        speed=float(cmd.speed), curvature=float(cmd.curvature), heading_target=_opt(cmd.heading_target),
+        intercept_x=ix, intercept_y=iy, intercept_t=_opt(cmd.intercept_t),
+    )  # fmt: skip
+
+
+def main(ctx: RunContext) -> int:
+    return run_service(ctx, PlannerStep)

@@ -1,0 +1,126 @@
+"""A dying service fails the run cleanly; a malformed message is counted and survived."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+import uuid
+from pathlib import Path
+
+import msgpack
+import pytest
+
+from deploy.launcher import decode_stats
+from messages import alive_pattern, stats_key, topic_key
+from services.runtime.session import ZenohSettings, free_tcp_port, open_session
+
+from .conftest import ROOT, capture_cmd, processes_with, scenario_file
+
+pytestmark = pytest.mark.slow
+
+
+def _wait_for(predicate, timeout: float, what: str):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if value := predicate():
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def _service_pid(marker: str, name: str) -> int | None:
+    for pid in processes_with(marker):
+        try:
+            cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"service" in cmdline and name.encode() in cmdline:
+            return pid
+    return None
+
+
+def test_killed_service_ends_the_run_with_status_1_and_its_name(tmp_path):
+    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'})
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        capture_cmd("run", str(path), "--out", str(out), "--no-images"),
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        recording = out / "recording.msgpack"
+        _wait_for(lambda: recording.exists() and recording.stat().st_size > 50_000, 60, "the run to be going")
+        victim = _service_pid(str(out), "perception")
+        assert victim is not None
+        os.kill(victim, signal.SIGKILL)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 1
+    assert "perception" in stderr and "exited" in stderr
+    assert not processes_with(str(out))
+
+
+def test_malformed_message_on_a_live_topic_is_counted_and_survived(tmp_path):
+    run_id = "t" + uuid.uuid4().hex[:10]
+    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"', "time_limit_s = 90.0": "time_limit_s = 600.0"})
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    session = open_session(ZenohSettings(mode="router", listen=(endpoint,)))
+    procs = []
+    try:
+        for name in ("world", "perception", "estimator", "planner", "capture"):
+            cmd = capture_cmd(
+                "service",
+                name,
+                "--run-id",
+                run_id,
+                "--scenario",
+                str(path),
+                "--mode",
+                "client",
+                "--connect",
+                endpoint,
+            )
+            with (tmp_path / f"{name}.log").open("wb") as log:
+                procs.append(subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT))
+
+        def alive():
+            replies = session.liveliness().get(alive_pattern(run_id), timeout=1.0)
+            return len([r for r in replies if r.ok is not None]) == 5
+
+        _wait_for(alive, 60, "all five liveliness tokens")
+
+        def perception_stats():
+            replies = list(session.get(stats_key(run_id, "perception"), timeout=2.0))
+            return decode_stats(replies[0].ok.payload.to_bytes()) if replies and replies[0].ok else None
+
+        before = _wait_for(lambda: (s := perception_stats()) and s.tick > 5 and s, 60, "ticks to run")
+        camera = topic_key(run_id, "world", "camera")
+        for payload in (b"\xc1garbage", msgpack.packb({"tick": "seven", "source": "intruder"}), b""):
+            session.put(camera, payload)
+        after = _wait_for(lambda: (s := perception_stats()) and s.rejected["camera"] >= 3 and s, 30, "rejections")
+        later = _wait_for(lambda: (s := perception_stats()) and s.tick > after.tick + 10 and s, 60, "more ticks")
+        assert later.rejected["camera"] == 3 and before.rejected["camera"] == 0
+        assert all(p.poll() is None for p in procs), "a service died of a malformed message"
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        codes = []
+        for p in procs:
+            try:
+                codes.append(p.wait(timeout=15))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                codes.append(p.wait())
+        session.close()
+    logs = (tmp_path / "perception.log").read_text()
+    assert logs.count("rejected") == 2, logs  # logged once per sender (unknown '?' and 'intruder'), counted thrice
+    assert codes == [0] * 5, codes
+    assert not processes_with(run_id)

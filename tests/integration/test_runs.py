@@ -1,0 +1,66 @@
+"""Real multi-process runs of the whole system (five OS processes on zenoh), lockstep unless said otherwise."""
+
+from __future__ import annotations
+
+import pytest
+
+from deploy.report import WALL_CLOCK_KEYS
+
+from .conftest import run_capture, scenario_file
+
+pytestmark = pytest.mark.slow
+
+DROP = '[faults."capture/estimate"]\ndrop = 0.5\n'
+
+
+def _without_wall_clock(report: dict) -> dict:
+    return {k: v for k, v in report.items() if k not in WALL_CLOCK_KEYS}
+
+
+def test_lockstep_twice_same_seed_gives_identical_reports(tmp_path):
+    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'}, DROP)
+    reports = []
+    for i in range(2):
+        proc, report = run_capture(tmp_path / f"run{i}", str(path), "--time-limit", "45", "--no-images")
+        assert proc.returncode == 0, proc.stderr + proc.stdout
+        reports.append(report)
+    a, b = reports
+    assert _without_wall_clock(a) == _without_wall_clock(b)
+    assert a["ticks"] > 100 and a["perception"]["frames"] > 100
+    assert a["estimator"]["pos_rmse_m"] is not None
+    # the seeded drop on capture/estimate: about half, and exactly the same count both times
+    received = a["messages"]["services"]["capture"]["by_topic"]["received"]["estimate"]
+    dropped = a["messages"]["services"]["capture"]["by_topic"]["dropped_by_faults"]["estimate"]
+    assert 0.4 * received < dropped < 0.6 * received
+    assert sorted(a["messages"]["answered"]) == ["capture", "estimator", "perception", "planner", "world"]
+    assert a["messages"]["rejected"] == 0
+    assert (tmp_path / "run0" / "trajectory.png").stat().st_size > 10_000
+
+
+def test_delay_on_detection_shows_up_as_that_latency(tmp_path):
+    path = scenario_file(
+        tmp_path, {'mode = "render"': 'mode = "model"'}, '[faults."estimator/detection"]\ndelay_ms = 200.0\n'
+    )
+    proc, report = run_capture(tmp_path / "run", str(path), "--time-limit", "8", "--no-images")
+    assert proc.returncode == 0, proc.stderr
+    lat = report["latency_ms"]
+    assert lat["samples"] > 50
+    assert 200.0 - 1e-6 <= lat["p50"] <= 250.0 + 1e-6  # 200 ms within one 50 ms tick
+    assert lat["p99"] <= 250.0 + 1e-6
+
+
+def test_without_faults_lockstep_latency_is_zero(tmp_path):
+    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'})
+    proc, report = run_capture(tmp_path / "run", str(path), "--time-limit", "4", "--no-images")
+    assert proc.returncode == 0, proc.stderr
+    assert report["latency_ms"]["p50"] == 0.0 and report["latency_ms"]["p99"] == 0.0
+
+
+def test_realtime_run_completes_with_a_latency_figure(tmp_path):
+    path = scenario_file(tmp_path, {'mode = "lockstep"': 'mode = "realtime"', "rate = 1.0": "rate = 2.0"})
+    proc, report = run_capture(tmp_path / "run", str(path), "--time-limit", "6", "--no-images")
+    assert proc.returncode == 0, proc.stderr
+    assert report["clock"] == "realtime" and report["sim_s"] >= 5.9
+    lat = report["latency_ms"]
+    assert lat["samples"] > 10 and lat["p50"] > 0.0 and lat["p99"] >= lat["p50"]
+    assert 1.2 < report["realtime_factor"] < 2.5
