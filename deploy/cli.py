@@ -149,6 +149,41 @@ def cmd_echo(args) -> int:
     return echo(args.key, _zenoh(args), args.count)
 
 
+def cmd_bench(args) -> int:
+    from .bench import bench
+
+    try:
+        return bench(args)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+
+
+def cmd_stress(args) -> int:
+    from .stress import stress
+
+    try:
+        return stress(args)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+
+
+def _add_batch_flags(p: argparse.ArgumentParser, default_out: str) -> None:
+    p.add_argument("--episodes", type=int, default=20, help="seeded scenarios (each run by every planner)")
+    p.add_argument("--seed", type=int, default=1, help="first seed")
+    p.add_argument("--time-limit", type=float, default=60.0, metavar="S")
+    p.add_argument("--camera-mode", choices=["render", "model"], default="render")
+    p.add_argument("--jobs", type=int, help="episodes in parallel (default: one per two cores)")
+    p.add_argument("--out", default=default_out)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers") from None
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="capture", description=__doc__)
     sub = parser.add_subparsers(dest="verb", required=True)
@@ -176,6 +211,26 @@ def _parser() -> argparse.ArgumentParser:
     echo.add_argument("--count", type=int, default=0, help="stop after N messages (0: until Ctrl-C)")
     _add_zenoh_flags(echo, default_mode="peer")
     echo.set_defaults(func=cmd_echo)
+
+    bench = sub.add_parser("bench", help="many seeded episodes, several planners, summary with CIs")
+    _add_batch_flags(bench, "runs/bench")
+    bench.add_argument("--planners", default="intercept,paper", help="comma-separated planner names")
+    bench.add_argument("--folder", help="run these scenario files instead of generated ones")
+    bench.add_argument("--distance", type=float, nargs=2, default=(0.8, 2.0), metavar=("MIN", "MAX"))
+    bench.add_argument("--speed", type=float, nargs=2, default=(0.04, 0.16), metavar=("MIN", "MAX"))
+    bench.add_argument("--turn-rate", type=float, default=20.0, metavar="DEG_S", help="max |turn rate|")
+    bench.add_argument("--infeasible-fraction", type=float, default=0.0)
+    bench.set_defaults(func=cmd_bench)
+
+    stress = sub.add_parser("stress", help="capture rate and time ratio vs injected latency, jitter, drops")
+    _add_batch_flags(stress, "runs/stress")
+    stress.add_argument("--planner", default="intercept", choices=["paper", "pursuit", "pn", "intercept"])
+    stress.add_argument("--links", type=lambda t: t.split(","), default=["detection"],
+                        help="comma-separated: detection, estimate, wheel_cmd")
+    stress.add_argument("--delays", type=_floats, default=[0, 100, 200, 300, 500], help="delay_ms values")
+    stress.add_argument("--jitters", type=_floats, default=[], help="jitter_ms values")
+    stress.add_argument("--drops", type=_floats, default=[], help="drop probabilities")
+    stress.set_defaults(func=cmd_stress)
     return parser
 
 
