@@ -17,11 +17,12 @@ class CaptureStep:
     def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
         self.latest.update(inbox)
         rs, est = self.latest.get("robot_state"), self.latest.get("estimate")
-        if rs is None:
-            pose, v, omega = None, 0.0, 0.0
+        if rs is None:  # realtime start-up: the controller holds the ready pose
+            cmd = self.controller.step(now, None, 0.0, 0.0, est)
         else:
-            pose, v, omega = (rs.x, rs.y, rs.heading), rs.v, rs.omega
-        cmd = self.controller.step(now, pose, v, omega, est)
+            cmd = self.controller.step(
+                now, (rs.x, rs.y, rs.heading), rs.v, rs.omega, est, arm_joints=rs.arm, gripper=rs.gripper
+            )
         return {
             "arm_cmd": ArmCmd(
                 tick=tick,

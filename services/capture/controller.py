@@ -1,0 +1,258 @@
+"""The manipulator-capture algorithm: numbers in, an arm command and a phase out (no bus, no clock reads).
+
+Phases (exact strings, as in ``messages.CaptureStatus``)::
+
+    idle ──path will pass within reach──▶ reach ──object entering the fingers──▶ grasp ──settled──▶ holding
+     ▲                                     │                                      │                  │
+     └── target lost / nothing in reach ◀──┴──── no feasible grasp any more ──▶ missed ◀── object away ┘
+                                                                                  │ gripper reopened
+                                                                                  └──▶ reach (retry) or idle
+
+* idle: arm in the ready pose ``q = 0`` (straight ahead: the centre of every joint range, so any reach pose is
+  at most one joint limit away, and the pose ``RobotGeometry.grasp_offset`` and the planner assume), gripper open.
+* reach: the open gripper waits across the object's predicted relative path (:mod:`.intercept`), re-planned
+  every step; ``attempts`` counts the entries into reach.
+* grasp: closing. Closing to the object's width takes ``T_c = (gripper_open - object_size) / gripper_speed``, so
+  the close starts when the object is between the finger tips and will reach the grasp point within
+  ``T_c + tick / 2`` (the half tick makes the decision, taken only at steps, as often early as late).
+* holding: the estimate puts the object at the grasp point and no longer moving relative to the gripper.
+* missed: the object is estimated away from the gripper, or its path stopped passing within reach: open, and
+  once open retry (reach) or wait (idle).
+
+The controller keeps a model of its actuators (joints and gripper moving towards their commands at their rated
+speeds) to know where the gripper is; measured joints and opening, when given, replace the model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim.robot_geometry import RobotGeometry
+
+from .arm_kinematics import READY, ArmKinematics
+from .forecast import USABLE_STATUSES, usable
+from .intercept import GraspPlan, RelativePath, SelectParams, in_gripper_frame, relative_path, select_grasp
+
+PHASES = ("idle", "reach", "grasp", "holding", "missed")
+
+
+@dataclass(frozen=True)
+class CaptureParams:
+    horizon: float = 2.0  # s of relative path searched for a grasp point ("soon")
+    dtau: float = 0.02  # s between path samples (3.2 mm at the object's 0.16 m/s)
+    max_phi_error: float = math.radians(20.0)  # the 2.5 cm finger clearance allows ~26 deg of drift
+    reach_margin: float = 0.01  # m
+    arm_clearance: float = 0.01  # m: arm points kept ahead of the base's front face
+    object_clearance: float = 0.01  # m: object kept this far ahead of the base's front face
+    settle: float = 0.1  # s
+    phi_cost: float = 2.0  # s/rad: 20 deg of misalignment weigh like 0.7 s of waiting
+    min_rel_speed: float = 0.01  # m/s
+    anchor_tol: float = 0.03  # m
+    switch_gain: float = 0.1  # s
+    lateral_slack: float = 0.01  # m added to the finger clearance for the entry test (estimate noise)
+    squeeze: float = 0.01  # m commanded below the object's width so both fingers press on it
+    hold_tol: float = 0.03  # m: object this close to the grasp point ...
+    hold_speed: float = 0.03  # m/s: ... and this slow relative to it counts as held
+    miss_dist: float = 0.06  # m: object estimated farther than this from the grasp point ...
+    miss_dwell: float = 0.1  # s: ... for this long is a miss
+    lost_grace: float = 0.5  # s a closed gripper ignores an unusable estimate (the gripper may hide the object)
+    default_tick: float = 0.05  # s, used until two steps have shown the real period
+    statuses: tuple[str, ...] = USABLE_STATUSES
+
+
+@dataclass(frozen=True)
+class ArmCommand:
+    joints: tuple[float, float, float]  # rad
+    gripper: float  # m, target opening between the fingers
+    phase: str
+    attempts: int
+    grasp_xy: tuple[float, float] | None = None  # world point where the object is expected in the gripper
+    arrival_t: float | None = None  # sim s at which it is expected there
+
+
+class CaptureController:
+    """One robot's capture logic. Call :meth:`step` once per control tick with non-decreasing ``now``."""
+
+    def __init__(self, geometry: RobotGeometry, params: CaptureParams | None = None):
+        self.geometry = geometry
+        self.params = p = params or CaptureParams()
+        front = 0.5 * geometry.base_length
+        self.kin = ArmKinematics(geometry, keep_out_x=front + p.arm_clearance)
+        self._select = SelectParams(
+            max_phi_error=p.max_phi_error,
+            margin=p.reach_margin,
+            object_min_x=front + 0.5 * geometry.object_size + p.object_clearance,
+            settle=p.settle,
+            phi_cost=p.phi_cost,
+            min_rel_speed=p.min_rel_speed,
+            anchor_tol=p.anchor_tol,
+            switch_gain=p.switch_gain,
+        )
+        self.close_time = (geometry.gripper_open - geometry.object_size) / geometry.gripper_speed
+        self.gripper_closed = max(geometry.object_size - p.squeeze, 0.0)
+        self.phase, self.attempts = "idle", 0
+        self.plan: GraspPlan | None = None
+        self._q_cmd, self._g_cmd = READY.copy(), geometry.gripper_open
+        self._q_est, self._g_est = READY.copy(), geometry.gripper_open
+        self._last_now: float | None = None
+        self._tick = p.default_tick
+        self._since = 0.0  # time the current phase was entered
+        self._reopen = 0.0  # s the gripper needs to open again after a miss
+        self._away_since: float | None = None
+        self._lost_since: float | None = None
+
+    # ------------------------------------------------------------ the step
+    def step(
+        self,
+        now: float,
+        robot_pose: tuple[float, float, float] | None,
+        robot_v: float,
+        robot_omega: float,
+        target: Any,
+        arm_joints: Any = None,
+        gripper: float | None = None,
+    ) -> ArmCommand:
+        """Advance to ``now`` and return the command for the coming tick.
+
+        ``target``: a :class:`~.forecast.TargetForecast`, anything with its fields (an ``Estimate`` message), or
+        None. ``robot_pose`` None (no robot state yet) is treated like an unusable target. ``arm_joints`` /
+        ``gripper``: measured joint angles and finger opening (``RobotState.arm``/``.gripper``), when available.
+        """
+        self._advance_actuators(now, arm_joints, gripper)
+        forecast = None if robot_pose is None else usable(target, self.params.statuses)  # no pose: no frame
+        if forecast is None:
+            self._on_unusable(now)
+        else:
+            self._lost_since = None
+            rel = relative_path(now, robot_pose, robot_v, robot_omega, forecast, self.params.horizon, self.params.dtau)
+            getattr(self, f"_on_{self.phase}")(now, rel)
+        return self._command()
+
+    def _advance_actuators(self, now: float, arm_joints: Any, gripper: float | None) -> None:
+        """Move the actuator model towards the last commands at the rated speeds over the elapsed time."""
+        dt = 0.0 if self._last_now is None else max(now - self._last_now, 0.0)
+        if dt > 0.0:
+            self._tick = dt
+        self._last_now = now
+        g = self.geometry
+        self._q_est += np.clip(self._q_cmd - self._q_est, -g.arm_joint_speed * dt, g.arm_joint_speed * dt)
+        self._g_est += float(np.clip(self._g_cmd - self._g_est, -g.gripper_speed * dt, g.gripper_speed * dt))
+        if arm_joints is not None:
+            self._q_est = np.asarray(arm_joints, dtype=float).copy()
+        if gripper is not None:
+            self._g_est = float(gripper)
+
+    # ------------------------------------------------------------ phase handlers
+    def _on_unusable(self, now: float) -> None:
+        if self.phase in ("grasp", "holding"):
+            self._lost_since = now if self._lost_since is None else self._lost_since
+            if now - self._lost_since < self.params.lost_grace:
+                return
+        self._enter("idle", now)
+
+    def _on_idle(self, now: float, rel: RelativePath) -> None:
+        self._try_reach(now, rel, otherwise="idle")
+
+    def _on_reach(self, now: float, rel: RelativePath) -> None:
+        if self._entering(rel):
+            self._enter("grasp", now)
+            return
+        plan = select_grasp(rel, self.kin, self._q_est, self._select, anchor=self.plan.point)
+        if plan is None:
+            self._enter("missed", now)
+        else:
+            self.plan = plan
+
+    def _on_grasp(self, now: float, rel: RelativePath) -> None:
+        if now - self._since < self.close_time:
+            return  # fingers still travelling: nothing to judge yet
+        dist, speed = self._object_at_gripper(rel)
+        if dist <= self.params.hold_tol and speed <= self.params.hold_speed:
+            self._enter("holding", now)
+        elif self._away(now, dist):
+            self._enter("missed", now)
+
+    def _on_holding(self, now: float, rel: RelativePath) -> None:
+        if self._away(now, self._object_at_gripper(rel)[0]):
+            self._enter("missed", now)
+
+    def _on_missed(self, now: float, rel: RelativePath) -> None:
+        if now > self._since and now - self._since >= self._reopen:
+            self._try_reach(now, rel, otherwise="idle")
+
+    # ------------------------------------------------------------ helpers
+    def _try_reach(self, now: float, rel: RelativePath, otherwise: str) -> None:
+        plan = select_grasp(rel, self.kin, self._q_est, self._select)
+        if plan is None:
+            self._enter(otherwise, now)
+            return
+        self.plan = plan
+        self.attempts += 1
+        self._enter("reach", now)
+
+    def _enter(self, phase: str, now: float) -> None:
+        if phase == self.phase:
+            return
+        if phase == "missed":
+            self._reopen = max(self.geometry.gripper_open - self._g_est, 0.0) / self.geometry.gripper_speed
+        if phase == "idle":
+            self.plan = None
+        self.phase, self._since, self._away_since = phase, now, None
+
+    def _gripper_pose(self) -> tuple[NDArray[np.float64], float]:
+        return self.kin.fk(self._q_est)
+
+    def _entering(self, rel: RelativePath) -> bool:
+        """Is the object between the finger tips, aligned, and due at the grasp point within the closing time?
+
+        The fingers run from the palm, which stops the object with its centre on the grasp point, so their tips
+        are ``finger_length - object_size / 2`` beyond it and the object's leading face is inside them once its
+        centre is within ``finger_length`` of the grasp point.
+        """
+        g = self.geometry
+        grasp, phi = self._gripper_pose()
+        along, lateral, closing = in_gripper_frame(rel.xy[0], rel.vel[0], grasp, phi)
+        if lateral > 0.5 * (g.gripper_open - g.object_size) + self.params.lateral_slack:
+            return False
+        if along > g.finger_length or along < -0.5 * g.object_size:
+            return False
+        time_to_grasp = max(along, 0.0) / closing if closing > 1e-6 else (0.0 if along <= 0.0 else math.inf)
+        return time_to_grasp <= self.close_time + 0.5 * self._tick
+
+    def _object_at_gripper(self, rel: RelativePath) -> tuple[float, float]:
+        """Estimated distance of the object from the grasp point, and its speed relative to the gripper."""
+        grasp, _ = self._gripper_pose()
+        return float(np.hypot(*(rel.xy[0] - grasp))), float(np.hypot(*rel.vel[0]))
+
+    def _away(self, now: float, dist: float) -> bool:
+        """True once the object has been farther than ``miss_dist`` for ``miss_dwell`` (one noisy tick is not)."""
+        if dist <= self.params.miss_dist:
+            self._away_since = None
+            return False
+        self._away_since = now if self._away_since is None else self._away_since
+        return now - self._away_since >= self.params.miss_dwell
+
+    def _command(self) -> ArmCommand:
+        g = self.geometry
+        if self.phase == "idle":
+            self._q_cmd, self._g_cmd = READY.copy(), g.gripper_open
+        elif self.phase == "reach":
+            self._q_cmd, self._g_cmd = self.plan.joints.copy(), g.gripper_open
+        elif self.phase in ("grasp", "holding"):
+            self._g_cmd = self.gripper_closed  # joints stay where the close found them
+        else:  # missed: open where we are; moving first could knock the object
+            self._g_cmd = g.gripper_open
+        plan = self.plan
+        return ArmCommand(
+            joints=tuple(float(a) for a in self._q_cmd),
+            gripper=float(self._g_cmd),
+            phase=self.phase,
+            attempts=self.attempts,
+            grasp_xy=None if plan is None else (float(plan.world_xy[0]), float(plan.world_xy[1])),
+            arrival_t=None if plan is None else plan.arrival_t,
+        )

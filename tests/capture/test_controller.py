@@ -1,0 +1,161 @@
+"""The capture controller against a scripted object and a perfect estimate (see ``scripted.py``)."""
+
+import itertools
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from services.capture import PHASES, CaptureController, TargetForecast
+from services.capture.frames import base_to_world
+from sim.robot_geometry import RobotGeometry
+
+from .scripted import TICK, ScriptedRun, phases
+
+G = RobotGeometry()
+D = math.radians
+STRAIGHT = [(math.inf, 0.16, 0.0)]
+POSE = (1.0, -0.5, D(40.0))  # an arbitrary robot pose, so the world->base transform is exercised
+
+
+def crossing(pose=POSE, x_ahead=0.38, y_left=1.0, **kw) -> ScriptedRun:
+    """An object crossing in front of the robot from its left to its right, ``x_ahead`` ahead of the axle."""
+    start = base_to_world(np.array([x_ahead, y_left]), *pose)
+    return ScriptedRun(robot_pose=pose, object_pose=(*start, pose[2] - math.pi / 2), legs=STRAIGHT, **kw)
+
+
+def assert_contact_on_target(run: ScriptedRun, tol: float = 0.02) -> None:
+    assert run.contact, "the fingers never closed on the object's width"
+    _, real, predicted = run.contact[0]
+    assert real <= tol, f"object {real * 100:.1f} cm from the grasp point when the fingers met it"
+    assert predicted <= tol, f"object {predicted * 100:.1f} cm from the predicted grasp point"
+
+
+def test_idle_without_target_keeps_ready_pose_and_open_gripper():
+    cmd = CaptureController(G).step(0.0, POSE, 0.0, 0.0, None)
+    assert (cmd.phase, cmd.attempts) == ("idle", 0)
+    assert cmd.joints == (0.0, 0.0, 0.0)
+    assert cmd.gripper == G.gripper_open
+    assert set(PHASES) == {"idle", "reach", "grasp", "holding", "missed"}
+
+
+def test_stationary_robot_catches_a_crossing_object():
+    run = crossing()
+    records = run.run(9.0)
+    assert phases(records) == ["idle", "reach", "grasp", "holding"]
+    assert records[-1].cmd.attempts == 1
+    assert_contact_on_target(run)
+    first_grasp = next(r for r in records if r.cmd.phase == "grasp")
+    # the close starts ahead of the object's arrival by the fingers' travel time (within half a tick)
+    ctl = CaptureController(G)
+    assert first_grasp.cmd.arrival_t - first_grasp.t == pytest.approx(ctl.close_time, abs=0.5 * TICK + 0.01)
+    reach = [r for r in records if r.cmd.phase == "reach"]
+    assert all(r.cmd.gripper == G.gripper_open for r in reach)
+    holding = [r for r in records if r.cmd.phase == "holding"]
+    assert all(r.cmd.gripper < G.object_size for r in holding)  # squeezing
+    # fingers point against the object's motion: +y of the base frame (it comes from the left)
+    phi = sum(holding[-1].cmd.joints)
+    assert abs(math.remainder(phi - math.pi / 2, 2 * math.pi)) < D(5.0)
+
+
+def test_actuator_model_alone_suffices_and_a_short_dropout_keeps_holding():
+    run = crossing(measured=False, hide=(5.6, 5.9))  # contact at about 5.3 s
+    records = run.run(7.0)
+    assert phases(records) == ["idle", "reach", "grasp", "holding"]
+    assert_contact_on_target(run)
+
+
+@pytest.mark.parametrize(
+    ("v", "omega", "x_ahead"), [(0.1, 0.0, 0.92), (0.15, 0.05, 1.0), (0.2, 0.0, 1.42), (0.1, -0.1, 0.92)]
+)
+def test_moving_robot_catches_with_the_relative_path(v, omega, x_ahead):
+    # placed so that the robot, driving on, meets the crossing object within about 5 s
+    run = crossing(pose=(0.0, 0.0, 0.3), x_ahead=x_ahead, y_left=0.8, robot_v=v, robot_omega=omega)
+    records = run.run(8.0)
+    assert phases(records) == ["idle", "reach", "grasp", "holding"]
+    assert_contact_on_target(run)
+
+
+def test_object_passing_through_gives_missed_reopens_and_retries():
+    run = crossing(sticky=False)
+    records = run.run(12.0)
+    seq = phases(records)
+    assert seq[:4] == ["idle", "reach", "grasp", "missed"]
+    assert seq[-1] == "idle"  # gone out of reach at last
+    assert "holding" not in seq
+    for prev, rec in itertools.pairwise(records):
+        if rec.cmd.phase == "missed":
+            assert rec.cmd.gripper == G.gripper_open
+        if rec.cmd.phase == "reach" and prev.cmd.phase != "reach":
+            assert rec.cmd.attempts == prev.cmd.attempts + 1
+    assert records[-1].cmd.attempts == seq.count("reach")
+
+
+def test_target_turning_out_of_reach_gives_missed_then_a_new_attempt():
+    # the object heads for the workspace, turns away before arriving, loops round and comes back head-on
+    legs = [
+        (4.0, 0.16, 0.0),
+        (1.0, 0.16, D(90.0)),
+        (2.0, 0.16, 0.0),
+        (1.0, 0.16, D(-90.0)),
+        (0.5, 0.16, 0.0),
+        (1.0, 0.16, D(-90.0)),
+        (math.inf, 0.16, 0.0),
+    ]
+    run = ScriptedRun(robot_pose=(0.0, 0.0, 0.0), object_pose=(0.38, 1.0, -math.pi / 2), legs=legs)
+    records = run.run(13.0)
+    assert phases(records) == ["idle", "reach", "missed", "idle", "reach", "grasp", "holding"]
+    assert records[-1].cmd.attempts == 2
+    assert_contact_on_target(run)
+
+
+@pytest.mark.parametrize("status", [None, "lost", "none", "tentative"])
+def test_unusable_target_returns_to_idle_and_ready_pose(status):
+    ctl = CaptureController(G)
+    records = crossing().run(4.0, ctl)
+    assert records[-1].cmd.phase == "reach"
+    target = None if status is None else TargetForecast(status, (0.0, 0.0, 0.0, 0.1, 0.0))
+    cmd = ctl.step(4.05, POSE, 0.0, 0.0, target)
+    assert cmd.phase == "idle"
+    assert cmd.joints == (0.0, 0.0, 0.0)
+    assert cmd.gripper == G.gripper_open
+    assert cmd.grasp_xy is None
+
+
+def test_no_robot_pose_yet_means_idle_even_with_a_good_estimate():
+    run, ctl = crossing(), CaptureController(G)
+    assert run.run(4.0, ctl)[-1].cmd.phase == "reach"
+    good = run._forecast(4.05, run.object_state(4.05), held=False)
+    cmd = ctl.step(4.05, None, 0.0, 0.0, good)
+    assert (cmd.phase, cmd.joints) == ("idle", (0.0, 0.0, 0.0))
+
+
+def test_lost_track_during_reach_then_found_again_retries():
+    run = crossing(hide=(3.6, 3.9))
+    seq = phases(run.run(9.0))
+    assert seq == ["idle", "reach", "idle", "reach", "grasp", "holding"]
+
+
+def test_reads_estimate_messages_and_is_deterministic():
+    state = (*base_to_world(np.array([0.38, 0.5]), *POSE), POSE[2] - math.pi / 2, 0.16, 0.0)
+    path_t = np.arange(0.0, 3.0, 0.1)
+    path = np.stack(
+        [state[0] + 0.16 * path_t * math.cos(state[2]), state[1] + 0.16 * path_t * math.sin(state[2])], axis=-1
+    )
+    forecast = TargetForecast("tracking", state, path_t, path, stamp=0.0)
+    message = SimpleNamespace(
+        status="tracking",
+        state=list(state),
+        stamp=0.0,
+        path_t=list(path_t),
+        path_x=list(path[:, 0]),
+        path_y=list(path[:, 1]),
+    )
+    a, b, c = (CaptureController(G).step(0.0, POSE, 0.0, 0.0, t) for t in (forecast, message, forecast))
+    assert a == b == c
+    assert a.phase == "reach"
+    # without a path the constant-turn model of the state gives the same place and time
+    bare = CaptureController(G).step(0.0, POSE, 0.0, 0.0, TargetForecast("tracking", state, stamp=0.0))
+    assert bare.arrival_t == pytest.approx(a.arrival_t, abs=0.011)
+    np.testing.assert_allclose(bare.grasp_xy, a.grasp_xy, atol=1e-3)
