@@ -62,7 +62,7 @@ class RobotSection(_Section):
 class ObjectSection(_Section):
     pose: Pose
     legs: list[Leg]
-    size_m: Annotated[float, msgspec.Meta(ge=0.02, le=0.2)] = 0.06
+    size_m: Annotated[float, msgspec.Meta(ge=0.03, le=0.07)] = 0.06  # the arm links pass over it
 
 
 class CameraSection(_Section):
