@@ -96,13 +96,23 @@ def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_run(args) -> int:
-    from .launcher import RunOptions, run_episode
+    from .launcher import Placement, RunOptions, run_episode
     from .report import finish_run
 
     scenario = _scenario(args)
     graph = _graph(args, scenario)
     out = Path(args.out or f"runs/{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}")
-    opts = RunOptions(out=out, gui=args.gui, record_images=not args.no_images)
+    placement = {}
+    for text in args.place:
+        try:
+            service, place = Placement.parse(text)
+        except ValueError as exc:
+            raise BadInput(str(exc)) from None
+        if service not in graph.services:
+            raise BadInput(f"--place {text!r}: unknown service {service!r}")
+        placement[service] = place
+    opts = RunOptions(out=out, gui=args.gui, record_images=not args.no_images,
+                      router_listen=tuple(args.router_listen), placement=placement)  # fmt: skip
     result = run_episode(scenario, graph, opts)
     report = finish_run(scenario, result)
     _print_summary(report, result)
@@ -193,6 +203,20 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="output folder (default runs/<scenario>-<time>)")
     run.add_argument("--gui", action="store_true", help="open the PyBullet window")
     run.add_argument("--no-images", action="store_true", help="record camera frames without their images")
+    run.add_argument(
+        "--router-listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="extra endpoint for the run's router (multi-host), e.g. tcp/0.0.0.0:7447",
+    )
+    run.add_argument(
+        "--place",
+        action="append",
+        default=[],
+        metavar="SERVICE=NETNS@ENDPOINT",
+        help="start SERVICE inside network namespace NETNS, connecting to the router at ENDPOINT",
+    )
     _add_scenario_flags(run)
     run.set_defaults(func=cmd_run)
 
@@ -225,8 +249,12 @@ def _parser() -> argparse.ArgumentParser:
     stress = sub.add_parser("stress", help="capture rate and time ratio vs injected latency, jitter, drops")
     _add_batch_flags(stress, "runs/stress")
     stress.add_argument("--planner", default="intercept", choices=["paper", "pursuit", "pn", "intercept"])
-    stress.add_argument("--links", type=lambda t: t.split(","), default=["detection"],
-                        help="comma-separated: detection, estimate, wheel_cmd")
+    stress.add_argument(
+        "--links",
+        type=lambda t: t.split(","),
+        default=["detection"],
+        help="comma-separated: detection, estimate, wheel_cmd",
+    )
     stress.add_argument("--delays", type=_floats, default=[0, 100, 200, 300, 500], help="delay_ms values")
     stress.add_argument("--jitters", type=_floats, default=[], help="jitter_ms values")
     stress.add_argument("--drops", type=_floats, default=[], help="drop probabilities")

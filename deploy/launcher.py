@@ -37,13 +37,33 @@ STARTUP_TIMEOUT_S = 60.0
 STOP_GRACE_S = 5.0
 
 
+@dataclass(frozen=True)
+class Placement:
+    """Where a service runs: inside network namespace ``netns`` (a host), reaching the router at ``connect``."""
+
+    netns: str
+    connect: str
+
+    @classmethod
+    def parse(cls, text: str) -> tuple[str, Placement]:
+        """``SERVICE=NETNS@ENDPOINT``, e.g. ``perception=cap-h2@tcp/10.201.1.1:7447``."""
+        service, sep, rest = text.partition("=")
+        netns, sep2, connect = rest.partition("@")
+        if not (sep and sep2 and service and netns and "/" in connect):
+            raise ValueError(
+                f"--place {text!r}: expected SERVICE=NETNS@ENDPOINT (e.g. perception=h2@tcp/10.0.0.1:7447)"
+            )
+        return service, cls(netns, connect)
+
+
 @dataclass
 class RunOptions:
     out: Path
     gui: bool = False
     record_images: bool = True
     wall_timeout_s: float | None = None  # None: derived from the scenario's time limit
-    quiet: bool = False
+    router_listen: tuple[str, ...] = ()  # extra router endpoints (multi-host); loopback is always there
+    placement: dict[str, Placement] = field(default_factory=dict)  # services started in other namespaces
 
 
 @dataclass
@@ -95,7 +115,7 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     (out / "logs").mkdir(parents=True, exist_ok=True)
     scenario_path = dump_scenario(scenario, out / "scenario.json")
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    session = open_session(ZenohSettings(mode="router", listen=(endpoint,)))
+    session = open_session(ZenohSettings(mode="router", listen=(endpoint, *opts.router_listen)))
     watch = _Watch()
     recorder = Recorder(session, run_id, out / "recording.msgpack", opts.record_images, watch.on_message)
     alive_sub = session.liveliness().declare_subscriber(alive_pattern(run_id), watch.on_alive, history=True)
@@ -122,10 +142,12 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
 def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: Path, opts: RunOptions):
     procs = {}
     for name in graph.services:
+        place = opts.placement.get(name)
+        prefix = ["ip", "netns", "exec", place.netns] if place else []  # exec keeps the PID: we stop it by PID
         cmd = [
-            sys.executable, "-m", "deploy.cli", "service", name,
+            *prefix, sys.executable, "-m", "deploy.cli", "service", name,
             "--run-id", run_id, "--scenario", str(scenario_path),
-            "--mode", "client", "--connect", endpoint, "--artifacts", str(out),
+            "--mode", "client", "--connect", place.connect if place else endpoint, "--artifacts", str(out),
         ]  # fmt: skip
         if opts.gui and name == "world":
             cmd.append("--gui")

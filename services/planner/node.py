@@ -7,7 +7,7 @@ import numpy as np
 from messages import Plan, WheelCmd
 from services.runtime.node import Inbox, Latest, RunContext, run_service
 
-from . import make_planner
+from .registry import make_planner
 from .types import RobotLimits, RobotSnapshot, TargetForecast
 
 

@@ -124,3 +124,28 @@ def test_malformed_message_on_a_live_topic_is_counted_and_survived(tmp_path):
     assert logs.count("rejected") == 2, logs  # logged once per sender (unknown '?' and 'intruder'), counted thrice
     assert codes == [0] * 5, codes
     assert not processes_with(run_id)
+
+
+def test_ctrl_c_ends_the_run_cleanly(tmp_path):
+    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'})
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        capture_cmd("run", str(path), "--out", str(out), "--no-images"),
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        recording = out / "recording.msgpack"
+        _wait_for(lambda: recording.exists() and recording.stat().st_size > 20_000, 60, "the run to be going")
+        proc.send_signal(signal.SIGINT)  # only the launcher: it must stop its children itself
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stderr
+    assert (out / "report.json").exists()
+    assert not processes_with(str(out))

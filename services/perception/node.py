@@ -1,0 +1,91 @@
+"""The perception process: camera frames in, one Detection and one pan/tilt command out per step.
+
+The intrinsics come with every frame (the camera is calibrated by the world that owns it), so the pipeline is
+built on the first frame and rebuilt if they ever change. A frame whose image is garbage (wrong size, empty)
+is refused by the pipeline with a reason: it is counted, logged once, and published as "not found".
+
+In lockstep a step always publishes one detection: when faults held back or dropped this tick's frame there is
+nothing new to report, and a not-found detection stamped now (``detector = "none"``) says exactly that.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from messages import CameraFrame, Detection, PanTiltCmd
+from services.runtime.node import Inbox, RunContext, run_service
+
+from .camera_model import Intrinsics
+from .pipeline import Perception, PerceptionConfig, PerceptionResult
+
+log = logging.getLogger("capture.perception")
+
+
+def intrinsics_of(frame: CameraFrame) -> Intrinsics:
+    return Intrinsics(frame.fx, frame.fy, frame.cx, frame.cy, frame.width, frame.height)
+
+
+class PerceptionStep:
+    def __init__(self, ctx: RunContext):
+        sc = ctx.scenario
+        self.source = ctx.service
+        self.geometry = sc.geometry
+        self.config = PerceptionConfig(
+            camera_mode=sc.camera.mode, detector=sc.perception.detector, pixel_sigma=sc.perception.pixel_sigma_px
+        )
+        self.pipeline: Perception | None = None
+        self.intrinsics: Intrinsics | None = None
+        self.last_stamp: float | None = None
+        self.pan_tilt: tuple[float, float] | None = None
+        self.refused = 0
+
+    def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
+        detection = None
+        for frame in inbox.get("camera", []):
+            detection = self._process(frame)
+        if detection is None:
+            detection = Detection(tick=tick, stamp=now, source=self.source, found=False, detector="none")
+        pan, tilt = self.pan_tilt if self.pan_tilt is not None else (0.0, 0.0)
+        return {
+            "detection": detection,
+            "pan_tilt_cmd": PanTiltCmd(tick=tick, stamp=now, source=self.source, pan=pan, tilt=tilt),
+        }
+
+    def _pipeline_for(self, frame: CameraFrame) -> Perception:
+        k = intrinsics_of(frame)
+        if self.pipeline is None or k != self.intrinsics:
+            self.pipeline, self.intrinsics = Perception(k, self.geometry, self.config), k
+        return self.pipeline
+
+    def _process(self, frame: CameraFrame) -> Detection:
+        pipeline = self._pipeline_for(frame)
+        dt = 0.0 if self.last_stamp is None else max(0.0, frame.stamp - self.last_stamp)
+        self.last_stamp = frame.stamp
+        cam_pose = (np.asarray(frame.cam_pos), np.asarray(frame.cam_rot).reshape(3, 3))
+        result = pipeline.process(
+            robot_pose=tuple(frame.robot_pose), pan=frame.pan, tilt=frame.tilt, dt=dt,
+            image=frame.image if frame.mode == "render" else None,
+            pixel=tuple(frame.projected) if frame.projected is not None else None, cam_pose=cam_pose,
+        )  # fmt: skip
+        if result.rejected is not None:
+            self.refused += 1
+            if self.refused == 1:
+                log.warning("refused a camera frame (counted, logged once): %s", result.rejected)
+        self.pan_tilt = (result.pan_tilt.pan, result.pan_tilt.tilt)
+        return self._detection(frame, result)
+
+    def _detection(self, frame: CameraFrame, result: PerceptionResult) -> Detection:
+        d, m = result.detection, result.measurement
+        common = dict(tick=frame.tick, stamp=frame.stamp, source=self.source, detector=d.detector or "none")
+        if m is None:
+            return Detection(found=False, score=float(d.score), **common)
+        return Detection(
+            found=True, score=float(m.score), u=float(m.pixel[0]), v=float(m.pixel[1]), x=float(m.xy[0]),
+            y=float(m.xy[1]), cov=[float(c) for c in np.asarray(m.covariance).ravel()], **common,
+        )  # fmt: skip
+
+
+def main(ctx: RunContext) -> int:
+    return run_service(ctx, PerceptionStep)
