@@ -75,7 +75,7 @@ class CameraSection(_Section):
 
 class PerceptionSection(_Section):
     detector: Literal["blocks", "blob"] = "blocks"
-    pixel_sigma_px: PosFloat = 1.0  # pixel noise assumed when propagating to the ground plane
+    pixel_sigma_px: PosFloat = 0.5  # pixel noise assumed when propagating to the ground plane
 
 
 class EstimatorSection(_Section):

@@ -1,0 +1,135 @@
+"""The active camera (paper section 2): pan/tilt targets that keep the object at the image centre.
+
+**Track.** The detected pixel's ray ``r = K^-1 (u, v, 1)`` is expressed in the robot base frame at the current
+head angles, ``d = R_head(pan, tilt) r``; the angles that would put it on the optical axis are
+``pan* = atan2(d_y, d_x)``, ``tilt* = atan2(d_z, |d_xy|)`` (exact at any tilt, unlike ``du / fx``, which
+only holds near the horizon). The command is proportional: ``target = current + gain * (angle* - current)``
+(pan error wrapped to (-pi, pi]); ``gain < 1`` because the pixel is one frame old by the time the joints move.
+
+**Lost.** For ``hold_frames`` frames after the object was last seen the head holds still (a missed detection
+is more often a bad frame than a lost object). After that, when the caller has a prediction of where the
+object is (the estimator's), the head points there; without one it sweeps: tilt at ``search_tilt`` (looking
+down to cover about 0.3 to 5 m of floor), pan at ``sweep_speed`` from limit to limit, first towards the side
+the object was last seen drifting to. Any detection ends the search.
+
+**Limits.** Every target lies within the joint ranges, and within ``pan_tilt_speed * dt`` of the current
+angles, so the command is one the joints can follow within the frame. Deterministic: no clock reads, ``dt``
+is supplied.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.robot_geometry import RobotGeometry
+
+from .camera_model import Intrinsics, Pose2D, direction_angles, head_rotation, pan_tilt_towards
+from .detection import Pixel
+from .ground import pixel_ray
+
+
+@dataclass(frozen=True)
+class PanTiltTarget:
+    pan: float  # rad
+    tilt: float  # rad
+    mode: str  # "track" | "hold" | "point" | "search"
+
+
+@dataclass(frozen=True)
+class ActiveCameraConfig:
+    gain: float = 0.6  # fraction of the angular error taken out per frame
+    hold_frames: int = 3  # missed frames before pointing at the prediction or sweeping
+    search_tilt: float = math.radians(-25.0)
+    sweep_speed: float = 1.5  # rad/s, at most the joints' speed
+    limit_tolerance: float = 0.05  # rad: the sweep turns back this close to a pan limit
+
+
+def wrap_angle(angle: float) -> float:
+    """``angle`` in (-pi, pi]."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
+class ActiveCamera:
+    """Pan/tilt controller: track, hold, point at a prediction, sweep (see the module docstring)."""
+
+    def __init__(
+        self, intrinsics: Intrinsics, geometry: RobotGeometry | None = None, config: ActiveCameraConfig | None = None
+    ) -> None:
+        self.intrinsics = intrinsics
+        self.geometry = geometry or RobotGeometry()
+        self.config = config or ActiveCameraConfig()
+        self.reset()
+
+    def reset(self) -> None:
+        self._misses = 0
+        self._last_side = 1.0  # +1: the object was last drifting left (positive pan)
+        self._sweep_dir: float | None = None
+
+    @property
+    def misses(self) -> int:
+        """Consecutive frames without a detection."""
+        return self._misses
+
+    def update(
+        self, pixel: Pixel | None, pan: float, tilt: float, dt: float, aim: tuple[float, float] | None = None
+    ) -> PanTiltTarget:
+        """Targets for this frame from the detection ``pixel`` (None: not seen) at the head angles of the frame.
+
+        ``aim`` = (pan, tilt) of a predicted object position (see ``aim_at``), used once the object has been
+        missing for more than ``hold_frames`` frames, instead of sweeping.
+        """
+        if dt < 0:
+            raise ValueError(f"dt must be >= 0, got {dt}")
+        if pixel is not None:
+            return self._track(pixel, pan, tilt, dt)
+        self._misses += 1
+        if self._misses <= self.config.hold_frames:
+            return self._command(pan, tilt, pan, tilt, dt, "hold")
+        if aim is not None:
+            self._sweep_dir = None
+            return self._command(aim[0], aim[1], pan, tilt, dt, "point")
+        return self._sweep(pan, tilt, dt)
+
+    def aim_at(self, point, robot_pose: Pose2D) -> tuple[float, float]:
+        """Head angles that centre the world ``point`` (x, y, z) seen from ``robot_pose``."""
+        return pan_tilt_towards(point, robot_pose, self.geometry)
+
+    def point_at(self, point, robot_pose: Pose2D, pan: float, tilt: float, dt: float) -> PanTiltTarget:
+        """Targets towards the world ``point`` within the joint limits and speed (leaves the search state)."""
+        want_pan, want_tilt = self.aim_at(point, robot_pose)
+        return self._command(want_pan, want_tilt, pan, tilt, dt, "point")
+
+    def _track(self, pixel: Pixel, pan: float, tilt: float, dt: float) -> PanTiltTarget:
+        self._misses = 0
+        self._sweep_dir = None
+        ray = head_rotation(pan, tilt) @ pixel_ray(pixel[0], pixel[1], self.intrinsics)
+        want_pan, want_tilt = direction_angles(ray)
+        pan_error = wrap_angle(want_pan - pan)
+        if pan_error != 0.0:
+            self._last_side = math.copysign(1.0, pan_error)
+        gain = self.config.gain
+        return self._command(pan + gain * pan_error, tilt + gain * (want_tilt - tilt), pan, tilt, dt, "track")
+
+    def _sweep(self, pan: float, tilt: float, dt: float) -> PanTiltTarget:
+        limit = self.geometry.pan_limit
+        if self._sweep_dir is None:
+            self._sweep_dir = self._last_side
+        if self._sweep_dir * pan >= limit - self.config.limit_tolerance:
+            self._sweep_dir = -self._sweep_dir  # at the end stop: come back across
+        step = min(self.config.sweep_speed, self.geometry.pan_tilt_speed) * dt
+        return self._command(pan + self._sweep_dir * step, self.config.search_tilt, pan, tilt, dt, "search")
+
+    def _command(self, want_pan: float, want_tilt: float, pan: float, tilt: float, dt: float, mode: str):
+        g = self.geometry
+        step = g.pan_tilt_speed * dt
+
+        def limited(want: float, now: float, lo: float, hi: float) -> float:
+            want = float(np.clip(want, lo, hi))
+            return float(np.clip(now + np.clip(want - now, -step, step), lo, hi))
+
+        return PanTiltTarget(
+            limited(want_pan, pan, -g.pan_limit, g.pan_limit), limited(want_tilt, tilt, g.tilt_min, g.tilt_max), mode
+        )

@@ -1,0 +1,195 @@
+"""The perception pipeline: one frame in, one ground measurement (or not-found) and pan/tilt targets out.
+
+    frame (image, or the model camera's pixel) --detector--> pixel --ray/plane--> ground xy, covariance
+                                                               \\--active camera--> pan/tilt targets
+
+Render mode runs a detector on the image; model mode takes the world's projected pixel as the detection.
+Everything after the pixel is the same code in both modes.
+
+**Gating.** The detector's prediction is the estimator's predicted position at exposure, or else the last
+measured ground point (for ``memory_frames`` missed frames), projected through *this* frame's camera pose, so
+the head's and the robot's motion since are accounted for. A prediction that has not produced a detection for
+``memory_frames`` frames is dropped and the search runs ungated, so a wrong prediction cannot lock the object
+out.
+
+**Covariance.** ``J diag(pixel_sigma^2) J^T`` (see ``ground``) plus ``floor_sigma^2 I``: the floor stands
+for what the pixel model leaves out (the cube's 6 cm extent, the silhouette centroid versus the centre's
+projection, the robot pose at exposure). Measurements beyond ``max_range`` are dropped: near the horizon the
+map is too ill-conditioned to be worth a measurement.
+
+**Garbage frames** (wrong size, empty, wrong type) are refused with the reason in ``rejected``; the result is
+then "not found" and the camera keeps its hold/search behaviour, so perception keeps running.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.robot_geometry import RobotGeometry
+
+from .active_camera import ActiveCamera, ActiveCameraConfig, PanTiltTarget
+from .camera_model import OBJECT_CENTRE_Z, CameraPose, Intrinsics, Pose2D, camera_pose
+from .detection import Detector, Pixel, PixelDetection
+from .detectors import make_detector
+from .frames import decode_frame, validate_image
+from .ground import ground_covariance, pixel_to_ground, project_point
+
+CAMERA_MODES = ("render", "model")
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    camera_mode: str = "render"  # "render": detect in images; "model": the world's projected pixel
+    detector: str = "blocks"  # see detectors.make_detector
+    detector_options: Mapping[str, object] = field(default_factory=dict)
+    pixel_sigma: float = 0.5  # px, 1-sigma of a detected centre (bench: ~0.2-0.3 px RMS vs the mask centroid)
+    floor_sigma: float = 0.005  # m, added isotropically to every ground covariance
+    plane_z: float = OBJECT_CENTRE_Z
+    max_range: float = 6.0  # m from the camera, on the ground
+    memory_frames: int = 5  # a prediction is used for gating for this many missed frames
+    trust_prediction_frames: int = 40  # the head points at the estimator's prediction this long, then sweeps
+    camera: ActiveCameraConfig = field(default_factory=ActiveCameraConfig)
+
+    def __post_init__(self) -> None:
+        if self.camera_mode not in CAMERA_MODES:
+            raise ValueError(f"camera_mode must be one of {CAMERA_MODES}, got {self.camera_mode!r}")
+
+
+@dataclass(frozen=True)
+class GroundMeasurement:
+    xy: np.ndarray  # (2,) world position of the object's centre, m
+    covariance: np.ndarray  # (2, 2) m^2
+    pixel: Pixel  # the detected centre it came from
+    score: float
+    detector: str
+    range_m: float  # ground distance from the camera
+
+
+@dataclass(frozen=True)
+class PerceptionResult:
+    detection: PixelDetection
+    measurement: GroundMeasurement | None  # None: not found (or no usable ground point)
+    pan_tilt: PanTiltTarget
+    rejected: str | None = None  # why the frame was refused, if it was
+
+    @property
+    def found(self) -> bool:
+        return self.measurement is not None
+
+
+class Perception:
+    """Frame -> (measurement or not-found, pan/tilt targets). Pure: no clock, no bus (module docstring)."""
+
+    def __init__(
+        self,
+        intrinsics: Intrinsics,
+        geometry: RobotGeometry | None = None,
+        config: PerceptionConfig | None = None,
+        detector: Detector | None = None,
+    ) -> None:
+        self.intrinsics = intrinsics
+        self.geometry = geometry or RobotGeometry()
+        self.config = config or PerceptionConfig()
+        if detector is None and self.config.camera_mode == "render":
+            detector = make_detector(self.config.detector, **self.config.detector_options)
+        self.detector = detector
+        self.camera = ActiveCamera(intrinsics, self.geometry, self.config.camera)
+        self._last_xy: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self.camera.reset()
+        self._last_xy = None
+        if self.detector is not None:
+            self.detector.reset()
+
+    def process(
+        self,
+        *,
+        robot_pose: Pose2D,
+        pan: float,
+        tilt: float,
+        dt: float,
+        image: np.ndarray | bytes | None = None,
+        pixel: Pixel | None = None,
+        predicted_xy=None,
+        cam_pose: CameraPose | None = None,
+    ) -> PerceptionResult:
+        """One frame: robot pose and head angles at exposure, ``dt`` since the previous frame.
+
+        Render mode reads ``image`` (an RGB array or the frame's raw bytes); model mode reads ``pixel`` (None
+        when the object is out of view). ``predicted_xy`` is the estimator's object position at exposure, if
+        it has one. ``cam_pose`` (position, R) is the camera pose at exposure when the frame carries it;
+        otherwise it follows from the robot pose and head angles (``camera_model.camera_pose``).
+        """
+        pose = camera_pose(robot_pose, pan, tilt, self.geometry) if cam_pose is None else CameraPose(*cam_pose)
+        misses = self.camera.misses
+        gate_with = predicted_xy if predicted_xy is not None else self._last_xy
+        predicted = self._to_pixel(gate_with, pose) if misses < self.config.memory_frames else None
+        rejected = None
+        try:
+            observed = self._observe(image, pixel)
+        except ValueError as exc:  # only the frame's own checks: a detector's errors are bugs, not garbage
+            detection, rejected = PixelDetection.missing(self._source), str(exc)
+        else:
+            detection = observed if isinstance(observed, PixelDetection) else self.detector.detect(observed, predicted)
+        measurement = self._measure(detection, pose) if detection.found else None
+        if measurement is None:
+            detection = PixelDetection.missing(detection.detector, detection.score) if detection.found else detection
+        else:
+            self._last_xy = measurement.xy
+        aim = None
+        if predicted_xy is not None and misses < self.config.trust_prediction_frames:
+            aim = self.camera.aim_at((*np.asarray(predicted_xy, float)[:2], self.config.plane_z), robot_pose)
+        pan_tilt = self.camera.update(detection.pixel, pan, tilt, dt, aim)
+        return PerceptionResult(detection, measurement, pan_tilt, rejected)
+
+    @property
+    def _source(self) -> str:
+        return "model" if self.detector is None else self.detector.name
+
+    def _observe(self, image, pixel) -> np.ndarray | PixelDetection:
+        """The checked frame: the image in render mode, the model camera's detection in model mode."""
+        if self.config.camera_mode == "model":
+            return self._model_detection(pixel)
+        if image is None:
+            raise ValueError("render mode needs an image, got None")
+        k = self.intrinsics
+        if isinstance(image, bytes | bytearray | memoryview):
+            image = decode_frame(image, k.width, k.height)
+        return validate_image(image, k.width, k.height)
+
+    def _model_detection(self, pixel) -> PixelDetection:
+        if pixel is None:
+            return PixelDetection.missing("model")
+        try:
+            u, v = (float(c) for c in pixel)
+        except (TypeError, ValueError):
+            raise ValueError(f"model pixel must be two numbers (u, v), got {pixel!r}") from None
+        if not (math.isfinite(u) and math.isfinite(v) and self.intrinsics.contains(u, v)):
+            return PixelDetection.missing("model")
+        return PixelDetection(True, u, v, 1.0, "model")
+
+    def _to_pixel(self, xy, pose: CameraPose) -> Pixel | None:
+        """Where the ground point ``xy`` appears in this frame, if it is in view."""
+        if xy is None:
+            return None
+        point = np.array([*np.asarray(xy, float)[:2], self.config.plane_z])
+        u, v, in_front = project_point(point, self.intrinsics, pose.position, pose.R)
+        return (u, v) if in_front and self.intrinsics.contains(u, v) else None
+
+    def _measure(self, detection: PixelDetection, pose: CameraPose) -> GroundMeasurement | None:
+        hit = pixel_to_ground(detection.u, detection.v, self.intrinsics, pose.position, pose.R, self.config.plane_z)
+        if hit is None:
+            return None
+        range_m = float(np.hypot(*(hit.xy - pose.position[:2])))
+        if range_m > self.config.max_range:
+            return None
+        c = self.config
+        covariance = ground_covariance(hit.J, c.pixel_sigma) + c.floor_sigma**2 * np.eye(2)
+        return GroundMeasurement(
+            hit.xy, covariance, (detection.u, detection.v), detection.score, detection.detector, range_m
+        )

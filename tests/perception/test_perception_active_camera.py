@@ -1,0 +1,123 @@
+"""The active camera: centring, joint limits and speed, hold, pointing, and the search sweep."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from services.perception.active_camera import ActiveCamera, ActiveCameraConfig, wrap_angle
+from services.perception.camera_model import camera_pose
+from services.perception.ground import project_point
+from sim.robot_geometry import RobotGeometry
+
+GEOMETRY = RobotGeometry()
+DT = 0.05
+ROBOT = (0.0, 0.0, 0.0)
+
+
+def _pixel(k, pan, tilt, point):
+    """The object's pixel in the camera at (pan, tilt), None when it is not on the image."""
+    pose = camera_pose(ROBOT, pan, tilt, GEOMETRY)
+    u, v, in_front = project_point(point, k, pose.position, pose.R)
+    return (u, v) if in_front and k.contains(u, v) else None
+
+
+def _assert_feasible(target, pan, tilt, dt=DT):
+    g = GEOMETRY
+    step = g.pan_tilt_speed * dt + 1e-12
+    assert abs(target.pan - pan) <= step and abs(target.tilt - tilt) <= step
+    assert -g.pan_limit <= target.pan <= g.pan_limit
+    assert g.tilt_min <= target.tilt <= g.tilt_max
+
+
+def test_tracking_centres_the_object(k160):
+    camera = ActiveCamera(k160, GEOMETRY)
+    point = np.array([1.2, 0.45, 0.03])  # ahead-left, below the horizon
+    pan, tilt = 0.0, -0.2
+    for _ in range(30):
+        target = camera.update(_pixel(k160, pan, tilt, point), pan, tilt, DT)
+        assert target.mode == "track"
+        _assert_feasible(target, pan, tilt)
+        pan, tilt = target.pan, target.tilt
+    u, v = _pixel(k160, pan, tilt, point)
+    assert math.hypot(u - k160.cx, v - k160.cy) < 0.5
+
+
+def test_targets_respect_limits_and_speed(k160):
+    camera = ActiveCamera(k160, GEOMETRY)
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        pan = rng.uniform(-GEOMETRY.pan_limit, GEOMETRY.pan_limit)
+        tilt = rng.uniform(GEOMETRY.tilt_min, GEOMETRY.tilt_max)
+        dt = rng.uniform(0.0, 0.2)
+        pixel = None if rng.random() < 0.3 else tuple(rng.uniform([-50, -50], [210, 170]))
+        _assert_feasible(camera.update(pixel, pan, tilt, dt), pan, tilt, dt)
+
+
+def test_pan_does_not_swing_through_zero_to_reach_behind(k160):
+    camera = ActiveCamera(k160, GEOMETRY)
+    pan = math.radians(165.0)
+    point = np.array([-1.5, -0.05, 0.03])  # azimuth ~ -178 deg: just past the +170 deg end stop
+    target = camera.update(_pixel(k160, pan, -0.3, point), pan, -0.3, 1.0)
+    assert target.pan == pytest.approx(GEOMETRY.pan_limit)  # pressed against the near end stop
+
+
+def test_lost_holds_then_sweeps_towards_the_last_side_and_bounces(k160):
+    config = ActiveCameraConfig(hold_frames=3)
+    camera = ActiveCamera(k160, GEOMETRY, config)
+    pan, tilt = 0.3, -0.1
+    camera.update((k160.cx - 20.0, k160.cy), pan, tilt, DT)  # last seen drifting left (u < cx)
+    modes, pans = [], []
+    for _ in range(200):
+        target = camera.update(None, pan, tilt, DT)
+        _assert_feasible(target, pan, tilt)
+        modes.append(target.mode)
+        pan, tilt = target.pan, target.tilt
+        pans.append(pan)
+    assert modes[:3] == ["hold"] * 3 and set(modes[3:]) == {"search"}
+    assert tilt == pytest.approx(config.search_tilt)
+    pans = np.array(pans)
+    assert pans[4] > pans[3]  # first towards the left, where it was last seen
+    assert pans.max() >= GEOMETRY.pan_limit - config.limit_tolerance  # to the left end stop ...
+    assert pans.min() <= -GEOMETRY.pan_limit + config.limit_tolerance  # ... and across to the right one
+    assert camera.misses == 200
+
+
+def test_lost_with_a_prediction_points_there(k160):
+    camera = ActiveCamera(k160, GEOMETRY, ActiveCameraConfig(hold_frames=1))
+    point = np.array([0.3, -1.4, 0.03])  # to the right, out of view
+    pan, tilt = 0.0, -0.3
+    aim = camera.aim_at(point, ROBOT)
+    modes = []
+    for _ in range(40):
+        target = camera.update(None, pan, tilt, DT, aim=aim)
+        modes.append(target.mode)
+        pan, tilt = target.pan, target.tilt
+    assert modes[0] == "hold" and modes[-1] == "point"
+    u, v = _pixel(k160, pan, tilt, point)
+    assert math.hypot(u - k160.cx, v - k160.cy) < 1e-6
+
+
+def test_point_at_is_speed_limited_and_exact(k160):
+    camera = ActiveCamera(k160, GEOMETRY)
+    point = np.array([-0.8, 0.9, 0.03])
+    pan, tilt = 0.0, 0.0
+    for _ in range(60):
+        target = camera.point_at(point, ROBOT, pan, tilt, DT)
+        _assert_feasible(target, pan, tilt)
+        pan, tilt = target.pan, target.tilt
+    u, v = _pixel(k160, pan, tilt, point)
+    assert (u, v) == pytest.approx((k160.cx, k160.cy), abs=1e-6)
+
+
+def test_bad_dt_is_refused(k160):
+    with pytest.raises(ValueError, match="dt"):
+        ActiveCamera(k160).update(None, 0.0, 0.0, -0.1)
+
+
+def test_wrap_angle():
+    assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+    assert wrap_angle(-3 * math.pi / 2) == pytest.approx(math.pi / 2)
+    assert wrap_angle(math.pi) == pytest.approx(math.pi)
