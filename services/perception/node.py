@@ -4,6 +4,9 @@ The intrinsics come with every frame (the camera is calibrated by the world that
 built on the first frame and rebuilt if they ever change. A frame whose image is garbage (wrong size, empty)
 is refused by the pipeline with a reason: it is counted, logged once, and published as "not found".
 
+The previous tick's estimate (a lagged input, see deploy/graph.toml) is read at each frame's exposure time to
+gate the detector and to aim the camera while the object is out of sight.
+
 In lockstep a step always publishes one detection: when faults held back or dropped this tick's frame there is
 nothing new to report, and a not-found detection stamped now (``detector = "none"``) says exactly that.
 """
@@ -15,12 +18,23 @@ import logging
 import numpy as np
 
 from messages import CameraFrame, Detection, PanTiltCmd
-from services.runtime.node import Inbox, RunContext, run_service
+from services.runtime.node import Inbox, Latest, RunContext, run_service
 
 from .camera_model import Intrinsics
 from .pipeline import Perception, PerceptionConfig, PerceptionResult
 
 log = logging.getLogger("capture.perception")
+
+
+def predicted_at(estimate, stamp: float):
+    """The estimator's predicted object position at ``stamp`` (the exposure), from its path; None if it has none."""
+    if estimate is None or estimate.status not in ("tracking", "coasting") or len(estimate.path_t) < 2:
+        return None
+    if not estimate.path_t[0] <= stamp <= estimate.path_t[-1]:
+        return None
+    return np.array(
+        [np.interp(stamp, estimate.path_t, estimate.path_x), np.interp(stamp, estimate.path_t, estimate.path_y)]
+    )
 
 
 def intrinsics_of(frame: CameraFrame) -> Intrinsics:
@@ -40,11 +54,13 @@ class PerceptionStep:
         self.last_stamp: float | None = None
         self.pan_tilt: tuple[float, float] | None = None
         self.refused = 0
+        self.latest = Latest()
 
     def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
+        self.latest.update(inbox)
         detection = None
         for frame in inbox.get("camera", []):
-            detection = self._process(frame)
+            detection = self._process(frame, predicted_at(self.latest.get("estimate"), frame.stamp))
         if detection is None:
             detection = Detection(tick=tick, stamp=now, source=self.source, found=False, detector="none")
         pan, tilt = self.pan_tilt if self.pan_tilt is not None else (0.0, 0.0)
@@ -59,7 +75,7 @@ class PerceptionStep:
             self.pipeline, self.intrinsics = Perception(k, self.geometry, self.config), k
         return self.pipeline
 
-    def _process(self, frame: CameraFrame) -> Detection:
+    def _process(self, frame: CameraFrame, predicted_xy) -> Detection:
         pipeline = self._pipeline_for(frame)
         dt = 0.0 if self.last_stamp is None else max(0.0, frame.stamp - self.last_stamp)
         self.last_stamp = frame.stamp
@@ -68,6 +84,7 @@ class PerceptionStep:
             robot_pose=tuple(frame.robot_pose), pan=frame.pan, tilt=frame.tilt, dt=dt,
             image=frame.image if frame.mode == "render" else None,
             pixel=tuple(frame.projected) if frame.projected is not None else None, cam_pose=cam_pose,
+            predicted_xy=predicted_xy,
         )  # fmt: skip
         if result.rejected is not None:
             self.refused += 1

@@ -21,8 +21,12 @@ class GraphError(ValueError):
 
 @dataclass(frozen=True)
 class Input:
+    """A subscription. ``lag`` = 1 marks a feedback edge: in lockstep, step k joins this input's tick k - 1
+    (a one-tick delay, as a discrete-time system's state), so a cycle in the graph cannot deadlock."""
+
     publisher: str
     topic: str
+    lag: int = 0
 
     @property
     def name(self) -> str:
@@ -85,15 +89,18 @@ def _service(path: Path, name: str, body: dict) -> ServiceSpec:
     for topic in body["publishes"]:
         if (name, topic) not in TOPICS:
             raise GraphError(f"{where}.publishes: {name}/{topic} is not in the message table")
-    inputs = tuple(_input(where, s) for s in body["subscribes"])
-    trigger = _input(where, body["trigger"]) if "trigger" in body else None
-    if trigger is not None and trigger not in inputs:
-        raise GraphError(f"{where}.trigger: {trigger.name} is not one of its subscriptions")
+    lagged = set(body.get("lagged", []))
+    inputs = tuple(_input(where, s, lag=int(s in lagged)) for s in body["subscribes"])
+    if unknown := lagged - set(body["subscribes"]):
+        raise GraphError(f"{where}.lagged: {', '.join(sorted(unknown))} not among its subscriptions")
+    trigger = next((i for i in inputs if i.name == body["trigger"]), None) if "trigger" in body else None
+    if "trigger" in body and trigger is None:
+        raise GraphError(f"{where}.trigger: {body['trigger']} is not one of its subscriptions")
     return ServiceSpec(name, body["module"], tuple(body["publishes"]), inputs, trigger)
 
 
-def _input(where: str, text: str) -> Input:
+def _input(where: str, text: str, lag: int = 0) -> Input:
     publisher, _, topic = text.partition("/")
     if (publisher, topic) not in TOPICS:
         raise GraphError(f"{where}.subscribes: {text} is not in the message table")
-    return Input(publisher, topic)
+    return Input(publisher, topic, lag)

@@ -91,6 +91,7 @@ class Node:
         self._seq = itertools.count()
         self._arrived: dict[int, set[str]] = defaultdict(set)
         self._inputs = {i.topic for i in self.spec.subscribes}
+        self._lag = {i.topic: i.lag for i in self.spec.subscribes}
         self._logged_rejects: set[tuple[str, str]] = set()
         self._clock: tuple[float, float] | None = None  # (stamp, monotonic arrival) of the last clock
         self.last_tick = -1
@@ -189,8 +190,9 @@ class Node:
         self.received[topic] += 1
         gate = self.gates[topic]
         if self.lockstep:
-            self._arrived[msg.tick].add(topic)
-            releases = gate.release_ticks(msg.stamp, msg.tick, self.tick_s)
+            due = msg.tick + self._lag[topic]  # the step this message belongs to (feedback edges: the next one)
+            self._arrived[due].add(topic)
+            releases = gate.release_ticks(msg.stamp, due, self.tick_s)
         else:
             releases = gate.release_times(arrival)
         for when in releases:
@@ -216,14 +218,19 @@ class Node:
             msgs.sort(key=lambda m: (m.stamp, m.tick))
         return dict(inbox)
 
+    def _required(self, k: int) -> set[str]:
+        """The inputs step k joins: a feedback input has nothing to give before its first lagged tick."""
+        return {t for t in self._inputs if k >= self._lag[t]}
+
     def missing(self, k: int) -> list[str]:
         """Inputs whose raw message for tick k has not arrived yet (for timeout messages)."""
-        return sorted(self._inputs - self._arrived.get(k, set()))
+        return sorted(self._required(k) - self._arrived.get(k, set()))
 
     def wait_tick(self, k: int, timeout: float | None = None) -> Inbox | None:
         """Lockstep join for tick k; None on timeout. Raises StopRequested on shutdown."""
         deadline = None if timeout is None else time.monotonic() + timeout
-        while not self._inputs <= self._arrived.get(k, set()):
+        required = self._required(k)
+        while not required <= self._arrived.get(k, set()):
             if self.stop.is_set():
                 raise StopRequested
             wait = 0.1 if deadline is None else min(0.1, deadline - time.monotonic())
