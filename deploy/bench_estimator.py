@@ -9,7 +9,9 @@ keeps changing); its ground position is measured with 1 cm noise per axis at 10 
 - NEES:        mean normalised estimation error squared, with the 95 % chi-square band for the mean over the
                runs (dof 5; the CV filter does not estimate turn rate, so dof 4 without it). The time average
                only narrows the spread, so being inside this band is necessary, not sufficient.
-- us/update:   wall time of one ``update`` call (median)
+- us/update:   wall time of one ``update`` call: best of 5 batches over one run (the least disturbed by other
+               processes), and the median inside the benchmark loop; a reference loop timing is printed first
+               so the figures can be scaled to another machine
 
 and again with every measurement arriving 200 ms after its stamp, delay compensation on and off (off: the
 tracker takes it as fresh, at its arrival). Metrics skip the first 2 s after the track starts.
@@ -23,6 +25,7 @@ import argparse
 import json
 import sys
 import time
+import timeit
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,6 +39,7 @@ SIGMA = 0.01  # m, measurement noise per axis
 GRID_DT = 0.01  # s, truth grid (camera ticks and the 1 s look-ahead fall on it)
 WARMUP_S = 2.0
 AHEAD_S = 1.0
+R = SIGMA**2 * np.eye(2)
 
 
 @dataclass
@@ -55,8 +59,15 @@ class Errors:
             "pos_rmse_m": rms(self.pos),
             "pred1s_rmse_m": rms(self.ahead),
             "nees_mean": float(np.mean(self.nees)),
-            "us_per_update": float(np.median(self.update_us)),
+            "us_per_update_loop_median": float(np.median(self.update_us)),
         }
+
+
+def measured_run(seed: int, duration: float, rate_hz: float):
+    """Truth on the grid, and the camera ticks (grid indices) with their measurements."""
+    rng, truth = truth_run(seed, duration)
+    ticks = np.arange(0, round(duration / GRID_DT), round(1.0 / rate_hz / GRID_DT))
+    return truth, ticks, synthetic.measure(rng, truth[ticks], SIGMA)
 
 
 def truth_run(seed: int, duration: float):
@@ -67,11 +78,8 @@ def truth_run(seed: int, duration: float):
 
 
 def run_once(cfg: TrackerConfig, rate_hz: float, delay_s: float, seed: int, duration: float) -> Errors:
-    rng, truth = truth_run(seed, duration)
-    step, lag = round(1.0 / rate_hz / GRID_DT), round(delay_s / GRID_DT)
-    ticks = np.arange(0, round(duration / GRID_DT), step)
-    z = synthetic.measure(rng, truth[ticks], SIGMA)
-    R = SIGMA**2 * np.eye(2)
+    truth, ticks, z = measured_run(seed, duration, rate_hz)
+    lag = round(delay_s / GRID_DT)
     ahead = round(AHEAD_S / GRID_DT)
     k_ahead = round(AHEAD_S / cfg.path_dt)
     dof = 4 if cfg.filter == "cv" else 5
@@ -95,6 +103,24 @@ def run_once(cfg: TrackerConfig, rate_hz: float, delay_s: float, seed: int, dura
     return out
 
 
+def update_cost_us(cfg: TrackerConfig, rate_hz: float, batches: int = 9) -> float:
+    """Mean cost of an in-order ``update`` over one 20 s run, best of several batches."""
+    _, ticks, z = measured_run(0, 20.0, rate_hz)
+    best = float("inf")
+    for _ in range(batches):
+        tracker = ObjectTracker(cfg)
+        t0 = time.perf_counter()
+        for i, zk in zip(ticks, z):
+            tracker.update(i * GRID_DT, zk, R)
+        best = min(best, time.perf_counter() - t0)
+    return best / len(ticks) * 1e6
+
+
+def reference_us() -> float:
+    """A fixed pure-Python workload, to scale the timings: ~10 us on a current desktop core."""
+    return min(timeit.repeat("sum(range(1000))", number=2000, repeat=5)) / 2000 * 1e6
+
+
 def bench(cfg: TrackerConfig, rate_hz: float, delay_s: float, runs: int, duration: float) -> dict:
     total = Errors()
     for seed in range(runs):
@@ -111,17 +137,21 @@ def main(argv=None) -> int:
     ap.add_argument("--filters", default="ekf,ukf,cv")
     ap.add_argument("--json", action="store_true", help="print the results as JSON")
     args = ap.parse_args(argv)
-    cases = [(f, r, d, c) for f in args.filters.split(",") for r in (10.0, 20.0)
-             for d, c in ((0.0, True), (0.2, True), (0.2, False))]  # fmt: skip
+    reference = reference_us()
+    if not args.json:
+        print(f"reference: sum(range(1000)) takes {reference:.1f} us here (~10 us on a current desktop core)")
     results = []
-    for filt, rate, delay, comp in cases:
-        cfg = TrackerConfig(filter=filt, delay_compensation=comp)
-        res = bench(cfg, rate, delay, args.runs, args.duration)
-        results.append({"filter": filt, "rate_hz": rate, "delay_s": delay, "compensation": comp, **res})
-        if not args.json:
-            print(_line(results[-1]), flush=True)
+    for filt in args.filters.split(","):
+        for rate in (10.0, 20.0):
+            cost = update_cost_us(TrackerConfig(filter=filt), rate)
+            for delay, comp in ((0.0, True), (0.2, True), (0.2, False)):
+                cfg = TrackerConfig(filter=filt, delay_compensation=comp)
+                case = {"filter": filt, "rate_hz": rate, "delay_s": delay, "compensation": comp}
+                results.append({**case, **bench(cfg, rate, delay, args.runs, args.duration), "us_per_update": cost})
+                if not args.json:
+                    print(_line(results[-1]), flush=True)
     if args.json:
-        print(json.dumps(results, indent=1))
+        print(json.dumps({"reference_us": reference, "results": results}, indent=1))
     return 0
 
 
@@ -131,7 +161,7 @@ def _line(r: dict) -> str:
     return (
         f"{r['filter']:3s} {r['rate_hz']:4.0f} Hz {delay}: pos {r['pos_rmse_m'] * 100:5.2f} cm  "
         f"1 s {r['pred1s_rmse_m'] * 100:5.2f} cm  NEES {r['nees_mean']:6.2f} [{lo:.2f}, {hi:.2f}] "
-        f"dof {r['nees_dof']}  {r['us_per_update']:5.0f} us/update"
+        f"dof {r['nees_dof']}  {r['us_per_update']:4.0f} us/update (loop median {r['us_per_update_loop_median']:.0f})"
     )
 
 

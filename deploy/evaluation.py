@@ -102,3 +102,30 @@ def latency_ms(robot_states: list[RobotState]) -> dict:
     if not ms:
         return {"p50": None, "p99": None, "samples": 0}
     return {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)), "samples": len(ms)}
+
+
+HOPS = (("camera", "detection"), ("detection", "estimate"), ("estimate", "wheel_cmd"), ("camera", "wheel_cmd"))
+
+
+def hop_latency_ms(by_topic: dict, walls: dict) -> dict:
+    """Wall-clock latency of each hop of the chain, joined on tick, as the launcher saw the messages arrive.
+
+    One clock (the launcher's) times every arrival, so hops are comparable even across hosts; in lockstep they
+    measure compute and transport, in realtime also the waiting of each service for its trigger.
+    """
+    first_wall = {}
+    for topic in {t for hop in HOPS for t in hop}:
+        seen: dict[int, float] = {}
+        for msg, wall in zip(by_topic.get(topic, []), walls.get(topic, []), strict=True):
+            seen.setdefault(msg.tick, wall)
+        first_wall[topic] = seen
+    out = {}
+    for a, b in HOPS:
+        ms = [1000.0 * (wb - first_wall[a][k]) for k, wb in first_wall[b].items() if k in first_wall[a]]
+        ms = [x for x in ms if x >= 0.0]
+        out[f"{a}->{b}"] = (
+            {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)), "samples": len(ms)}
+            if ms
+            else {"p50": None, "p99": None, "samples": 0}
+        )
+    return out

@@ -69,7 +69,7 @@ def read_recording(path: Path) -> Iterator[tuple[float, str, bytes]]:
 class Recording:
     """A decoded recording: messages per topic in arrival order, with their arrival wall times."""
 
-    def __init__(self, path: Path, skip: tuple[str, ...] = ()):
+    def __init__(self, path: Path, skip: tuple[str, ...] = (), keep_images: bool = False):
         self.by_topic: dict[str, list[Message]] = defaultdict(list)
         self.walls: dict[str, list[float]] = defaultdict(list)
         self.undecodable = 0
@@ -82,6 +82,8 @@ class Recording:
             except MessageError:
                 self.undecodable += 1
                 continue
+            if topic == "camera" and not keep_images and msg.image:
+                msg = msgspec.structs.replace(msg, image=b"")  # evaluation needs the frame's facts, not pixels
             self.by_topic[topic].append(msg)
             self.walls[topic].append(wall)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import os
 
 from sim.scenario import Scenario
 
@@ -14,12 +15,12 @@ from .recorder import Recording
 log = logging.getLogger("capture.report")
 
 #: report keys that depend on the wall clock (everything else is identical for the same scenario and seed)
-WALL_CLOCK_KEYS = ("wall_s", "realtime_factor", "episode_wall_s", "run_id", "latency_wall_ms")
+WALL_CLOCK_KEYS = ("wall_s", "realtime_factor", "episode_wall_s", "run_id", "latency_wall_ms", "load_average")
 
 
 def finish_run(scenario: Scenario, result: RunResult) -> dict:
     """Build and write report.json (and the trajectory plot) for a finished run."""
-    rec = Recording(result.out / "recording.msgpack", skip=("camera",))
+    rec = Recording(result.out / "recording.msgpack")
     report = build_report(scenario, rec, result)
     write_json(result.out / "report.json", report)
     try:
@@ -62,6 +63,8 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
         "perception": ev.perception_metrics(rec["detection"], by_tick),
         "estimator": ev.estimator_metrics(rec["estimate"], by_tick, scenario.clock.tick_s),
         "latency_ms": ev.latency_ms(rec["robot_state"]),
+        "latency_wall_ms": ev.hop_latency_ms(rec.by_topic, rec.walls),
+        "load_average": list(os.getloadavg()),
         "limits": _limit_check(scenario, truth),
         "messages": _message_totals(result),
         "run_id": result.run_id,

@@ -1,0 +1,63 @@
+"""Metrics against truth, on hand-made messages with known answers."""
+
+import math
+
+import numpy as np
+import pytest
+
+from deploy import evaluation as ev
+from deploy.stats import quantile, wilson_interval
+from messages import Detection, Estimate, RobotState, Truth
+
+TICK = 0.05
+
+
+def _truth(k, x=0.0, y=0.0, heading=0.0, speed=0.1, rx=0.0, ry=0.0):
+    return Truth(tick=k, stamp=k * TICK, source="world", object_x=x, object_y=y, object_heading=heading,
+                 object_speed=speed, object_turn_rate=0.0, robot_x=rx, robot_y=ry, robot_heading=0.0, robot_v=0.0,
+                 robot_omega=0.0, wheel_left=0.0, wheel_right=0.0, captured=False)  # fmt: skip
+
+
+def test_path_length_and_perception_metrics():
+    truth = [_truth(k, rx=0.01 * k) for k in range(101)]
+    assert ev.path_length(truth) == pytest.approx(1.0)
+    by = ev.truth_by_tick(truth)
+    dets = [Detection(tick=k, stamp=k * TICK, source="p", found=k % 2 == 0, detector="blob",
+                      x=0.03 if k % 2 == 0 else None, y=0.04 if k % 2 == 0 else None) for k in range(10)]  # fmt: skip
+    m = ev.perception_metrics(dets, by)
+    assert m["found_rate"] == 0.5 and m["ground_rmse_m"] == pytest.approx(0.05)
+
+
+def test_estimator_metrics_nees_and_one_second_prediction():
+    truth = {k: _truth(k, x=0.1 * k * TICK) for k in range(60)}  # moving along +x at 0.1 m/s
+    cov = np.diag([1e-4, 1e-4, 1e-2, 1e-2, 1e-2])
+    err = np.array([0.01, 0.0, 0.0, 0.0, 0.0])  # one sigma in x: NEES exactly 1
+    ests = []
+    for k in range(0, 30):
+        state = np.array([0.1 * k * TICK, 0.0, 0.0, 0.1, 0.0]) + err
+        t = k * TICK + np.arange(0, 3.0, 0.1)
+        ests.append(Estimate(tick=k, stamp=k * TICK, source="e", status="tracking", state=list(state),
+                             cov=list(cov.ravel()), path_t=list(t), path_x=list(0.1 * t + 0.02),
+                             path_y=[0.0] * len(t)))  # fmt: skip
+    m = ev.estimator_metrics(ests, truth, TICK)
+    assert m["pos_rmse_m"] == pytest.approx(0.01)
+    assert m["pred1s_rmse_m"] == pytest.approx(0.02)
+    assert m["nees_mean"] == pytest.approx(1.0)
+
+
+def test_latency_counts_each_command_once():
+    rs = [RobotState(tick=k, stamp=k * TICK, source="w", x=0, y=0, heading=0, v=0, omega=0, wheel_left=0,
+                     wheel_right=0, pan=0, tilt=0, arm=[0, 0, 0], gripper=0.1, cmd_exposure_stamp=(k // 2) * 0.1,
+                     cmd_received_stamp=(k // 2) * 0.1 + 0.2) for k in range(20)]  # fmt: skip
+    lat = ev.latency_ms(rs)
+    assert lat["samples"] == 10 and lat["p50"] == pytest.approx(200.0) and lat["p99"] == pytest.approx(200.0)
+
+
+def test_wilson_interval_known_values():
+    lo, hi = wilson_interval(95, 100)
+    assert lo == pytest.approx(0.8882, abs=1e-3) and hi == pytest.approx(0.9785, abs=1e-3)
+    assert wilson_interval(0, 0) is None
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.2775, abs=1e-3)
+    assert quantile([None, 1.0, 3.0], 0.5) == 2.0 and quantile([None], 0.5) is None
+    assert math.isfinite(hi)
