@@ -174,7 +174,8 @@ class PanTiltCmd(Message, kw_only=True):
 class Estimate(Message, kw_only=True):
     """The object's state predicted to ``stamp`` (the current tick) and its predicted path.
 
-    state = [x, y, heading, speed, turn_rate] (paper eq. 9-13); ``cov`` is 5x5 row-major.
+    state = [x, y, heading, speed, turn_rate] (paper eq. 9-13); ``cov`` is 5x5 row-major; both are empty when
+    there is no track (status none or lost).
     ``exposure_stamp`` is the exposure of the newest detection applied (carried on for latency accounting).
     """
 

@@ -1,4 +1,9 @@
-"""The estimator process: detections in (applied at their exposure stamps), one Estimate per step out."""
+"""The estimator process: detections in (applied at their exposure stamps), one Estimate per step out.
+
+Each detection is given to the tracker with its exposure ``stamp`` and its ``arrival`` (the step's time), so the
+tracker can tell a late measurement from a fresh one (and, with delay compensation off, misuse it as fresh).
+Without a track (status none, or lost) the state, covariance and path are empty lists.
+"""
 
 from __future__ import annotations
 
@@ -24,16 +29,16 @@ class EstimatorStep:
 
     def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
         for det in inbox.get("detection", []):
-            self._apply(det)
+            self._apply(det, now)
         return {"estimate": self._estimate(tick, now)}
 
-    def _apply(self, det) -> None:
+    def _apply(self, det, now: float) -> None:
         self.exposure = det.stamp if self.exposure is None else max(self.exposure, det.stamp)
         if not det.found or det.x is None or det.cov is None:
-            self.tracker.miss(det.stamp)
+            self.tracker.miss(det.stamp, arrival=now)
             return
         try:
-            self.tracker.update(det.stamp, np.array([det.x, det.y]), np.asarray(det.cov).reshape(2, 2))
+            self.tracker.update(det.stamp, np.array([det.x, det.y]), np.asarray(det.cov).reshape(2, 2), arrival=now)
         except ValueError as exc:
             self.refused += 1
             if self.refused == 1:
@@ -41,6 +46,9 @@ class EstimatorStep:
 
     def _estimate(self, tick: int, now: float) -> Estimate:
         e = self.tracker.estimate(now)
+        if not np.all(np.isfinite(e.state)):  # no track: NaN never travels, an empty state says "nothing"
+            return Estimate(tick=tick, stamp=now, source=self.source, status=e.status, state=[], cov=[],
+                            exposure_stamp=self.exposure)  # fmt: skip
         return Estimate(
             tick=tick,
             stamp=now,

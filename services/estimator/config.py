@@ -1,0 +1,91 @@
+"""Tracker settings: one frozen, validated record (SI units, radians)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+FILTERS = ("ekf", "ukf", "cv")
+INIT_STRATEGIES = ("least_squares", "two_point")
+MIN_HORIZON_S = 10.0  # the planner needs at least this much predicted path
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Settings of ``ObjectTracker``; defaults tuned on ``deploy/bench_estimator.py`` (16 cm/s, 1 cm noise).
+
+    Noise densities are those of the random variations xi_v, xi_w of eq. 12-13 (see ``models``).
+    """
+
+    filter: str = "ekf"
+    q_speed: float = 1e-4  # m^2/s^3, speed random walk (xi_v)
+    q_turn_rate: float = 4e-3  # rad^2/s^3, turn-rate random walk (xi_w)
+    q_accel: float = 5e-4  # m^2/s^3, white acceleration of the CV baseline
+    init_turn_rate_std: float = 0.2  # rad/s, prior on the turn rate at initialisation
+    gate_probability: float = 0.999  # chi-square gate on the NIS, 2 dof
+    gate_inflation: float = 3.0  # P is scaled by this after each gated-out measurement (1 disables)
+    init_strategy: str = "least_squares"  # or "two_point" (first and last tentative point)
+    init_min_points: int = 3  # tentative measurements needed before the track starts
+    init_min_span_s: float = 0.4  # and the time they must span (a short baseline gives a poor heading)
+    max_speed: float = 1.0  # m/s, bound used to associate tentative points before there is a velocity
+    max_misses: int = 20  # consecutive misses (no detection, or gated out) tolerated before "lost"
+    max_pos_std: float = 0.25  # m, position std beyond which the track is "lost"
+    delay_compensation: bool = True  # apply measurements at their stamp, replaying late ones in order
+    history_s: float = 2.0  # how far back (s) a late measurement may still be inserted
+    horizon_s: float = 12.0  # predicted path length, s
+    path_dt: float = 0.1  # predicted path spacing, s
+
+    def __post_init__(self):
+        _choice(self, "filter", FILTERS)
+        _choice(self, "init_strategy", INIT_STRATEGIES)
+        for name in ("q_speed", "q_turn_rate", "q_accel", "init_turn_rate_std", "max_speed", "max_pos_std"):
+            _positive(self, name)
+        for name in ("init_min_span_s", "history_s"):
+            _non_negative(self, name)
+        _positive(self, "path_dt")
+        if not (_is_real(self.gate_inflation) and self.gate_inflation >= 1.0):
+            raise ValueError(f"gate_inflation must be a finite number >= 1, got {self.gate_inflation!r}")
+        _integer(self, "init_min_points", minimum=2)
+        _integer(self, "max_misses", minimum=0)
+        if not isinstance(self.delay_compensation, bool):
+            raise ValueError(f"delay_compensation must be a bool, got {self.delay_compensation!r}")
+        p = self.gate_probability
+        if not (_is_real(p) and 0.0 < p < 1.0):
+            raise ValueError(f"gate_probability must be in (0, 1), got {p!r}")
+        if not (_is_real(self.horizon_s) and self.horizon_s >= MIN_HORIZON_S):
+            raise ValueError(f"horizon_s must be >= {MIN_HORIZON_S} s, got {self.horizon_s!r}")
+        if self.path_dt > self.horizon_s:
+            raise ValueError(f"path_dt ({self.path_dt}) must not exceed horizon_s ({self.horizon_s})")
+
+    @property
+    def gate_threshold(self) -> float:
+        """NIS gate: the chi-square quantile at ``gate_probability`` for 2 dof, closed form -2 ln(1 - p)."""
+        return -2.0 * math.log1p(-self.gate_probability)
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _choice(cfg, name, allowed):
+    value = getattr(cfg, name)
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+
+
+def _positive(cfg, name):
+    value = getattr(cfg, name)
+    if not (_is_real(value) and value > 0.0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def _non_negative(cfg, name):
+    value = getattr(cfg, name)
+    if not (_is_real(value) and value >= 0.0):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+
+
+def _integer(cfg, name, minimum):
+    value = getattr(cfg, name)
+    if not (isinstance(value, int) and not isinstance(value, bool) and value >= minimum):
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")

@@ -1,0 +1,243 @@
+"""Kalman filters on the object models (paper section 3.2, eq. 14-22), built on filterpy.
+
+Three filters share one interface, so the tracker (and its replay history) can treat them alike:
+
+- ``CtrvEKF``: the paper's filter. Prediction eq. 17-18 with the exact CTRV mean and, for the covariance,
+  its analytic Jacobian Phi_k: P = Phi P Phi^T + Q (the paper's eq. 18 prints P + Q, leaving Phi out). Correction
+  eq. 20-22. Both run on filterpy's ``KalmanFilter``: the measurement is linear, so the EKF's correction is
+  exactly the linear one. filterpy's eq. 22 is the Joseph form P = (I-KH) P (I-KH)^T + K R K^T: the same as
+  eq. 22 for the optimal gain, but it stays symmetric and PSD. Its ``inv`` hook is set to a closed-form 2x2
+  inverse (S = H P H^T + R is 2x2), cheaper per update than a general matrix inverse.
+- ``CtrvUKF``: filterpy's ``UnscentedKalmanFilter`` with ``MerweScaledSigmaPoints`` on the same model (their
+  per-sigma-point Python loops replaced by array operations, same results).
+- ``CvKF``: the same ``KalmanFilter`` on the linear constant-velocity model: the baseline.
+
+The filters are stateless workers: every call takes the estimate (x, P) and returns a new one, and no array is
+changed in place. That is what lets the tracker snapshot and replay its history by keeping references.
+
+The measurement is the object's ground position z = [x, y] (eq. 15, 19), so H selects the first two states in
+every model; R (2, 2) comes with each measurement. Heading is kept continuous inside (never wrapped): with a
+position-only measurement no residual involves an angle, and the UKF's sigma-point mean and residuals take the
+heading difference on the circle so they stay correct even if sigma points straddle a wrap.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from filterpy.kalman import KalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+from .models import (
+    CV_DIM,
+    HEADING,
+    STATE_DIM,
+    ctrv_jacobian,
+    ctrv_predict,
+    ctrv_process_noise,
+    cv_process_noise,
+    cv_transition,
+    polar_state,
+    wrap_angle,
+)
+
+MEAS_DIM = 2
+
+
+def symmetric(P: np.ndarray) -> np.ndarray:
+    """Symmetric part of P: rounding makes P and P^T drift apart over many steps."""
+    return 0.5 * (P + P.T)
+
+
+def position_std(P: np.ndarray) -> np.ndarray:
+    """Largest position standard deviation (sqrt of the top eigenvalue of the x-y block), for (..., n, n)."""
+    a, b, c = P[..., 0, 0], P[..., 0, 1], P[..., 1, 1]
+    return np.sqrt(0.5 * (a + c) + np.sqrt(0.25 * (a - c) ** 2 + b * b))
+
+
+def _propagated_position_std(F: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """Position std of F P F^T + Q for a stack of (F, Q), from the position rows of F only."""
+    Fp = F[:, :MEAS_DIM]
+    return position_std(Fp @ P @ np.swapaxes(Fp, -1, -2) + Q[:, :MEAS_DIM, :MEAS_DIM])
+
+
+def _inverse_2x2(S: np.ndarray) -> np.ndarray:
+    a, b, c, d = S.ravel().tolist()
+    det = a * d - b * c
+    return np.array([[d / det, -b / det], [-c / det, a / det]])
+
+
+class _LinearKF:
+    """filterpy's KalmanFilter as a worker: load (x, P), run one step, hand back the new (x, P)."""
+
+    def __init__(self, dim: int):
+        self._kf = KalmanFilter(dim_x=dim, dim_z=MEAS_DIM)
+        self._kf.inv = _inverse_2x2
+        self._H = np.eye(MEAS_DIM, dim)
+
+    def predict(self, x, P, F, Q):
+        kf = self._kf
+        kf.x, kf.P = x, P
+        kf.predict(F=F, Q=Q)
+        return kf.x, symmetric(kf.P)
+
+    def correct(self, x, P, z, R):
+        kf = self._kf
+        kf.x, kf.P = x, P
+        kf.update(z, R=R, H=self._H)
+        return kf.x, symmetric(kf.P)
+
+
+def _position(x: np.ndarray) -> np.ndarray:
+    return x[:MEAS_DIM]
+
+
+class _CtrvFilter:
+    """What the two turn-rate filters share: the model's noise, initialisation, output and path."""
+
+    dim = STATE_DIM
+
+    def __init__(self, q_speed: float, q_turn_rate: float):
+        self.q_speed = q_speed
+        self.q_turn_rate = q_turn_rate
+
+    def Q(self, x: np.ndarray, dt):
+        return ctrv_process_noise(x, dt, self.q_speed, self.q_turn_rate)
+
+    def initial(self, x_cv: np.ndarray, P_cv: np.ndarray, turn_rate_var: float):
+        """State from a position/velocity estimate: turn rate 0 with variance ``turn_rate_var``."""
+        return polar_state(x_cv, P_cv, 0.0, turn_rate_var)
+
+    def output(self, x: np.ndarray, P: np.ndarray):
+        """The paper's five states and covariance (heading still continuous)."""
+        return x, P
+
+    def path(self, x: np.ndarray, P: np.ndarray, dts: np.ndarray):
+        """Positions (N, 2) along the CTRV mean and their std (N,), linearised from ``x`` over each dts."""
+        std = _propagated_position_std(ctrv_jacobian(x, dts), P, self.Q(x, dts))
+        return ctrv_predict(x, dts)[:, :MEAS_DIM], std
+
+
+class CtrvEKF(_CtrvFilter):
+    """Extended Kalman filter on the paper's CTRV model (eq. 14-22)."""
+
+    name = "ekf"
+
+    def __init__(self, q_speed: float, q_turn_rate: float):
+        super().__init__(q_speed, q_turn_rate)
+        self._kf = _LinearKF(STATE_DIM)
+
+    def predict(self, x: np.ndarray, P: np.ndarray, dt: float):
+        """eq. 17-18: x <- f(x, dt) exactly, P <- Phi P Phi^T + Q(dt) with Phi = df/dx at x."""
+        # filterpy's predict also forms Phi x, the linearised mean; the exact mean replaces it
+        _, P = self._kf.predict(x, P, ctrv_jacobian(x, dt), self.Q(x, dt))
+        return ctrv_predict(x, dt), P
+
+    def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
+        """eq. 20-22 with H = [I 0] (Joseph-form covariance)."""
+        return self._kf.correct(x, P, z, R)
+
+
+def _circular_mean(sigmas: np.ndarray, Wm: np.ndarray) -> np.ndarray:
+    """Weighted mean of sigma points, heading averaged as offsets from the central point on the circle."""
+    mean = Wm @ sigmas
+    ref = sigmas[0, HEADING]
+    mean[HEADING] = ref + Wm @ wrap_angle(sigmas[:, HEADING] - ref)
+    return mean
+
+
+def _state_residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = a - b
+    d[..., HEADING] = wrap_angle(d[..., HEADING])
+    return d
+
+
+def _unscented_transform(sigmas, Wm, Wc, noise_cov=None, mean_fn=None, residual_fn=None):
+    """filterpy's unscented transform, vectorised (filterpy loops over the points if given a residual_fn)."""
+    mean = mean_fn(sigmas, Wm) if mean_fn else Wm @ sigmas
+    d = residual_fn(sigmas, mean) if residual_fn else sigmas - mean
+    P = (d.T * Wc) @ d
+    return mean, P if noise_cov is None else P + noise_cov
+
+
+class _VectorisedUKF(UnscentedKalmanFilter):
+    """filterpy's UKF with its per-sigma-point Python loops replaced by array operations (same results)."""
+
+    def cross_variance(self, x, z, sigmas_f, sigmas_h):
+        return (self.residual_x(sigmas_f, x).T * self.Wc) @ self.residual_z(sigmas_h, z)
+
+
+class _VectorisedSigmaPoints(MerweScaledSigmaPoints):
+    """Van der Merwe's scaled points x, x + U_k, x - U_k (U upper Cholesky factor of (n + lambda) P)."""
+
+    def sigma_points(self, x, P):
+        n = self.n
+        U = np.linalg.cholesky((self.alpha**2 * (n + self.kappa)) * P).T  # n + lambda = alpha^2 (n + kappa)
+        return np.vstack((x, x + U, x - U))
+
+
+class CtrvUKF(_CtrvFilter):
+    """Unscented Kalman filter on the same CTRV model, scaled sigma points (alpha=1, beta=2, kappa=0).
+
+    alpha=1, kappa=0 puts the 2n+1 points at +-sqrt(n) sigma with a zero central mean weight: no negative
+    weights, so the predicted covariance stays PSD without repair.
+    """
+
+    name = "ukf"
+
+    def __init__(self, q_speed: float, q_turn_rate: float):
+        super().__init__(q_speed, q_turn_rate)
+        self._points = _VectorisedSigmaPoints(STATE_DIM, alpha=1.0, beta=2.0, kappa=0.0)
+        self._kf = _VectorisedUKF(
+            dim_x=STATE_DIM,
+            dim_z=MEAS_DIM,
+            dt=0.0,
+            hx=_position,
+            fx=ctrv_predict,
+            points=self._points,
+            x_mean_fn=_circular_mean,
+            residual_x=_state_residual,
+        )
+
+    def predict(self, x: np.ndarray, P: np.ndarray, dt: float):
+        kf = self._kf
+        kf.x, kf.P = x, P
+        kf.Q = self.Q(x, dt)
+        kf.predict(dt=dt, UT=_unscented_transform)
+        return kf.x, symmetric(kf.P)
+
+    def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
+        kf = self._kf
+        kf.x, kf.P = x, P
+        # the estimate may come from a snapshot, not from this object's last predict: redraw its sigma points
+        kf.sigmas_f = self._points.sigma_points(x, P)
+        kf.update(z, R=R, UT=_unscented_transform)
+        return kf.x, symmetric(kf.P)
+
+
+class CvKF:
+    """Linear Kalman filter on the constant-velocity model [x, y, vx, vy] (the baseline)."""
+
+    name = "cv"
+    dim = CV_DIM
+
+    def __init__(self, q_accel: float, turn_rate_var: float):
+        self.q_accel = q_accel
+        # the CV model does not estimate turn rate: the five-state output reports 0 with this variance
+        self.turn_rate_var = turn_rate_var
+        self._kf = _LinearKF(CV_DIM)
+
+    def initial(self, x_cv: np.ndarray, P_cv: np.ndarray, turn_rate_var: float):
+        return x_cv, P_cv
+
+    def predict(self, x: np.ndarray, P: np.ndarray, dt: float):
+        return self._kf.predict(x, P, cv_transition(dt), cv_process_noise(dt, self.q_accel))
+
+    def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
+        return self._kf.correct(x, P, z, R)
+
+    def output(self, x: np.ndarray, P: np.ndarray):
+        return polar_state(x, P, 0.0, self.turn_rate_var)
+
+    def path(self, x: np.ndarray, P: np.ndarray, dts: np.ndarray):
+        """The straight line x + v t and its position std."""
+        F = cv_transition(dts)
+        return (F @ x)[:, :MEAS_DIM], _propagated_position_std(F, P, cv_process_noise(dts, self.q_accel))

@@ -1,0 +1,152 @@
+"""Track life as a pure transition function: (track, event) -> (track, outcome).
+
+    none      -> tentative   the first measurement
+    tentative -> tracking    init_min_points measurements spanning init_min_span_s
+    tentative -> none, lost  more than max_misses misses in a row (back to where it came from)
+    tracking  -> coasting    a frame without a detection, or a gated-out measurement
+    coasting  -> tracking    an accepted measurement
+    tracking, coasting -> lost   more than max_misses misses in a row, or position std above max_pos_std
+    lost      -> tentative   a new measurement (re-acquisition)
+
+- tentative: points are collected (each must be reachable from the previous one at ``max_speed``, else the
+  collection restarts from the new point) until ``init_min_points`` spanning ``init_min_span_s`` give a
+  position and velocity (``initiation``): speed and heading from the displacement, turn rate 0 with the prior
+  variance ``init_turn_rate_std``^2.
+- tracking: each measurement is predicted to its stamp (eq. 17-18), gated on its NIS (eq. 20's innovation
+  covariance S = H P H^T + R, chi-square in 2 dof) and corrected (eq. 20-22). A gated-out measurement widens P
+  by ``gate_inflation``, so that after a sudden manoeuvre the filter lets the measurements back in.
+- coasting: misses (frames without a detection, and gated-out detections) only predict. More than
+  ``max_misses`` in a row, or a position std above ``max_pos_std``, and the track is lost: its filter state is
+  dropped and the next measurement starts a new tentative track.
+
+Everything here is immutable (named tuples: cheap to copy with one field changed), so the replay history can
+keep every intermediate state by reference.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .config import TrackerConfig
+from .filters import MEAS_DIM, position_std
+from .initiation import Point, fit_position_velocity, span
+
+NONE, TENTATIVE, TRACKING, COASTING, LOST = "none", "tentative", "tracking", "coasting", "lost"
+
+
+class Measurement(NamedTuple):
+    stamp: float
+    z: np.ndarray  # (2,) ground position, m
+    R: np.ndarray  # (2, 2) its covariance, m^2
+
+
+class Miss(NamedTuple):
+    stamp: float
+
+
+class UpdateResult(NamedTuple):
+    accepted: bool
+    nis: float | None
+    reason: str  # tentative | tentative_reset | initialised | updated | gated_out | too_old
+
+
+class Track(NamedTuple):
+    status: str = NONE
+    t: float | None = None  # time of the filter estimate (x, P)
+    x: np.ndarray | None = None  # the filter's own state (5 for the turn-rate filters, 4 for CV)
+    P: np.ndarray | None = None
+    candidates: tuple[Point, ...] = ()  # tentative points
+    misses_in_row: int = 0
+    nis: float | None = None  # NIS of the last accepted measurement
+    last_measurement_stamp: float | None = None
+    ever_tracked: bool = False
+
+
+def nis(y: np.ndarray, S: np.ndarray) -> float:
+    """Normalised innovation squared y^T S^-1 y of a 2-vector (closed-form 2x2 inverse: runs every update)."""
+    a, b, c = S[0, 0], S[0, 1], S[1, 1]
+    return float((c * y[0] * y[0] - 2.0 * b * y[0] * y[1] + a * y[1] * y[1]) / (a * c - b * b))
+
+
+class TrackLogic:
+    """The transitions, bound to a config and a filter (``filters.CtrvEKF``, ``CtrvUKF`` or ``CvKF``)."""
+
+    def __init__(self, config: TrackerConfig, motion_filter):
+        self.config = config
+        self.filter = motion_filter
+        self.gate = config.gate_threshold
+
+    def apply(self, track: Track, event: Measurement | Miss) -> tuple[Track, UpdateResult | None]:
+        if isinstance(event, Miss):
+            return self._miss(track, event.stamp), None
+        return self._measure(track, event)
+
+    def _measure(self, track: Track, m: Measurement) -> tuple[Track, UpdateResult]:
+        if track.status == TENTATIVE:
+            return self._extend(track, m)
+        if track.status in (TRACKING, COASTING):
+            track = self._predict(track, m.stamp)
+        if track.status in (NONE, LOST):
+            return self._start(track, m), UpdateResult(True, None, "tentative")
+        y = m.z - track.x[:MEAS_DIM]
+        value = nis(y, track.P[:MEAS_DIM, :MEAS_DIM] + m.R)
+        if value > self.gate:
+            # an outlier, or the model no longer fits (a sudden change of speed or turn rate): widening P lets
+            # a run of consistent "outliers" back in after a few frames instead of losing the track
+            track = track._replace(P=track.P * self.config.gate_inflation)
+            return self._missed(track), UpdateResult(False, value, "gated_out")
+        x, P = self.filter.correct(track.x, track.P, m.z, m.R)
+        track = track._replace(status=TRACKING, x=x, P=P, misses_in_row=0, nis=value, last_measurement_stamp=m.stamp)
+        return track, UpdateResult(True, value, "updated")
+
+    def _miss(self, track: Track, stamp: float) -> Track:
+        if track.status in (TRACKING, COASTING):
+            track = self._predict(track, stamp)
+        if track.status in (NONE, LOST):
+            return track
+        return self._missed(track)
+
+    def _predict(self, track: Track, stamp: float) -> Track:
+        """eq. 17-18 to ``stamp``; lost when the position has become too uncertain."""
+        dt = stamp - track.t
+        if dt <= 0.0:
+            return track
+        x, P = self.filter.predict(track.x, track.P, dt)
+        if position_std(P) > self.config.max_pos_std:
+            return _lose(track)
+        return track._replace(t=stamp, x=x, P=P)
+
+    def _missed(self, track: Track) -> Track:
+        misses = track.misses_in_row + 1
+        if misses > self.config.max_misses:
+            return _lose(track)
+        status = TENTATIVE if track.status == TENTATIVE else COASTING
+        return track._replace(status=status, misses_in_row=misses)
+
+    def _start(self, track: Track, m: Measurement) -> Track:
+        point = (m.stamp, m.z, m.R)
+        return _lose(track)._replace(status=TENTATIVE, candidates=(point,), nis=None, last_measurement_stamp=m.stamp)
+
+    def _extend(self, track: Track, m: Measurement) -> tuple[Track, UpdateResult]:
+        """Add a tentative point if it is reachable from the last one; initialise once there are enough."""
+        stamp0, z0, R0 = track.candidates[-1]
+        reach = self.config.max_speed * (m.stamp - stamp0)
+        if nis(m.z - z0, R0 + m.R + reach * reach * np.eye(MEAS_DIM)) > self.gate:
+            return self._start(track, m), UpdateResult(True, None, "tentative_reset")
+        points = (*track.candidates, (m.stamp, m.z, m.R))
+        track = track._replace(candidates=points, misses_in_row=0, last_measurement_stamp=m.stamp)
+        cfg = self.config
+        if len(points) < cfg.init_min_points or span(points) < cfg.init_min_span_s:
+            return track, UpdateResult(True, None, "tentative")
+        x_cv, P_cv = fit_position_velocity(points, cfg.init_strategy)
+        x, P = self.filter.initial(x_cv, P_cv, cfg.init_turn_rate_std**2)
+        track = track._replace(status=TRACKING, t=m.stamp, x=x, P=P, candidates=(), ever_tracked=True)
+        return track, UpdateResult(True, None, "initialised")
+
+
+def _lose(track: Track) -> Track:
+    """Drop the estimate; a track that never got past tentative goes back to "none"."""
+    status = LOST if track.ever_tracked else NONE
+    return track._replace(status=status, t=None, x=None, P=None, candidates=(), misses_in_row=0)

@@ -1,0 +1,174 @@
+"""ObjectTracker: detections in, the object's state and predicted path out (paper section 3, eq. 9-22).
+
+Delays: each measurement is applied at its stamp (the camera exposure), not at its arrival. Events are kept in
+a ``ReplayHistory`` so that one older than the newest is inserted where it belongs and the rest replayed;
+``estimate(now)`` then predicts to the current time without touching the filter. With
+``delay_compensation=False`` a measurement is instead taken as fresh: applied at the newest time the tracker
+knows (its arrival, when given, else the newest event), which is the naive behaviour benchmarks compare with.
+
+Pure algorithm: no clock reads, no I/O. Times are seconds on one clock (the sim clock).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import TrackerConfig
+from .filters import MEAS_DIM, CtrvEKF, CtrvUKF, CvKF, position_std
+from .history import ReplayHistory
+from .models import HEADING, STATE_DIM, wrap_angle
+from .track import LOST, TENTATIVE, Measurement, Miss, Track, TrackLogic, UpdateResult
+from .validation import check_measurement, check_stamp
+
+__all__ = ["ObjectTracker", "TrackCounters", "TrackEstimate", "TrackerConfig", "UpdateResult"]
+
+
+@dataclass(frozen=True)
+class TrackEstimate:
+    """The object's state predicted to ``stamp``.
+
+    State, covariance and path are NaN when there is no filter estimate (status none, or lost by misses). A
+    track whose prediction to ``stamp`` has become too uncertain is reported lost with its (poor) state.
+    """
+
+    status: str  # none | tentative | tracking | coasting | lost
+    stamp: float  # s, the time the state describes
+    state: np.ndarray  # (5,) [x m, y m, heading rad in [-pi, pi), speed m/s, turn rate rad/s]
+    cov: np.ndarray  # (5, 5)
+    nis: float | None  # NIS of the last accepted measurement
+    last_measurement_stamp: float | None
+    path_t: np.ndarray  # (N,) absolute times, stamp .. stamp + horizon_s
+    path_xy: np.ndarray  # (N, 2) predicted positions (CTRV mean; straight line for the CV filter)
+    path_std: np.ndarray  # (N,) largest position std along the path (linearised from stamp)
+
+
+@dataclass
+class TrackCounters:
+    accepted: int = 0  # measurements used (tentative points included)
+    gated_out: int = 0  # measurements rejected by the NIS gate
+    late_inserted: int = 0  # measurements older than the newest event, inserted and replayed
+    misses: int = 0  # frames reported without a detection
+    too_old: int = 0  # late measurements beyond history_s, dropped
+
+
+def make_filter(config: TrackerConfig):
+    if config.filter == "ekf":
+        return CtrvEKF(config.q_speed, config.q_turn_rate)
+    if config.filter == "ukf":
+        return CtrvUKF(config.q_speed, config.q_turn_rate)
+    return CvKF(config.q_accel, config.init_turn_rate_std**2)
+
+
+class ObjectTracker:
+    def __init__(self, config: TrackerConfig | None = None):
+        self.config = config or TrackerConfig()
+        self._filter = make_filter(self.config)
+        logic = TrackLogic(self.config, self._filter)
+        self._history = ReplayHistory(Track(), self.config.history_s, logic.apply)
+        n = round(self.config.horizon_s / self.config.path_dt)
+        self._path_dts = np.arange(n + 1) * self.config.path_dt
+        self.counters = TrackCounters()
+
+    @property
+    def status(self) -> str:
+        return self._history.latest.status
+
+    def update(self, stamp: float, z, R, arrival: float | None = None) -> UpdateResult:
+        """Apply a ground position ``z`` (2,) m with covariance ``R`` (2, 2) m^2, exposed at ``stamp``.
+
+        ``arrival`` (optional) is when it reached the estimator; only the naive mode uses it. Raises
+        ValueError on a non-finite or badly shaped z or R, or an R that is not symmetric positive definite;
+        the state is then unchanged.
+        """
+        stamp = check_stamp("stamp", stamp)
+        z, R = check_measurement(z, R)
+        arrival = _optional_stamp("arrival", arrival)
+        placed = self._place(stamp, arrival)
+        if placed is None:
+            self.counters.too_old += 1
+            return UpdateResult(False, None, "too_old")
+        result, _ = self._history.add(placed, Measurement(placed, z, R))
+        self.counters.accepted += result.accepted
+        self.counters.gated_out += result.reason == "gated_out"
+        return result
+
+    def miss(self, stamp: float, arrival: float | None = None) -> None:
+        """A frame exposed at ``stamp`` had no detection: the track coasts (and may be declared lost)."""
+        stamp = check_stamp("stamp", stamp)
+        arrival = _optional_stamp("arrival", arrival)
+        self.counters.misses += 1
+        placed = self._place(stamp, arrival)
+        if placed is not None:
+            self._history.add(placed, Miss(placed))
+
+    def _place(self, stamp: float, arrival: float | None) -> float | None:
+        """The stamp an event is applied at, or None when it is too old to insert."""
+        newest = self._history.newest_stamp
+        if not self.config.delay_compensation:
+            return max(t for t in (stamp, newest, arrival) if t is not None)
+        if not self._history.accepts(stamp):
+            return None
+        self.counters.late_inserted += newest is not None and stamp < newest
+        return stamp
+
+    def estimate(self, now: float) -> TrackEstimate:
+        """The state predicted to ``now`` and the path beyond it; the filter itself is not changed.
+
+        A ``now`` before the newest applied event gives the estimate at that event (``stamp`` says so): the
+        filter does not predict backwards.
+        """
+        now = check_stamp("now", now)
+        track = self._history.latest
+        if track.status == TENTATIVE:
+            return self._tentative_estimate(track, now)
+        if track.x is None:
+            return self._empty_estimate(track, now)
+        now = max(now, track.t)
+        x, P = (track.x, track.P) if now == track.t else self._filter.predict(track.x, track.P, now - track.t)
+        state, cov = self._filter.output(x, P)
+        xy, std = self._filter.path(x, P, self._path_dts)
+        # the filter has not seen the evidence yet, but a prediction this uncertain is no longer a track
+        status = LOST if position_std(P) > self.config.max_pos_std else track.status
+        return self._estimate(track, status, now, _wrapped(state), cov.copy(), xy, std)
+
+    def _tentative_estimate(self, track: Track, now: float) -> TrackEstimate:
+        """Before initialisation: the last point, standing still, uncertain by how far it could have moved."""
+        stamp, z, R = track.candidates[-1]
+        elapsed = max(now - stamp, 0.0)
+        cov = np.diag([0.0, 0.0, np.pi**2, self.config.max_speed**2, self.config.init_turn_rate_std**2])
+        cov[:MEAS_DIM, :MEAS_DIM] = R + (self.config.max_speed * elapsed) ** 2 * np.eye(MEAS_DIM)
+        reach = self.config.max_speed * (elapsed + self._path_dts)
+        std = np.sqrt(position_std(R) ** 2 + reach**2)
+        state = np.array([z[0], z[1], 0.0, 0.0, 0.0])
+        return self._estimate(track, TENTATIVE, now, state, cov, np.tile(z, (len(self._path_dts), 1)), std)
+
+    def _empty_estimate(self, track: Track, now: float) -> TrackEstimate:
+        n = len(self._path_dts)
+        state, cov = np.full(STATE_DIM, np.nan), np.full((STATE_DIM, STATE_DIM), np.nan)
+        xy, std = np.full((n, MEAS_DIM), np.nan), np.full(n, np.nan)
+        return self._estimate(track, track.status, now, state, cov, xy, std)
+
+    def _estimate(self, track, status, stamp, state, cov, xy, std) -> TrackEstimate:
+        return TrackEstimate(
+            status=status,
+            stamp=stamp,
+            state=state,
+            cov=cov,
+            nis=track.nis,
+            last_measurement_stamp=track.last_measurement_stamp,
+            path_t=stamp + self._path_dts,
+            path_xy=xy,
+            path_std=std,
+        )
+
+
+def _optional_stamp(name: str, value) -> float | None:
+    return None if value is None else check_stamp(name, value)
+
+
+def _wrapped(state: np.ndarray) -> np.ndarray:
+    out = np.array(state, dtype=float)
+    out[HEADING] = wrap_angle(out[HEADING])
+    return out

@@ -1,0 +1,55 @@
+"""TrackerConfig validation: each bad field is named in the error."""
+
+import dataclasses
+
+import pytest
+from scipy.stats import chi2
+
+from services.estimator import TrackerConfig
+
+BAD = [
+    ("filter", "kalman"),
+    ("init_strategy", "guess"),
+    ("q_speed", 0.0),
+    ("q_turn_rate", -1e-3),
+    ("q_accel", float("nan")),
+    ("init_turn_rate_std", float("inf")),
+    ("gate_probability", 1.0),
+    ("gate_probability", 0.0),
+    ("gate_inflation", 0.5),
+    ("init_min_points", 1),
+    ("init_min_points", 2.5),
+    ("init_min_span_s", -0.1),
+    ("max_speed", 0.0),
+    ("max_misses", -1),
+    ("max_misses", True),
+    ("max_pos_std", 0.0),
+    ("delay_compensation", "yes"),
+    ("history_s", -1.0),
+    ("horizon_s", 9.9),
+    ("path_dt", 0.0),
+    ("path_dt", 20.0),
+    ("q_speed", "1e-4"),
+]
+
+
+@pytest.mark.parametrize(("field", "value"), BAD, ids=[f"{f}={v!r}" for f, v in BAD])
+def test_invalid_field_is_named(field, value):
+    with pytest.raises(ValueError, match=field):
+        TrackerConfig(**{field: value})
+
+
+def test_defaults_are_valid_and_frozen():
+    cfg = TrackerConfig()
+    assert cfg.filter == "ekf" and cfg.delay_compensation and cfg.horizon_s >= 10.0
+    assert cfg.history_s == 2.0 and cfg.path_dt == 0.1 and cfg.gate_probability == 0.999
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.filter = "ukf"
+    assert dataclasses.replace(cfg, filter="ukf").filter == "ukf"
+    with pytest.raises(ValueError, match="horizon_s"):
+        dataclasses.replace(cfg, horizon_s=5.0)
+
+
+def test_gate_threshold_is_the_chi_square_quantile():
+    for p in (0.9, 0.99, 0.999):
+        assert TrackerConfig(gate_probability=p).gate_threshold == pytest.approx(chi2.ppf(p, 2), rel=1e-12)
