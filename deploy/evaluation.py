@@ -129,3 +129,29 @@ def hop_latency_ms(by_topic: dict, walls: dict) -> dict:
             else {"p50": None, "p99": None, "samples": 0}
         )
     return out
+
+
+def lower_bound_s(scenario, truth: list[Truth]) -> float | None:
+    """The oracle lower bound on the capture time (DESIGN.md) on this run's true object path.
+
+    The heading term is switched off (``heading_allowance = pi``): the robot as built catches with a 3R arm
+    whose wrist turns the open fingers against the object's motion at any base heading (a tail chase included),
+    so the arm can take up the whole heading change and only the reach term is admissible for it.
+    """
+    from services.planner.types import RobotLimits
+    from sim.oracle import lower_bound
+
+    ordered = sorted(truth, key=lambda t: t.tick)
+    if len(ordered) < 2:
+        return None
+    start = ordered[0]
+    return lower_bound(
+        [t.stamp for t in ordered],
+        [[t.object_x, t.object_y] for t in ordered],
+        [t.object_heading for t in ordered],
+        (start.robot_x, start.robot_y, start.robot_heading),
+        abs(start.robot_v),
+        RobotLimits(scenario.v_max, scenario.a_max, scenario.geometry.wheel_base),
+        scenario.geometry,
+        heading_allowance=math.pi,
+    )

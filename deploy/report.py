@@ -39,7 +39,7 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
     capture = next((e for e in events if e.kind == "capture"), None)
     end = next((e for e in events if e.kind in ("end", "failure")), None)
     capture_time = capture.stamp if capture is not None else None
-    bound = _lower_bound(scenario, truth)
+    bound = ev.lower_bound_s(scenario, truth)
     sim_s = max((t.stamp for t in truth), default=0.0)
     return {
         "scenario": scenario.name,
@@ -69,12 +69,6 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
         "messages": _message_totals(result),
         "run_id": result.run_id,
     }
-
-
-def _lower_bound(scenario: Scenario, truth) -> float | None:
-    from sim.oracle import lower_bound_from_truth
-
-    return lower_bound_from_truth(scenario, truth)
 
 
 def _limit_check(scenario: Scenario, truth) -> dict:

@@ -41,30 +41,34 @@ def _service_pid(marker: str, name: str) -> int | None:
     return None
 
 
-def test_killed_service_ends_the_run_with_status_1_and_its_name(tmp_path):
+def _interrupt_running(tmp_path, interrupt) -> tuple[int, str, Path]:
+    """Start a whole run, let it get going, call ``interrupt(out)``, and return (status, stderr, out)."""
     path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'})
     out = tmp_path / "run"
-    proc = subprocess.Popen(
-        capture_cmd("run", str(path), "--out", str(out), "--no-images"),
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    cmd = capture_cmd("run", str(path), "--out", str(out), "--no-images")
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         recording = out / "recording.msgpack"
         _wait_for(lambda: recording.exists() and recording.stat().st_size > 50_000, 60, "the run to be going")
-        victim = _service_pid(str(out), "perception")
-        assert victim is not None
-        os.kill(victim, signal.SIGKILL)
+        interrupt(out, proc)
         _, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == 1
-    assert "perception" in stderr and "exited" in stderr
     assert not processes_with(str(out))
+    return proc.returncode, stderr, out
+
+
+def test_killed_service_ends_the_run_with_status_1_and_its_name(tmp_path):
+    def kill_perception(out, _proc):
+        victim = _service_pid(str(out), "perception")
+        assert victim is not None
+        os.kill(victim, signal.SIGKILL)
+
+    status, stderr, _ = _interrupt_running(tmp_path, kill_perception)
+    assert status == 1
+    assert "perception" in stderr and "exited" in stderr
 
 
 def test_malformed_message_on_a_live_topic_is_counted_and_survived(tmp_path):
@@ -127,25 +131,8 @@ def test_malformed_message_on_a_live_topic_is_counted_and_survived(tmp_path):
 
 
 def test_ctrl_c_ends_the_run_cleanly(tmp_path):
-    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'})
-    out = tmp_path / "run"
-    proc = subprocess.Popen(
-        capture_cmd("run", str(path), "--out", str(out), "--no-images"),
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        recording = out / "recording.msgpack"
-        _wait_for(lambda: recording.exists() and recording.stat().st_size > 20_000, 60, "the run to be going")
-        proc.send_signal(signal.SIGINT)  # only the launcher: it must stop its children itself
-        _, stderr = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == 130, stderr
+    # SIGINT to the launcher alone: it must stop its children itself
+    status, stderr, out = _interrupt_running(tmp_path, lambda _out, proc: proc.send_signal(signal.SIGINT))
+    assert status == 130, stderr
     assert "interrupted" in stderr
     assert (out / "report.json").exists()
-    assert not processes_with(str(out))
