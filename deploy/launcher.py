@@ -125,7 +125,7 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     try:
         procs = _start(graph, run_id, scenario_path, endpoint, out, opts)
         result.status, result.reason = _supervise(graph, scenario, procs, watch, opts, t0)
-        result.stats = _collect_stats(session, run_id, procs)
+        result.stats = _collect_stats(session, run_id, graph) if result.status == 0 else _query(session, run_id, graph)
     except KeyboardInterrupt:
         result.status, result.reason = 130, "interrupted (Ctrl-C)"
     finally:
@@ -206,9 +206,33 @@ def _wall_budget(scenario: Scenario) -> float:
     return pace + c.tick_timeout_s + 60.0
 
 
-def _collect_stats(session, run_id: str, procs) -> dict[str, NodeStats]:
+def _settled(graph: Graph, stats: dict[str, NodeStats]) -> bool:
+    """Every message published on an edge has reached its receiver (the counters can no longer change)."""
+    if set(stats) != set(graph.services):
+        return False
+    for name, spec in graph.services.items():
+        for inp in spec.subscribes:
+            got = stats[name].received.get(inp.topic, 0) + stats[name].rejected.get(inp.topic, 0)
+            if got < stats[inp.publisher].published.get(inp.topic, 0):  # >=: strangers may publish too
+                return False
+    return True
+
+
+def _collect_stats(session, run_id: str, graph: Graph, timeout: float = 10.0) -> dict[str, NodeStats]:
+    """Counters once the last messages of the episode have landed, so same-seed runs report the same numbers."""
+    deadline = time.monotonic() + timeout
+    while True:
+        stats = _query(session, run_id, graph)
+        if _settled(graph, stats) or time.monotonic() > deadline:
+            if not _settled(graph, stats):
+                log.warning("message counters did not settle within %g s", timeout)
+            return stats
+        time.sleep(0.05)
+
+
+def _query(session, run_id: str, graph: Graph) -> dict[str, NodeStats]:
     stats = {}
-    for name in procs:
+    for name in graph.services:
         for reply in session.get(stats_key(run_id, name), timeout=2.0):
             if reply.ok is not None:
                 with contextlib.suppress(ValueError):

@@ -137,5 +137,6 @@ def _realtime(ctx: RunContext, node: Node, world: World) -> int:
 
 
 def _idle(node: Node) -> None:
-    while not node.stop.wait(0.1):
-        pass
+    """After the end: keep counting what still arrives (the last commands) and answering stats until stopped."""
+    while not node.stop.is_set():
+        node.drain(0.1)

@@ -254,6 +254,10 @@ class Node:
                 pending[topic].extend(msgs)
         return dict(pending)
 
+    def drain(self, timeout: float = 0.1) -> None:
+        """Receive (count, gate) without stepping: a finished world keeps its counters true to the wire."""
+        self._take(timeout)
+
     def sim_now(self) -> float:
         """Realtime: the world's sim time now, extrapolated from its last clock message."""
         if self._clock is None:

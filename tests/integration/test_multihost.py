@@ -27,7 +27,7 @@ def _namespaces() -> set[str]:
 @pytest.mark.parametrize("delay_ms", [0.0, 15.0])
 def test_three_hosts_give_the_single_host_report(tmp_path, delay_ms):
     path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'})
-    flags = ["--time-limit", "12", "--no-images"]
+    flags = ["--time-limit", "8", "--no-images"]
     proc, single = run_capture(tmp_path / "single", str(path), *flags)
     assert proc.returncode == 0, proc.stderr
     before = _namespaces()
