@@ -20,6 +20,16 @@ def _tracked(estimates):
     return [e for e in estimates if e.status == "tracking" and len(e.path_x) > 1]
 
 
+def _frame_paths(ax, truth, margin: float = 0.5) -> None:
+    """Frame the robot's and object's paths: far-off planned intercepts must not shrink them to a dot."""
+    if not truth:
+        return
+    xs = [t.robot_x for t in truth] + [t.object_x for t in truth]
+    ys = [t.robot_y for t in truth] + [t.object_y for t in truth]
+    ax.set_xlim(min(xs) - margin, max(xs) + margin)
+    ax.set_ylim(min(ys) - margin, max(ys) + margin)
+
+
 def plot_trajectory(rec: Recording, scenario, report: dict, path: Path) -> Path:
     truth = sorted(rec["truth"], key=lambda t: t.tick)
     fig, ax = plt.subplots(figsize=(6.4, 7.2), dpi=110)
@@ -55,7 +65,8 @@ def plot_trajectory(rec: Recording, scenario, report: dict, path: Path) -> Path:
     if report.get("capture_point"):
         cx, cy = report["capture_point"]
         ax.plot(cx, cy, "*", ms=14, color="black", label=f"capture at {report['capture_time_s']:.1f} s")
-    ax.set_aspect("equal", adjustable="datalim")
+    _frame_paths(ax, truth)
+    ax.set_aspect("equal", adjustable="box")
     ax.grid(True, alpha=0.3)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
