@@ -26,8 +26,11 @@ def _frame_paths(ax, truth, margin: float = 0.5) -> None:
         return
     xs = [t.robot_x for t in truth] + [t.object_x for t in truth]
     ys = [t.robot_y for t in truth] + [t.object_y for t in truth]
-    ax.set_xlim(min(xs) - margin, max(xs) + margin)
-    ax.set_ylim(min(ys) - margin, max(ys) + margin)
+    (x0, x1), (y0, y1) = (min(xs) - margin, max(xs) + margin), (min(ys) - margin, max(ys) + margin)
+    span = 0.6 * max(x1 - x0, y1 - y0)  # neither axis narrower than 0.6 of the other: the paper's framing
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    ax.set_xlim(min(x0, cx - span / 2), max(x1, cx + span / 2))
+    ax.set_ylim(min(y0, cy - span / 2), max(y1, cy + span / 2))
 
 
 def plot_trajectory(rec: Recording, scenario, report: dict, path: Path) -> Path:
