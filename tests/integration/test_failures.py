@@ -41,9 +41,9 @@ def _service_pid(marker: str, name: str) -> int | None:
     return None
 
 
-def _interrupt_running(tmp_path, interrupt) -> tuple[int, str, Path]:
-    """Start a whole run, let it get going, call ``interrupt(out)``, and return (status, stderr, out)."""
-    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'})
+def _interrupt_running(tmp_path, interrupt, replace: dict | None = None) -> tuple[int, str, Path]:
+    """Start a whole run, let it get going, call ``interrupt(out, proc)``, and return (status, stderr, out)."""
+    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"', **(replace or {})})
     out = tmp_path / "run"
     cmd = capture_cmd("run", str(path), "--out", str(out), "--no-images")
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -136,3 +136,13 @@ def test_ctrl_c_ends_the_run_cleanly(tmp_path):
     assert status == 130, stderr
     assert "interrupted" in stderr
     assert (out / "report.json").exists()
+
+
+def test_a_hung_service_times_the_tick_out_and_is_named(tmp_path):
+    def stop_planner(out, _proc):
+        os.kill(_service_pid(str(out), "planner"), signal.SIGSTOP)  # alive but silent: only the timeout notices
+
+    timeout = {"tick_s = 0.05": "tick_s = 0.05\ntick_timeout_s = 3.0"}
+    status, stderr, _ = _interrupt_running(tmp_path, stop_planner, timeout)
+    assert status == 1
+    assert "timed out" in stderr and "wheel_cmd from planner" in stderr
