@@ -1,0 +1,6 @@
+"""Planners: robot state and object forecast in, wheel command and plan out (pure; see types.py)."""
+
+from .registry import PLANNERS, make_planner
+from .types import PlanCommand, Planner, RobotLimits, RobotSnapshot, TargetForecast
+
+__all__ = ["PLANNERS", "PlanCommand", "Planner", "RobotLimits", "RobotSnapshot", "TargetForecast", "make_planner"]

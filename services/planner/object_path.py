@@ -1,0 +1,89 @@
+"""The forecast as a path the planners can query at any time, extended past its horizon."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .capture_pose import STILL_SPEED
+from .planar import advance_arc, wrap
+from .types import TargetForecast
+
+SPACING = 0.1  # s, the forecast's own sample spacing (and that of the extension)
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectPath:
+    """Object positions and headings at times t (ascending, spacing ~SPACING)."""
+
+    t: np.ndarray
+    xy: np.ndarray
+    heading: np.ndarray
+    speed: float
+    turn_rate: float
+
+    @classmethod
+    def from_forecast(cls, f: TargetForecast, until: float) -> ObjectPath:
+        """The forecast's path, continued at its speed and turn rate (eq. 9-11) out to time ``until``.
+
+        Headings come from the path itself (central differences), so a forecast that knows of a coming turn
+        is followed; where the object barely moves they fall back to the forecast's heading and turn rate.
+        """
+        t, xy = _valid_path(f)
+        heading = _path_headings(t, xy, f)
+        if t[-1] < until:
+            t_ext = t[-1] + SPACING * np.arange(1, int(np.ceil((until - t[-1]) / SPACING)) + 1)
+            ex, ey, eh = advance_arc(xy[-1, 0], xy[-1, 1], heading[-1], f.speed, f.turn_rate, t_ext - t[-1])
+            t = np.concatenate([t, t_ext])
+            xy = np.concatenate([xy, np.column_stack([ex, ey])])
+            heading = np.concatenate([heading, eh])
+        return cls(t=t, xy=xy, heading=np.unwrap(heading), speed=float(f.speed), turn_rate=float(f.turn_rate))
+
+    def at(self, when):
+        """(xy, heading) at time(s) ``when``, linearly interpolated (clamped to the ends)."""
+        when = np.asarray(when, dtype=float)
+        x = np.interp(when, self.t, self.xy[:, 0])
+        y = np.interp(when, self.t, self.xy[:, 1])
+        return np.stack([x, y], axis=-1), np.interp(when, self.t, self.heading)
+
+    def velocity(self, when: float, ahead: float) -> np.ndarray:
+        """The object's velocity from its position now and its predicted position ``ahead`` later."""
+        (p0, _), (p1, _) = self.at(when), self.at(when + ahead)
+        return (p1 - p0) / ahead
+
+    def after(self, when: float) -> ObjectPath:
+        """The part of the path from ``when`` on (first sample interpolated at ``when``)."""
+        keep = self.t > when
+        xy0, h0 = self.at(when)
+        return ObjectPath(
+            t=np.concatenate([[when], self.t[keep]]),
+            xy=np.concatenate([xy0[None], self.xy[keep]]),
+            heading=np.concatenate([[h0], self.heading[keep]]),
+            speed=self.speed,
+            turn_rate=self.turn_rate,
+        )
+
+    @property
+    def still(self) -> bool:
+        return self.speed < STILL_SPEED
+
+
+def _valid_path(f: TargetForecast) -> tuple[np.ndarray, np.ndarray]:
+    t = np.asarray(f.path_t, dtype=float).reshape(-1)
+    xy = np.asarray(f.path_xy, dtype=float).reshape(-1, 2) if np.size(f.path_xy) else np.zeros((0, 2))
+    if len(t) < 2 or len(t) != len(xy) or not (np.all(np.isfinite(t)) and np.all(np.isfinite(xy))):
+        # no usable path: predict one from the state alone (eq. 9-11)
+        t = f.stamp + SPACING * np.arange(2)
+        x, y, _ = advance_arc(f.x, f.y, f.heading, f.speed, f.turn_rate, t - f.stamp)
+        xy = np.column_stack([x, y])
+    return t, xy
+
+
+def _path_headings(t: np.ndarray, xy: np.ndarray, f: TargetForecast) -> np.ndarray:
+    model = f.heading + f.turn_rate * (t - f.stamp)
+    d = np.gradient(xy, axis=0, edge_order=2 if len(xy) > 2 else 1)  # 2nd order: the end heading starts the extension
+    moving = np.hypot(d[:, 0], d[:, 1]) > 1e-4
+    from_path = np.arctan2(d[:, 1], d[:, 0])
+    # keep the path's angles on the model's branch so np.unwrap downstream sees no spurious jumps
+    return np.where(moving, model + wrap(from_path - model), model)

@@ -1,0 +1,76 @@
+"""The planners' inputs and outputs: plain numbers, SI units, world frame x east, y north, angles from +x (rad)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+import numpy as np
+
+Mode = Literal["search", "rotate", "curve", "straight", "capture"]
+TRACKED = ("tentative", "tracking", "coasting")  # statuses worth chasing; "none" and "lost" mean search
+
+
+@dataclass(frozen=True)
+class RobotLimits:
+    """Paper eq. 26-27: |v| <= v_max, |a| <= a_max; the wheel base L of eq. 2/5."""
+
+    v_max: float
+    a_max: float
+    wheel_base: float
+
+    @property
+    def half_track(self) -> float:
+        """b = L / 2, each wheel's lever about the axle midpoint."""
+        return self.wheel_base / 2.0
+
+
+@dataclass(frozen=True)
+class RobotSnapshot:
+    """Measured pose of the axle midpoint and its current linear / angular speed (eq. 1-2)."""
+
+    x: float
+    y: float
+    heading: float
+    v: float
+    omega: float
+
+
+@dataclass(frozen=True, eq=False)
+class TargetForecast:
+    """The estimator's object state at ``stamp`` and its predicted path (path_t absolute sim times from stamp)."""
+
+    stamp: float
+    status: str
+    x: float
+    y: float
+    heading: float
+    speed: float
+    turn_rate: float
+    path_t: np.ndarray
+    path_xy: np.ndarray
+
+
+@dataclass(frozen=True)
+class PlanCommand:
+    """One planner output: wheel speeds (eq. 5) and what the plan is, for the Plan message and the plots.
+
+    ``speed`` is the cosine-law speed V of eq. 32 for the paper planner's straight segments, else the
+    commanded speed |v|; ``curvature`` is omega / v (0 for a turn on the spot); ``intercept_*`` the planned
+    meeting point and time, ``heading_target`` the heading the plan steers to (both may be None).
+    """
+
+    mode: Mode
+    wheel_left: float
+    wheel_right: float
+    v: float
+    omega: float
+    intercept_xy: tuple[float, float] | None
+    intercept_t: float | None
+    speed: float
+    curvature: float
+    heading_target: float | None
+
+
+class Planner(Protocol):
+    def plan(self, now: float, dt: float, robot: RobotSnapshot, target: TargetForecast | None) -> PlanCommand: ...

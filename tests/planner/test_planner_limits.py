@@ -1,0 +1,85 @@
+"""Every command within the limits (eq. 1-2, 5, 26-27), for the shared limiter and for every planner."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from services.planner import PLANNERS, make_planner
+from services.planner.limits import limit, wheel_speeds
+from services.planner.sim_loop import PAPER_LIMITS, limit_violation, perfect_forecast, random_scenario
+from services.planner.types import RobotLimits, RobotSnapshot
+from sim.robot_geometry import RobotGeometry
+
+GEOMETRY = RobotGeometry()
+TOL = 1e-9
+
+
+def _random_robot(rng, limits):
+    """A measured state the robot can be in: both wheels within v_max."""
+    b = limits.half_track
+    left, right = rng.uniform(-limits.v_max, limits.v_max, 2)
+    return RobotSnapshot(
+        x=rng.uniform(-2, 2), y=rng.uniform(-2, 2), heading=rng.uniform(-math.pi, math.pi),
+        v=(left + right) / 2, omega=(right - left) / (2 * b),
+    )  # fmt: skip
+
+
+def _check(cmd, robot, limits, dt):
+    assert limit_violation(cmd, robot, limits, dt) <= TOL, (cmd, robot)
+
+
+def test_limiter_keeps_speed_wheel_and_acceleration_limits():
+    rng = np.random.default_rng(11)
+    for _ in range(2000):
+        limits = RobotLimits(rng.uniform(0.1, 0.5), rng.uniform(0.05, 1.0), rng.uniform(0.2, 0.5))
+        robot = _random_robot(rng, limits)
+        dt = rng.uniform(0.01, 0.2)
+        v, omega = limit(rng.normal(0, 1), rng.normal(0, 5), robot, limits, dt)
+        left, right = wheel_speeds(v, omega, limits.half_track)
+        assert abs(v) <= limits.v_max + TOL
+        assert abs(left) <= limits.v_max + TOL and abs(right) <= limits.v_max + TOL
+        assert abs(v - robot.v) <= limits.a_max * dt + TOL
+        for w, w0 in zip((left, right), wheel_speeds(robot.v, robot.omega, limits.half_track)):
+            assert abs(w - w0) <= limits.a_max * dt + TOL
+
+
+def test_limiter_keeps_the_curvature_of_a_reachable_wish():
+    robot = RobotSnapshot(0, 0, 0, 0.1, 0.25)
+    v, omega = limit(0.1, 0.25, robot, PAPER_LIMITS, 0.05)
+    assert (v, omega) == pytest.approx((0.1, 0.25))
+    v, omega = limit(0.4, 1.0, RobotSnapshot(0, 0, 0, 0.2, 0.5), PAPER_LIMITS, 1.0)  # too fast: scaled down
+    assert omega / v == pytest.approx(2.5)
+
+
+def test_limiter_survives_a_broken_wish():
+    v, omega = limit(float("nan"), float("inf"), RobotSnapshot(0, 0, 0, 0.1, 0.0), PAPER_LIMITS, 0.05)
+    assert math.isfinite(v) and math.isfinite(omega) and v < 0.1
+
+
+@pytest.mark.parametrize("name", sorted(PLANNERS))
+def test_planners_stay_within_limits_on_random_inputs(name):
+    rng = np.random.default_rng(7)
+    planner = make_planner(name, PAPER_LIMITS, GEOMETRY)
+    for k in range(60):
+        robot = _random_robot(rng, PAPER_LIMITS)
+        scenario = random_scenario(int(rng.integers(1_000_000)))
+        forecast = perfect_forecast(scenario, float(rng.uniform(0, 20)))
+        # the object somewhere around the robot
+        shift = np.array([robot.x, robot.y]) + rng.uniform(-1.5, 1.5, 2) - forecast.path_xy[0]
+        status = ["tracking", "tentative", "coasting", "none", "lost"][k % 5]
+        forecast = replace(forecast, path_xy=forecast.path_xy + shift, status=status)
+        cmd = planner.plan(forecast.stamp, 0.05, robot, forecast if k % 7 else None)
+        _check(cmd, robot, PAPER_LIMITS, 0.05)
+        assert cmd.wheel_left == pytest.approx(cmd.v - cmd.omega * PAPER_LIMITS.half_track)
+        assert cmd.wheel_right == pytest.approx(cmd.v + cmd.omega * PAPER_LIMITS.half_track)
+        if forecast.status in ("none", "lost") or k % 7 == 0:
+            assert cmd.mode == "search"
+            assert abs(cmd.v) <= abs(robot.v) + TOL  # decelerating to a stop
+
+
+def test_unknown_planner_is_named():
+    with pytest.raises(ValueError, match="nosuch"):
+        make_planner("nosuch", PAPER_LIMITS, GEOMETRY)
+    assert set(PLANNERS) == {"paper", "pursuit", "pn", "intercept"}
