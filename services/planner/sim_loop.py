@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.robot_geometry import RobotGeometry
+from sim.scenario import ObjectLeg as Leg  # the scenario's own leg: duration s, speed m/s, turn rate rad/s
 
 from .capture_pose import grasp_point
 from .clearance import base_gap
@@ -26,13 +27,6 @@ CAPTURE_RADIUS = 0.03  # m
 CAPTURE_HEADING = np.radians(20.0)
 FORECAST_HORIZON, FORECAST_SPACING = 12.0, 0.1  # s
 PAPER_LIMITS = RobotLimits(v_max=0.20, a_max=0.15, wheel_base=0.30)  # paper section 5, DESIGN.md defaults
-
-
-@dataclass(frozen=True)
-class Leg:
-    duration: float  # s
-    speed: float  # m/s
-    turn_rate: float  # rad/s
 
 
 @dataclass(frozen=True)
