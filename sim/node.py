@@ -5,8 +5,9 @@ commands of tick k have arrived (the join of the node runtime, with receiver-sid
 step, publish k+1. A tick whose commands do not come within ``clock.tick_timeout_s`` fails the run: the world
 publishes a ``failure`` event naming the missing topics and their publishers and exits with status 1.
 
-Realtime: tick k is published at wall time t0 + k * tick_s / rate; between ticks the newest commands are
-collected and applied at the next tick; a wheel watchdog stops the robot when commands stop coming.
+Realtime: tick k is published at wall time t0 + k * tick_s / rate; the commands that arrive during tick k's
+interval are applied from tick k+1 on (a fixed-rate controller cannot act on a command before it has it, so the
+exposure-to-actuation latency is at least one tick); a wheel watchdog stops the robot when commands stop coming.
 
 Before tick 0 the world waits for every service's liveliness token, so nobody misses the start.
 """
@@ -127,12 +128,14 @@ def _realtime(ctx: RunContext, node: Node, world: World) -> int:
         inbox = node.collect_until(t0 + (world.tick + 1) * period)
         if node.stop.is_set():
             raise StopRequested
+        # The commands arrived during this tick's interval, after it had begun with the previous ones: like a
+        # fixed-rate motor controller, the world steps first and actuates them from the next tick on.
+        world.step()
         _apply(world, inbox)
         if "wheel_cmd" in inbox:
             last_wheel = world.now
         elif world.now - last_wheel > watchdog:
             world.command_wheels(0.0, 0.0)
-        world.step()
     return 0
 
 
