@@ -64,12 +64,6 @@ def _nees(e: Estimate, t: Truth) -> float | None:
         return None
 
 
-def _predicted_at(e: Estimate, when: float) -> tuple[float, float] | None:
-    if len(e.path_t) < 2 or not (e.path_t[0] <= when <= e.path_t[-1]):
-        return None
-    return float(np.interp(when, e.path_t, e.path_x)), float(np.interp(when, e.path_t, e.path_y))
-
-
 def estimator_metrics(estimates: list[Estimate], truth: dict[int, Truth], tick_s: float) -> dict:
     pos, pred, nees = [], [], []
     ahead = round(1.0 / tick_s)
@@ -81,7 +75,7 @@ def estimator_metrics(estimates: list[Estimate], truth: dict[int, Truth], tick_s
         if (n := _nees(e, t)) is not None:
             nees.append(n)
         later = truth.get(e.tick + ahead)
-        p = _predicted_at(e, later.stamp) if later is not None else None
+        p = e.position_at(later.stamp) if later is not None else None
         if p is not None:
             pred.append(math.hypot(p[0] - later.object_x, p[1] - later.object_y))
     return {

@@ -24,6 +24,8 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import msgspec
+
 from messages import NodeStats, alive_pattern, decode, stats_key
 from services.runtime.graph import Graph
 from services.runtime.session import ZenohSettings, free_tcp_port, open_session
@@ -241,8 +243,6 @@ def _query(session, run_id: str, graph: Graph) -> dict[str, NodeStats]:
 
 
 def decode_stats(payload: bytes) -> NodeStats:
-    import msgspec
-
     return msgspec.msgpack.decode(payload, type=NodeStats)
 
 

@@ -28,13 +28,10 @@ log = logging.getLogger("capture.perception")
 
 def predicted_at(estimate, stamp: float):
     """The estimator's predicted object position at ``stamp`` (the exposure), from its path; None if it has none."""
-    if estimate is None or estimate.status not in ("tracking", "coasting") or len(estimate.path_t) < 2:
+    if estimate is None or estimate.status not in ("tracking", "coasting"):
         return None
-    if not estimate.path_t[0] <= stamp <= estimate.path_t[-1]:
-        return None
-    return np.array(
-        [np.interp(stamp, estimate.path_t, estimate.path_x), np.interp(stamp, estimate.path_t, estimate.path_y)]
-    )
+    p = estimate.position_at(stamp)
+    return None if p is None else np.array(p)
 
 
 def intrinsics_of(frame: CameraFrame) -> Intrinsics:
