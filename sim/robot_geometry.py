@@ -62,6 +62,21 @@ class RobotGeometry:
         return self.mount_x + self.l1 + self.l2 + self.l3
 
     @property
+    def capture_offset(self) -> float:
+        """Distance from the axle midpoint to the grasp point in the *capture pose* the planners drive to.
+
+        In the capture pose (paper 4.3.3) the robot faces the object's path at a right angle, so the object
+        crosses in front of it sideways and the fingers must point across the heading (``phi = ±90 deg``). The
+        ready pose cannot do that (fully stretched, the fingers point ahead); with the fingers across, the wrist
+        is ``l3`` to the side of the grasp point, so the grasp point reaches at most
+        ``mount_x + sqrt((l1 + l2)² - l3²) = 0.40 m`` ahead. 0.33 m puts the wrist at 69 % of the arm's reach
+        (q2 ≈ 94 deg, far from both singularities), leaves the arm 7 cm to reach further and 12 cm to take back
+        (the object centre must stay ahead of the base's front, x >= 0.21 m), and keeps the crossing object
+        0.12 m from the base: more than the planners' 5 cm clearance.
+        """
+        return self.mount_x + 0.14
+
+    @property
     def reach_max(self) -> float:
         """The farthest the open gripper's grasp point can be from the axle midpoint (the oracle's r)."""
         return self.mount_x + self.l1 + self.l2 + self.l3 + self.gripper_open / 2.0

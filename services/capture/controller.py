@@ -83,7 +83,7 @@ class CaptureController:
         self.params = p = params or CaptureParams()
         front = 0.5 * geometry.base_length
         self.kin = ArmKinematics(geometry, keep_out_x=front + p.arm_clearance)
-        self._select = SelectParams(
+        self.select = SelectParams(
             max_phi_error=p.max_phi_error,
             margin=p.reach_margin,
             object_min_x=front + 0.5 * geometry.object_size + p.object_clearance,
@@ -162,7 +162,7 @@ class CaptureController:
         if self._entering(rel):
             self._enter("grasp", now)
             return
-        plan = select_grasp(rel, self.kin, self._q_est, self._select, anchor=self.plan.point)
+        plan = select_grasp(rel, self.kin, self._q_est, self.select, anchor=self.plan.point)
         if plan is None:
             self._enter("missed", now)
         else:
@@ -187,7 +187,7 @@ class CaptureController:
 
     # ------------------------------------------------------------ helpers
     def _try_reach(self, now: float, rel: RelativePath, otherwise: str) -> None:
-        plan = select_grasp(rel, self.kin, self._q_est, self._select)
+        plan = select_grasp(rel, self.kin, self._q_est, self.select)
         if plan is None:
             self._enter(otherwise, now)
             return

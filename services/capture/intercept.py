@@ -133,6 +133,17 @@ def _plausible(rel: RelativePath, kin: ArmKinematics, p: SelectParams) -> NDArra
     )
 
 
+def graspable(xy: NDArray[np.float64], vel: NDArray[np.float64], kin: ArmKinematics, p: SelectParams) -> NDArray:
+    """Which base-frame object positions ``xy (N, 2)`` moving at relative velocities ``vel (N, 2)`` the open
+    gripper could be waiting at right now: moving, clear of the base, and reachable with the fingers within
+    ``max_phi_error`` of pointing against the motion (:func:`select_grasp`'s test without the timing)."""
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    ok = (speed >= p.min_rel_speed) & (xy[:, 0] >= p.object_min_x)
+    phi_want = np.arctan2(-vel[:, 1], -vel[:, 0])
+    _, _, reach = kin.closest_reachable_phi_batch(xy, phi_want, p.max_phi_error, None, p.margin)
+    return ok & reach
+
+
 def in_gripper_frame(
     point: NDArray[np.float64], vel: NDArray[np.float64], grasp: NDArray[np.float64], phi: float
 ) -> tuple[float, float, float]:

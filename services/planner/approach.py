@@ -84,15 +84,17 @@ def approach_speed(e_n: float, limits: RobotLimits) -> float:
     return float(np.copysign(mag, e_n))
 
 
+def approach_goal(robot: RobotSnapshot, target: ApproachTarget, grasp_offset: float) -> tuple[float, float]:
+    """(heading goal, e_n) of the final approach: the distance still to drive along the heading, and where to."""
+    if not target.aim:
+        return target.psi, target.e_n
+    d = target.point - np.array([robot.x, robot.y])
+    return float(np.arctan2(d[1], d[0])), float(np.hypot(*d)) - grasp_offset
+
+
 def approach_command(robot: RobotSnapshot, target: ApproachTarget, limits: RobotLimits, grasp_offset: float):
     """(v, omega, heading goal) of the final approach; the caller limits it."""
-    axle = np.array([robot.x, robot.y])
-    if target.aim:
-        d = target.point - axle
-        goal = float(np.arctan2(d[1], d[0]))
-        e_n = float(np.hypot(*d)) - grasp_offset
-    else:
-        goal, e_n = target.psi, target.e_n
+    goal, e_n = approach_goal(robot, target, grasp_offset)
     return approach_speed(e_n, limits), turn_rate_to(goal - robot.heading, limits), goal
 
 

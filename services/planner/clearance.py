@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .approach import approach_speed
 from .limits import limit
 from .planar import advance_arc
 from .types import RobotSnapshot
@@ -29,13 +30,16 @@ def base_gap(x, y, heading, obj_xy) -> np.ndarray:
 GUARD_HORIZON, GUARD_STEP = 2.0, 0.1  # s: how far ahead the guard looks, and how finely
 
 
-def guard(v: float, omega: float, robot, limits, object_xy_at) -> tuple[float, float]:
+def guard(v: float, omega: float, robot, limits, object_xy_at, stop_after: float = np.inf) -> tuple[float, float]:
     """Replace a wish that would carry the base into the object within GUARD_HORIZON.
 
     ``object_xy_at(times)`` gives the object's predicted positions (times relative to now). Each candidate
     wish (the wish, turning on the spot, standing still, then getting out of the way ahead or back) is held for
     the horizon and driven through the limiter step by step, so the check sees the motion the robot really
-    makes, braking included. The first that keeps MIN_CLEARANCE (or, already closer, gets no closer) wins; if
+    makes, braking included. ``stop_after`` is how far the wish itself means to go (the final approach stops
+    on the path, e_n ahead): its speed then follows the approach's braking law over the distance left, so a
+    robot that will stop 12 cm short of the object is not judged as if it drove on into it.
+    The first that keeps MIN_CLEARANCE (or, already closer, gets no closer) wins; if
     none does, the one that keeps the largest gap (an object may run into a robot that stands).
     Used by the planners whose laws do not look where the base goes, and by the intercept planner as a
     backstop against a forecast that changed under its plan.
@@ -48,8 +52,9 @@ def guard(v: float, omega: float, robot, limits, object_xy_at) -> tuple[float, f
         return v, omega
     need = min(MIN_CLEARANCE, float(base_gap(robot.x, robot.y, robot.heading, obj[0])))
     best, best_gap = (0.0, 0.0), -np.inf
-    for wish in ((v, omega), (0.0, omega), (0.0, 0.0), (limits.v_max, 0.0), (-limits.v_max, 0.0)):
-        gap = _min_gap_under(wish, robot, limits, obj)
+    wishes = ((v, omega), (0.0, omega), (0.0, 0.0), (limits.v_max, 0.0), (-limits.v_max, 0.0))
+    for k, wish in enumerate(wishes):
+        gap = _min_gap_under(wish, robot, limits, obj, stop_after if k == 0 else np.inf)
         if gap >= need:
             return wish
         if gap > best_gap:
@@ -57,12 +62,15 @@ def guard(v: float, omega: float, robot, limits, object_xy_at) -> tuple[float, f
     return best
 
 
-def _min_gap_under(wish, robot: RobotSnapshot, limits, obj) -> float:
-    """Smallest gap to the object positions ``obj`` (one per GUARD_STEP) with ``wish`` held through the limiter."""
+def _min_gap_under(wish, robot: RobotSnapshot, limits, obj, stop_after: float = np.inf) -> float:
+    """Smallest gap to the object positions ``obj`` (one per GUARD_STEP) with ``wish`` held through the limiter
+    (its speed capped by the braking law over what is left of ``stop_after``)."""
     x, y, h, v, w = robot.x, robot.y, robot.heading, robot.v, robot.omega
-    gaps = []
+    gaps, left = [], stop_after
     for k in range(len(obj)):
-        v, w = limit(wish[0], wish[1], RobotSnapshot(x=x, y=y, heading=h, v=v, omega=w), limits, GUARD_STEP)
+        want = wish[0] if np.isinf(left) else float(np.clip(approach_speed(left, limits), -abs(wish[0]), abs(wish[0])))
+        v, w = limit(want, wish[1], RobotSnapshot(x=x, y=y, heading=h, v=v, omega=w), limits, GUARD_STEP)
         x, y, h = advance_arc(x, y, h, v, w, GUARD_STEP)
+        left -= v * GUARD_STEP
         gaps.append(float(base_gap(x, y, h, obj[k])))
     return min(gaps)

@@ -7,7 +7,7 @@ import numpy as np
 
 from sim.robot_geometry import RobotGeometry
 
-from .approach import ApproachTarget, approach_command, forward_distance
+from .approach import ApproachTarget, approach_command, approach_goal, forward_distance
 from .capture_pose import capture_heading, capture_point, grasp_point, side_of
 from .clearance import guard
 from .limits import command, search
@@ -36,7 +36,7 @@ def capture_stage(now: float, robot: RobotSnapshot, path: ObjectPath, geometry: 
         return None
     theta_n = capture_heading(float(h1), float(h1 - h0) / NEXT_DT, side_of(axle, p1, h1))
     c = capture_point(p1, h1, path.speed)
-    grasp = grasp_point(robot.x, robot.y, robot.heading, geometry.grasp_offset)
+    grasp = grasp_point(robot.x, robot.y, robot.heading, geometry.capture_offset)
     e_n = forward_distance(grasp, robot.heading, c, theta_n)
     return ApproachTarget(point=c, psi=theta_n, e_n=e_n, t_arrive=t_next, aim=path.still)
 
@@ -77,12 +77,14 @@ class GuidancePlanner:
         path = ObjectPath.from_forecast(target, now + PATH_AHEAD).after(now)
         stage = self._capture(now, robot, path)
         if stage is not None:
-            v, omega, goal = approach_command(robot, stage, self.limits, self.geometry.grasp_offset)
+            v, omega, goal = approach_command(robot, stage, self.limits, self.geometry.capture_offset)
+            stop_after = approach_goal(robot, stage, self.geometry.capture_offset)[1]
             mode, info = "capture", {"intercept_xy": stage.point, "intercept_t": stage.t_arrive, "heading_target": goal}
         else:
             mode, v, omega, info = self.guide(now, dt, robot, path)
+            stop_after = np.inf
         # these laws do not look where the base goes: the guard keeps it out of the object
-        v, omega = guard(v, omega, robot, self.limits, lambda t: path.at(now + t)[0])
+        v, omega = guard(v, omega, robot, self.limits, lambda t: path.at(now + t)[0], stop_after)
         return command(mode, v, omega, robot, self.limits, dt, **info)
 
     def guide(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> tuple[str, float, float, dict]:

@@ -10,8 +10,11 @@ Each call:
    the fine grid), of those the quickest whose base keeps clear of the object.
 3. Follow the plan as a reference path with feedback (tracking.py). The reference is kept while the robot is
    on it and in time and the forecast still puts the capture pose where it was; a new plan replaces it when
-   it meets the object at least SWITCH earlier. With no capture time in reach (the object escapes) the
-   least late chain is followed; with no chain clear of the object at all, the robot stops and faces it.
+   it meets the object at least SWITCH earlier.
+4. With no capture time in reach, the tail chase (tail.py): the robot pursues the object and the arm takes it
+   over its tail, fingers ahead. That is the object nearly as fast as the robot and moving away, whose
+   right-angle capture would need tens of seconds of overtaking; a still object with no chain clear of it
+   is faced from where the robot stands.
 The shared guard (clearance.py) backs every command up against a forecast that changed under the plan.
 """
 
@@ -25,6 +28,7 @@ from .approach import (
     BRAKE_SHARE,
     ApproachTarget,
     approach_command,
+    approach_goal,
     heading_when_stopped,
     nearest_right_angle,
     ray_crossings,
@@ -32,11 +36,13 @@ from .approach import (
     turn_rate_to,
 )
 from .capture_pose import capture_point, grasp_point
-from .clearance import MIN_CLEARANCE, base_gap, guard
+from .clearance import GUARD_HORIZON, MIN_CLEARANCE, base_gap, guard
+from .guidance import motion_mode
 from .limits import command, search
 from .object_path import ObjectPath
 from .planar import wrap
 from .search import HORIZON, CaptureSearch
+from .tail import tail_chase, tail_time
 from .tracking import LOST, Reference
 from .types import TRACKED, PlanCommand, RobotLimits, RobotSnapshot, TargetForecast
 
@@ -50,11 +56,12 @@ ENTER_HEADING, KEEP_HEADING = np.radians(10.0), np.radians(25.0)  # final approa
 ENTER_RANGE = (-0.02, 0.45)  # m of e_n, the path ahead of the grasp point, to enter the final approach
 KEEP_BEHIND = -0.05  # m: the grasp point this far past the held point: overshot, plan anew
 MISSED = 1.0  # s after the object was due at the held point: missed, plan anew
+TAIL_CAPTURE_GAP = 0.2  # m: a tail chase this close to its goal is the capture (mode "capture")
 
 
 def _ray_distance(robot: RobotSnapshot, point: np.ndarray, geometry: RobotGeometry) -> float:
     """How far the grasp point is from ``point`` when the heading ray passes through it."""
-    return float(np.hypot(point[0] - robot.x, point[1] - robot.y)) - geometry.grasp_offset
+    return float(np.hypot(point[0] - robot.x, point[1] - robot.y)) - geometry.capture_offset
 
 
 class InterceptPlanner:
@@ -69,6 +76,7 @@ class InterceptPlanner:
         self._held: ApproachTarget | None = None
         self._searcher = CaptureSearch(limits, geometry)
         self._late_until = -np.inf
+        self._tailing = False
 
     def plan(self, now: float, dt: float, robot: RobotSnapshot, target: TargetForecast | None) -> PlanCommand:
         if target is None or target.status not in TRACKED:
@@ -85,25 +93,46 @@ class InterceptPlanner:
         self._capturing, self._held = final is not None, final
         if final is not None:
             self._ref, self._ref_in_time = None, False
-            v, omega, goal = approach_command(robot, final, self.limits, self.geometry.grasp_offset)
-            v, omega = self._guard(v, omega, robot, path, now)
+            v, omega, goal = approach_command(robot, final, self.limits, self.geometry.capture_offset)
+            _, e_n = approach_goal(robot, final, self.geometry.capture_offset)
+            v, omega = self._guard(v, omega, robot, path, now, stop_after=e_n)
             return command("capture", v, omega, robot, self.limits, dt, intercept_xy=final.point,
                            intercept_t=final.t_arrive, heading_target=goal)  # fmt: skip
-        if self._ref is None:
-            return self._stand_by(robot, path, now, dt)
+        if self._chase_tail(now, robot, path):
+            return self._tail_chase(robot, path, now, dt)
         return self._track(robot, path, now, dt)
 
-    def _stand_by(self, robot: RobotSnapshot, path: ObjectPath, now: float, dt: float) -> PlanCommand:
-        """No plan clear of the object: stop and face it (the guard moves the base out of its way)."""
-        obj = path.xy[0]
-        goal = float(np.arctan2(obj[1] - robot.y, obj[0] - robot.x))
-        v, omega = self._guard(0.0, turn_rate_to(goal - robot.heading, self.limits), robot, path, now)
-        return command("rotate", v, omega, robot, self.limits, dt, intercept_xy=obj, intercept_t=now,
-                       heading_target=goal)  # fmt: skip
+    def _chase_tail(self, now: float, robot: RobotSnapshot, path: ObjectPath) -> bool:
+        """Tail chase when no chain is in time, or when it would meet the object SWITCH earlier (tail.py);
+        once chasing, a chain must be SWITCH earlier than the tail capture to take over again."""
+        t_tail = tail_time(now, robot, path, self.limits, self.geometry)
+        if self._ref is None or not self._ref_in_time:
+            self._tailing = True
+        else:
+            lead = self._ref.chain.t_capture - t_tail
+            self._tailing = lead > (-SWITCH if self._tailing else SWITCH)
+        return self._tailing
 
-    def _guard(self, v: float, omega: float, robot: RobotSnapshot, path: ObjectPath, now: float):
+    def _tail_chase(self, robot: RobotSnapshot, path: ObjectPath, now: float, dt: float) -> PlanCommand:
+        """No chain reaches a capture pose in time: catch the object over its tail (tail.py); a still object
+        with no chain clear of it: stop and face it. Either way the guard keeps the base clear."""
+        if path.still:
+            obj = path.xy[0]
+            goal = float(np.arctan2(obj[1] - robot.y, obj[0] - robot.x))
+            v, omega = self._guard(0.0, turn_rate_to(goal - robot.heading, self.limits), robot, path, now)
+            return command("rotate", v, omega, robot, self.limits, dt, intercept_xy=obj, intercept_t=now,
+                           heading_target=goal)  # fmt: skip
+        tail = tail_chase(now, robot, path, self.limits, self.geometry)
+        # the wish stops when the gap is closed, but the object moves on meanwhile: so may the robot
+        stop_after = max(tail.gap, 0.0) + max(tail.v_along, 0.0) * GUARD_HORIZON
+        v, omega = self._guard(tail.v, tail.omega, robot, path, now, stop_after)
+        mode = "capture" if tail.gap <= TAIL_CAPTURE_GAP else motion_mode(v, omega)
+        return command(mode, v, omega, robot, self.limits, dt, intercept_xy=tail.aim_xy, intercept_t=tail.aim_t,
+                       heading_target=tail.heading_goal)  # fmt: skip
+
+    def _guard(self, v: float, omega: float, robot: RobotSnapshot, path: ObjectPath, now: float, stop_after=np.inf):
         """Backstop for a forecast that changed under the plan (clearance.guard)."""
-        return guard(v, omega, robot, self.limits, lambda t: path.at(now + t)[0])
+        return guard(v, omega, robot, self.limits, lambda t: path.at(now + t)[0], stop_after)
 
     # -- 1. final approach ------------------------------------------------------------------------------
     def _final_approach(self, now: float, robot: RobotSnapshot, path: ObjectPath, deadline: float):
@@ -115,7 +144,7 @@ class InterceptPlanner:
         """
         if self._capturing:
             return self._hold(now, robot, path)
-        grasp = grasp_point(robot.x, robot.y, robot.heading, self.geometry.grasp_offset)
+        grasp = grasp_point(robot.x, robot.y, robot.heading, self.geometry.capture_offset)
         settled = heading_when_stopped(robot, self.limits)
         stop = max(robot.v, 0.0) ** 2 / (2 * BRAKE_SHARE * self.limits.a_max)
         if path.still:
@@ -163,14 +192,14 @@ class InterceptPlanner:
         if not holding and now < self._late_until:
             return  # the full search found nothing in time a moment ago: it waits a little before the next
         # holding a plan in time, a new one must be SWITCH earlier; the nearest EARLIER_WINDOW is searched for it
-        # (later ones come into it soon enough), clearly feasible ones only, no fallback
+        # (later ones come into it soon enough), clearly feasible ones only
         until = min(self._ref.chain.t_capture - SWITCH, now + EARLIER_WINDOW) if holding else now + HORIZON
         if until <= now:
             return
         if holding:
-            chain, in_time = self._searcher.earliest(now, robot, path, until, near=0.0, refines=1, fallback=False)
+            chain, in_time = self._searcher.earliest(now, robot, path, until, near=0.0, refines=1)
         else:
-            chain, in_time = self._searcher.earliest(now, robot, path, until, fallback=not keep)
+            chain, in_time = self._searcher.earliest(now, robot, path, until)
             self._late_until = -np.inf if in_time else now + LATE_RESEARCH
         if chain is not None and (in_time or self._ref is None):
             self._ref = Reference.from_chain(chain, self.limits.half_track)

@@ -25,8 +25,14 @@ class ObjectPath:
 
     @classmethod
     def from_forecast(cls, f: TargetForecast, until: float) -> ObjectPath:
-        """The forecast's path, continued at its speed and turn rate (eq. 9-11) out to time ``until``.
+        """The forecast's path, continued straight at its speed out to time ``until``.
 
+        Past its horizon the forecast is continued along its last heading, not on around the circle its turn
+        rate would draw: nothing supports a turn rate held for tens of seconds (the object changes its turn
+        every few seconds), and held at 4 deg/s it would close the path into a 2.3 m circle that puts
+        late capture points beside or behind the object, which the robot would then drive off to wait at.
+        The straight continuation is the prediction that commits least: the turn the forecast knows of is
+        kept, none is invented beyond it.
         Headings come from the path itself (central differences), so a forecast that knows of a coming turn
         is followed; where the object barely moves they fall back to the forecast's heading and turn rate.
         """
@@ -34,7 +40,7 @@ class ObjectPath:
         heading = _path_headings(t, xy, f)
         if t[-1] < until:
             t_ext = t[-1] + SPACING * np.arange(1, int(np.ceil((until - t[-1]) / SPACING)) + 1)
-            ex, ey, eh = advance_arc(xy[-1, 0], xy[-1, 1], heading[-1], f.speed, f.turn_rate, t_ext - t[-1])
+            ex, ey, eh = advance_arc(xy[-1, 0], xy[-1, 1], heading[-1], f.speed, 0.0, t_ext - t[-1])
             t = np.concatenate([t, t_ext])
             xy = np.concatenate([xy, np.column_stack([ex, ey])])
             heading = np.concatenate([heading, eh])

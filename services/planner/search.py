@@ -16,7 +16,6 @@ COARSE, FINE = 0.5, 0.1  # s: coarse and fine capture-time steps
 NEAR_SPAN, FAR_STEP = 10.0, 1.0  # s: the coarse grid is COARSE this far ahead, FAR_STEP beyond
 NEAR = 0.75  # s: a coarse capture time this close to being in time is looked at on the fine grid
 MAX_REFINES, MAX_CHECKS = 6, 10  # fine searches / clearance checks: bounds on the work of one call
-LATE_CHECKS = 3  # chains of the least late capture time checked for clearance
 BLOCKED_FOR = 2.0  # s a chain found blocked by the object stays ruled out
 
 
@@ -41,17 +40,17 @@ class CaptureSearch:
         self._blocked_until = -np.inf
 
     def earliest(self, now: float, robot: RobotSnapshot, path: ObjectPath, until: float, near: float = NEAR,
-                 refines: int = MAX_REFINES, fallback: bool = True) -> tuple[Chain | None, bool]:  # fmt: skip
+                 refines: int = MAX_REFINES) -> tuple[Chain | None, bool]:  # fmt: skip
         """The plan for the earliest capture time before ``until``, and whether it is in time.
 
         Coarse capture times first: NEAR_SPAN ahead every COARSE, beyond it every FAR_STEP. Every coarse time
         within ``near`` of being in time is refined on the fine grid around it (a window of feasibility can be
         narrower than the coarse step), at most ``refines`` of them and MAX_CHECKS clearance checks in all.
-        With none in time, the least late chain if ``fallback`` (flagged False).
+        With none in time, (None, False): the caller chases the object over its tail (tail.py) rather than
+        drive to a capture pose it would reach late.
         """
         if now >= self._blocked_until:  # chains found blocked by the object are not re-checked for a while
             self._blocked, self._blocked_until = set(), now + BLOCKED_FOR
-        late: tuple[float, Candidates, int, int] | None = None
         budget = {"refines": refines, "checks": MAX_CHECKS}  # bounds the work of one call
         for step, grid in _coarse_grids(now, until):  # the near future first: usually the answer is there
             cands = self._evaluate(grid, path, robot)
@@ -63,23 +62,7 @@ class CaptureSearch:
                 chain = self._refine(now, cands.t[i] - step, min(cands.t[i] + step, until), path, robot, budget)
                 if chain is not None:
                     return chain, True
-            i, j = np.unravel_index(np.argmin(lateness), lateness.shape)
-            if late is None or lateness[i, j] < late[0]:
-                late = (float(lateness[i, j]), cands, int(i), int(j))
-        if not fallback:
-            return None, False
-        return self._least_late(late, path, now), False
-
-    def _least_late(self, late, path: ObjectPath, now: float) -> Chain | None:
-        """Of the chains of the capture time that would be least late, the quickest that is clear of the object."""
-        if late is None or not np.isfinite(late[0]):
-            return None
-        _, cands, i, _ = late
-        for j in np.argsort(cands.time[i])[:LATE_CHECKS]:
-            chain = chain_at(cands, i, int(j))
-            if np.isfinite(cands.time[i, j]) and clear_of_object(chain, path, now):
-                return chain
-        return None
+        return None, False
 
     def _refine(self, now, lo, hi, path, robot, budget: dict) -> Chain | None:
         """The earliest fine-grid capture time in (lo, hi] with a chain in time and clear of the object
@@ -105,4 +88,4 @@ class CaptureSearch:
         return None
 
     def _evaluate(self, times, path, robot) -> Candidates:
-        return evaluate(np.asarray(times), path, robot, self.limits, self.geometry.grasp_offset)
+        return evaluate(np.asarray(times), path, robot, self.limits, self.geometry.capture_offset)

@@ -2,9 +2,11 @@
 
 The robot is the unicycle of eq. 3, integrated exactly over each step with the command applied as given; the
 object follows constant speed / turn-rate legs (the last one goes on forever); the forecast is perfect, taken
-from the true legs. Capture: the ready-pose grasp point within CAPTURE_RADIUS of the object's centre with the
-heading within CAPTURE_HEADING of a right angle to the object's motion (either side: the wrist turns the
-fingers to face the object from both), checked at SUBSTEPS points per step so a fast pass is not missed.
+from the true legs. Capture, checked at SUBSTEPS points per step so a fast pass is not missed, is what the
+capture service's arm could do (services/capture): the object, in the base frame, clear of the base, moving
+relative to the robot, and reachable with the fingers pointing against that relative motion (within the
+controller's max_phi_error). The right-angle capture of paper 4.3.3 and the tail capture of tail.py both
+end so; so does an object that passes within the arm's reach on its way.
 """
 
 from __future__ import annotations
@@ -13,18 +15,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from services.capture.controller import CaptureController
+from services.capture.frames import world_to_base
+from services.capture.intercept import graspable
 from sim.robot_geometry import RobotGeometry
 from sim.scenario import ObjectLeg as Leg  # the scenario's own leg: duration s, speed m/s, turn rate rad/s
 
-from .capture_pose import grasp_point
 from .clearance import base_gap
-from .planar import advance_arc, wrap
+from .planar import advance_arc, unit
 from .types import Planner, RobotLimits, RobotSnapshot, TargetForecast
 
 DT = 0.05
 SUBSTEPS = 4
-CAPTURE_RADIUS = 0.03  # m
-CAPTURE_HEADING = np.radians(20.0)
 FORECAST_HORIZON, FORECAST_SPACING = 12.0, 0.1  # s
 PAPER_LIMITS = RobotLimits(v_max=0.20, a_max=0.15, wheel_base=0.30)  # paper section 5, DESIGN.md defaults
 
@@ -84,13 +86,15 @@ def _forecast(now, path_t, xy, heading, speed, turn) -> TargetForecast:
     )  # fmt: skip
 
 
-def is_capture(pose, obj_xy, obj_heading, geometry: RobotGeometry) -> np.ndarray:
-    """The capture test of the module doc (broadcasts over poses (..., 3) and object states)."""
+def is_capture(pose, obj_xy, obj_vel, v: float, omega: float, controller: CaptureController) -> np.ndarray:
+    """The capture test of the module doc for poses ``(N, 3)``, object positions and velocities ``(N, 2)``
+    (world) and the robot's speed and turn rate."""
     pose = np.asarray(pose, dtype=float)
-    g = grasp_point(pose[..., 0], pose[..., 1], pose[..., 2], geometry.grasp_offset)
-    near = np.hypot(*(g - obj_xy).T) <= CAPTURE_RADIUS
-    square = np.abs(np.abs(wrap(pose[..., 2] - obj_heading)) - np.pi / 2) <= CAPTURE_HEADING
-    return near & square
+    x, y, h = pose[:, 0], pose[:, 1], pose[:, 2]
+    r = world_to_base(obj_xy, x, y, h)
+    # d/dt of R(-h)(o - p): the velocities rotated into the base frame, less the frame's own turning
+    rel = world_to_base(obj_vel - v * unit(h), 0.0, 0.0, h) - omega * np.column_stack([-r[:, 1], r[:, 0]])
+    return graspable(r, rel, controller.kin, controller.select)
 
 
 @dataclass
@@ -124,6 +128,7 @@ def run_episode(
 ) -> Episode:  # fmt: skip
     """Run one episode to capture or the time limit (``forecast``: a key of FORECASTS)."""
     predict = FORECASTS[forecast]
+    arm = CaptureController(geometry)
     ep = Episode()
     x, y, h = scenario.robot_pose
     v = omega = 0.0
@@ -138,9 +143,10 @@ def run_episode(
             ep.object_path.append(tuple(scenario.object_state(now)[0][0]))
         sub_t = now + fractions * dt
         px, py, ph = advance_arc(x, y, h, cmd.v, cmd.omega, fractions * dt)
-        obj_xy, obj_h, _, _ = scenario.object_state(sub_t)
+        obj_xy, obj_h, obj_v, _ = scenario.object_state(sub_t)
         ep.min_gap = min(ep.min_gap, float(np.min(base_gap(px, py, ph, obj_xy))))
-        hit = is_capture(np.column_stack([px, py, ph]), obj_xy, obj_h, geometry)
+        obj_vel = obj_v[:, None] * unit(obj_h)
+        hit = is_capture(np.column_stack([px, py, ph]), obj_xy, obj_vel, cmd.v, cmd.omega, arm)
         ep.ticks = k + 1
         if hit.any():
             ep.captured, ep.capture_time = True, float(sub_t[np.argmax(hit)])

@@ -54,25 +54,30 @@ def _path(scenario, now=0.0):
     return ObjectPath.from_forecast(perfect_forecast(scenario, now), now + 60).after(now)
 
 
-def test_forecast_path_is_extended_along_the_last_arc():
+def test_forecast_path_is_kept_then_extended_straight_along_its_last_heading():
     scenario = Scenario((0, 0, 0), (1.0, 0.0, 0.5), (Leg(100.0, 0.1, 0.2),))
     path = _path(scenario)
-    xy, heading = path.at(np.array([5.0, 30.0]))  # 30 s lies past the 12 s forecast
-    true_xy, true_heading, _, _ = scenario.object_state(np.array([5.0, 30.0]))
+    xy, heading = path.at(np.array([5.0, 12.0]))  # within the 12 s forecast: the forecast itself
+    true_xy, true_heading, _, _ = scenario.object_state(np.array([5.0, 12.0]))
     assert xy == pytest.approx(true_xy, abs=1e-3)
     assert heading == pytest.approx(true_heading, abs=1e-3)
+    # past it: on along the heading at 12 s, at the forecast's speed, no further turn
+    far_xy, far_heading = path.at(30.0)
+    assert far_heading == pytest.approx(true_heading[1], abs=1e-3)
+    expected = true_xy[1] + 0.1 * 18.0 * np.array([np.cos(true_heading[1]), np.sin(true_heading[1])])
+    assert far_xy == pytest.approx(expected, abs=2e-3)
 
 
 def test_reach_chains_end_in_the_capture_pose_and_the_reference_too():
     scenario = Scenario((0, 0, 0), (1.5, 0.5, 2.0), (Leg(100.0, 0.1, 0.1),))
     path = _path(scenario)
     robot = RobotSnapshot(0.0, 0.0, 0.3, 0.1, 0.2)
-    cands = evaluate(np.array([6.0, 9.0]), path, robot, PAPER_LIMITS, GEOMETRY.grasp_offset)
+    cands = evaluate(np.array([6.0, 9.0]), path, robot, PAPER_LIMITS, GEOMETRY.capture_offset)
     for i in range(2):
         for j in np.flatnonzero(np.isfinite(cands.time[i]))[::17]:
             chain = chain_at(cands, i, j)
             end = chain_poses(chain, np.array([1e6]))[0]
-            assert grasp_point(end[0], end[1], end[2], GEOMETRY.grasp_offset) == pytest.approx(chain.capture_xy)
+            assert grasp_point(end[0], end[1], end[2], GEOMETRY.capture_offset) == pytest.approx(chain.capture_xy)
             assert float(wrap(end[2] - chain.psi)) == pytest.approx(0.0, abs=1e-9)
             xy, h = path.at(chain.t_capture)
             assert chain.capture_xy == pytest.approx(capture_point(xy, h, path.speed))
