@@ -127,6 +127,8 @@ def _print_summary(report: dict, result) -> None:
     ratio = report.get("time_ratio")
     ratio_s = f", time ratio {ratio:.3f}" if ratio else ""
     print(f"{report['scenario']} [{report['planner']}]: {verdict}{ratio_s}; {report.get('end_reason', '')}")
+    if report.get("why_not_captured"):
+        print(f"why: {report['why_not_captured']}")
     print(f"report: {result.out / 'report.json'}")
 
 

@@ -125,6 +125,24 @@ def hop_latency_ms(by_topic: dict, walls: dict) -> dict:
     return out
 
 
+def min_base_gap(truth: list[Truth]) -> float | None:
+    """Closest the robot's base came to the object on this run, m (negative: it drove into it)."""
+    from services.planner.clearance import base_gap
+
+    if not truth:
+        return None
+    t = [m for m in truth if not m.captured]  # a held object rides in the gripper, by the base
+    if not t:
+        return None
+    gaps = base_gap(
+        np.array([m.robot_x for m in t]),
+        np.array([m.robot_y for m in t]),
+        np.array([m.robot_heading for m in t]),
+        np.array([[m.object_x, m.object_y] for m in t]),
+    )
+    return float(np.min(gaps))
+
+
 def lower_bound_s(scenario, truth: list[Truth]) -> float | None:
     """The oracle lower bound on the capture time (DESIGN.md) on this run's true object path.
 

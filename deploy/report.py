@@ -66,9 +66,24 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
         "latency_wall_ms": ev.hop_latency_ms(rec.by_topic, rec.walls),
         "load_average": list(os.getloadavg()),
         "limits": _limit_check(scenario, truth),
+        "min_base_gap_m": ev.min_base_gap(truth),
+        "why_not_captured": None if capture is not None else _why_not(scenario, truth, bound, result, end),
         "messages": _message_totals(result),
         "run_id": result.run_id,
     }
+
+
+def _why_not(scenario: Scenario, truth, bound, result: RunResult, end) -> str:
+    """One line on why the run ended without a capture (printed by ``capture run``, kept in the report)."""
+    if result.status != 0:
+        return f"the run failed: {result.reason}"
+    reason = end.reason if end else "no end event"
+    top = max((abs(t.object_speed) for t in truth), default=0.0)
+    if bound is None:
+        return (f"{reason}: no robot within its limits could have reached the object before "
+                f"{scenario.time_limit_s:g} s (oracle lower bound: none); it moves at up to {top:.2f} m/s, "
+                f"the robot at most {scenario.v_max:.2f} m/s")  # fmt: skip
+    return f"{reason}: the oracle bound was {bound:.1f} s, but the robot did not catch the object in time"
 
 
 def _limit_check(scenario: Scenario, truth) -> dict:
