@@ -85,6 +85,7 @@ class RobotState(Message, kw_only=True):
     cmd_exposure_stamp: float | None = None
     cmd_received_stamp: float | None = None
     clipped: int = 0  # wheel commands clipped to the limits so far
+    beam: bool = False  # the gripper's beam-break sensor: something is between the fingers
 
     _finite: ClassVar[tuple[str, ...]] = ("x", "y", "heading", "v", "omega", "pan", "tilt", "arm")
 

@@ -305,6 +305,7 @@ class World:
             self._grab()
 
     def _between_fingers(self) -> bool:
+        """The object's centre inside the fingers' box (also the gripper's beam-break reading)."""
         g = self.geometry
         hand_pos, hand_orn = self._link_frame("arm3")
         obj_pos, _ = self._p.getBasePositionAndOrientation(self._object)
@@ -313,7 +314,7 @@ class World:
         along = palm_x <= local[0] <= palm_x + g.finger_length
         across = abs(local[1]) < self._joint_readings()["gripper"] / 2.0
         height = model.FINGER_BOTTOM <= obj_pos[2] <= model.FINGER_TOP
-        return along and across and height
+        return bool(along and across and height)
 
     def _grab(self) -> None:
         """Replace the kinematic object by a dynamic copy held to the hand by a fixed constraint."""
@@ -383,7 +384,7 @@ class World:
             wheel_left=joints["wheel_left"], wheel_right=joints["wheel_right"], pan=joints["pan"],
             tilt=joints["tilt"], arm=[joints["arm1"], joints["arm2"], joints["arm3"]], gripper=joints["gripper"],
             cmd_exposure_stamp=cmd.exposure_stamp, cmd_received_stamp=cmd.received_stamp,
-            clipped=self._limiter.clipped,
+            clipped=self._limiter.clipped, beam=self._between_fingers(),
         )  # fmt: skip
 
     def _camera_frame(self, common, pose: cam.CameraPose, robot_pose, joints, image, projected) -> CameraFrame:

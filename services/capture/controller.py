@@ -18,6 +18,11 @@ Phases (exact strings, as in ``messages.CaptureStatus``)::
 * holding: the estimate puts the object at the grasp point and no longer moving relative to the gripper.
 * missed: the object is estimated away from the gripper, or its path stopped passing within reach: open, and
   once open retry (reach) or wait (idle).
+* the beam: the gripper's beam-break sensor across the open fingers overrides the estimate. Broken while open
+  (idle, reach, missed), the gripper closes at once; broken while closing or holding, nothing is missed. The
+  camera looks at the object over the arm, which hides its near half when it is in the gripper: the estimate
+  then puts it several centimetres too far (6.5 cm in the rendered paper scenario), and a controller that
+  trusted only the estimate would hold an open gripper around the object and never close.
 
 The controller keeps a model of its actuators (joints and gripper moving towards their commands at their rated
 speeds) to know where the gripper is; measured joints and opening, when given, replace the model.
@@ -116,15 +121,23 @@ class CaptureController:
         target: Any,
         arm_joints: Any = None,
         gripper: float | None = None,
+        beam: bool = False,
     ) -> ArmCommand:
         """Advance to ``now`` and return the command for the coming tick.
 
         ``target``: a :class:`~.forecast.TargetForecast`, anything with its fields (an ``Estimate`` message), or
         None. ``robot_pose`` None (no robot state yet) is treated like an unusable target. ``arm_joints`` /
         ``gripper``: measured joint angles and finger opening (``RobotState.arm``/``.gripper``), when available.
+        ``beam``: the gripper's beam-break sensor (``RobotState.beam``): something is between the fingers.
         """
         self._advance_actuators(now, arm_joints, gripper)
+        if beam and self._g_est >= self.geometry.object_size and self.phase in ("idle", "reach", "missed"):
+            self.attempts += self.phase != "reach"  # a catch from idle is an attempt of its own
+            self._enter("grasp", now)  # something is between the open fingers: close on it, whatever the estimate
+            return self._command()
         forecast = None if robot_pose is None else usable(target, self.params.statuses)  # no pose: no frame
+        if beam and self.phase in ("grasp", "holding"):
+            return self._command()  # the sensor sees it held: an estimate that says otherwise is wrong
         if forecast is None:
             self._on_unusable(now)
         else:

@@ -21,8 +21,9 @@ class CaptureStep:
             cmd = self.controller.step(now, None, 0.0, 0.0, est)
         else:
             cmd = self.controller.step(
-                now, (rs.x, rs.y, rs.heading), rs.v, rs.omega, est, arm_joints=rs.arm, gripper=rs.gripper
-            )
+                now, (rs.x, rs.y, rs.heading), rs.v, rs.omega, est, arm_joints=rs.arm, gripper=rs.gripper,
+                beam=rs.beam,
+            )  # fmt: skip
         return {
             "arm_cmd": ArmCmd(
                 tick=tick,

@@ -159,3 +159,31 @@ def test_reads_estimate_messages_and_is_deterministic():
     bare = CaptureController(G).step(0.0, POSE, 0.0, 0.0, TargetForecast("tracking", state, stamp=0.0))
     assert bare.arrival_t == pytest.approx(a.arrival_t, abs=0.011)
     np.testing.assert_allclose(bare.grasp_xy, a.grasp_xy, atol=1e-3)
+
+
+def _far_estimate(now: float) -> TargetForecast:
+    """An object estimated 1 m ahead of POSE, moving away: nothing the arm could reach within its horizon."""
+    xy = base_to_world(np.array([1.0, 0.0]), *POSE)
+    return TargetForecast(status="tracking", state=(*xy, POSE[2], 0.05, 0.0), stamp=now)
+
+
+def test_beam_break_between_the_open_fingers_closes_them_whatever_the_estimate_says():
+    c = CaptureController(G)
+    assert c.step(0.0, POSE, 0.1, 0.0, _far_estimate(0.0)).phase == "idle"
+    cmd = c.step(TICK, POSE, 0.1, 0.0, _far_estimate(TICK), beam=True)
+    assert (cmd.phase, cmd.attempts) == ("grasp", 1)
+    assert cmd.gripper < G.object_size  # closing on it
+    # while it stays in the fingers, an estimate that puts the object 1 m off is not a miss
+    for k in range(2, 40):
+        cmd = c.step(k * TICK, POSE, 0.1, 0.0, _far_estimate(k * TICK), gripper=G.object_size, beam=True)
+        assert cmd.phase == "grasp"
+    # the beam clear again and the estimate far away: missed, the fingers open
+    for k in range(40, 60):
+        cmd = c.step(k * TICK, POSE, 0.1, 0.0, _far_estimate(k * TICK), gripper=G.object_size)
+    assert cmd.phase in ("missed", "idle") and cmd.gripper == G.gripper_open
+
+
+def test_beam_is_ignored_while_the_fingers_are_closed():
+    c = CaptureController(G)
+    cmd = c.step(0.0, POSE, 0.0, 0.0, _far_estimate(0.0), gripper=0.03, beam=True)
+    assert cmd.phase == "idle"  # fingers not open around anything: the reading cannot be an object entering
