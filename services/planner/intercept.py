@@ -70,7 +70,6 @@ class InterceptPlanner:
     def __init__(self, limits: RobotLimits, geometry: RobotGeometry):
         self.limits, self.geometry = limits, geometry
         self._ref: Reference | None = None
-        self._ref_in_time = False
         self._k = 0
         self._capturing = False
         self._held: ApproachTarget | None = None
@@ -80,19 +79,18 @@ class InterceptPlanner:
 
     def plan(self, now: float, dt: float, robot: RobotSnapshot, target: TargetForecast | None) -> PlanCommand:
         if target is None or target.status not in TRACKED:
-            self._ref, self._ref_in_time, self._capturing = None, False, False
+            self._ref, self._capturing = None, False
             return search(robot, self.limits, dt)
         path = ObjectPath.from_forecast(target, now + HORIZON).after(now)
         final = self._final_approach(now, robot, path, np.inf) if self._capturing else None
         if final is None:
             self._capturing = False
             self._replan(now, robot, path)
-            in_time = self._ref is not None and self._ref_in_time
-            deadline = self._ref.chain.t_capture + ENTER_SLACK if in_time else np.inf
+            deadline = self._ref.chain.t_capture + ENTER_SLACK if self._ref is not None else np.inf
             final = self._final_approach(now, robot, path, deadline)
         self._capturing, self._held = final is not None, final
         if final is not None:
-            self._ref, self._ref_in_time = None, False
+            self._ref = None
             v, omega, goal = approach_command(robot, final, self.limits, self.geometry.capture_offset)
             _, e_n = approach_goal(robot, final, self.geometry.capture_offset)
             v, omega = self._guard(v, omega, robot, path, now, stop_after=e_n)
@@ -106,7 +104,7 @@ class InterceptPlanner:
         """Tail chase when no chain is in time, or when it would meet the object SWITCH earlier (tail.py);
         once chasing, a chain must be SWITCH earlier than the tail capture to take over again."""
         t_tail = tail_time(now, robot, path, self.limits, self.geometry)
-        if self._ref is None or not self._ref_in_time:
+        if self._ref is None:
             self._tailing = True
         else:
             lead = self._ref.chain.t_capture - t_tail
@@ -187,8 +185,8 @@ class InterceptPlanner:
         """Keep the reference if it still holds, take a (sufficiently) earlier plan if there is one."""
         keep = self._ref is not None and self._still_holds(now, robot, path)
         if not keep:
-            self._ref, self._ref_in_time = None, False
-        holding = keep and self._ref_in_time
+            self._ref = None
+        holding = keep
         if not holding and now < self._late_until:
             return  # the full search found nothing in time a moment ago: it waits a little before the next
         # holding a plan in time, a new one must be SWITCH earlier; the nearest EARLIER_WINDOW is searched for it
@@ -197,13 +195,13 @@ class InterceptPlanner:
         if until <= now:
             return
         if holding:
-            chain, in_time = self._searcher.earliest(now, robot, path, until, near=0.0, refines=1)
+            chain = self._searcher.earliest(now, robot, path, until, near=0.0, refines=1)
         else:
-            chain, in_time = self._searcher.earliest(now, robot, path, until)
-            self._late_until = -np.inf if in_time else now + LATE_RESEARCH
-        if chain is not None and (in_time or self._ref is None):
+            chain = self._searcher.earliest(now, robot, path, until)
+            self._late_until = -np.inf if chain is not None else now + LATE_RESEARCH
+        if chain is not None:
             self._ref = Reference.from_chain(chain, self.limits.half_track)
-            self._ref_in_time, self._k = in_time, 0
+            self._k = 0
 
     def _still_holds(self, now: float, robot: RobotSnapshot, path: ObjectPath) -> bool:
         """Is the robot on the reference, in time, and is the capture pose still where the forecast puts it?"""
@@ -213,7 +211,7 @@ class InterceptPlanner:
         if abs(e_y) > LOST:
             return False
         chain = ref.chain
-        if self._ref_in_time and now + ref.t_go[self._k] > chain.t_capture:
+        if now + ref.t_go[self._k] > chain.t_capture:
             return False
         xy, heading = path.at(chain.t_capture)
         moved = np.hypot(*(capture_point(xy, heading, path.speed) - chain.capture_xy))

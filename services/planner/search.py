@@ -40,13 +40,13 @@ class CaptureSearch:
         self._blocked_until = -np.inf
 
     def earliest(self, now: float, robot: RobotSnapshot, path: ObjectPath, until: float, near: float = NEAR,
-                 refines: int = MAX_REFINES) -> tuple[Chain | None, bool]:  # fmt: skip
-        """The plan for the earliest capture time before ``until``, and whether it is in time.
+                 refines: int = MAX_REFINES) -> Chain | None:  # fmt: skip
+        """The plan for the earliest capture time before ``until`` that the robot makes in time, or None.
 
         Coarse capture times first: NEAR_SPAN ahead every COARSE, beyond it every FAR_STEP. Every coarse time
         within ``near`` of being in time is refined on the fine grid around it (a window of feasibility can be
         narrower than the coarse step), at most ``refines`` of them and MAX_CHECKS clearance checks in all.
-        With none in time, (None, False): the caller chases the object over its tail (tail.py) rather than
+        With none in time, None: the caller chases the object over its tail (tail.py) rather than
         drive to a capture pose it would reach late.
         """
         if now >= self._blocked_until:  # chains found blocked by the object are not re-checked for a while
@@ -61,8 +61,8 @@ class CaptureSearch:
                 budget["refines"] -= 1
                 chain = self._refine(now, cands.t[i] - step, min(cands.t[i] + step, until), path, robot, budget)
                 if chain is not None:
-                    return chain, True
-        return None, False
+                    return chain
+        return None
 
     def _refine(self, now, lo, hi, path, robot, budget: dict) -> Chain | None:
         """The earliest fine-grid capture time in (lo, hi] with a chain in time and clear of the object
