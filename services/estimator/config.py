@@ -20,7 +20,7 @@ class TrackerConfig:
     filter: str = "ekf"
     q_speed: float = 1e-4  # m^2/s^3, speed random walk (xi_v)
     q_turn_rate: float = 4e-3  # rad^2/s^3, turn-rate random walk (xi_w)
-    q_accel: float = 5e-4  # m^2/s^3, white acceleration of the CV baseline
+    q_accel: float = 3e-4  # m^2/s^3, white acceleration of the CV baseline (was 5e-4: see filters.CvKF)
     init_turn_rate_std: float = 0.2  # rad/s, prior on the turn rate at initialisation
     gate_probability: float = 0.999  # chi-square gate on the NIS, 2 dof
     gate_inflation: float = 3.0  # P is scaled by this after each gated-out measurement (1 disables)

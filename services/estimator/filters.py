@@ -4,13 +4,20 @@ Three filters share one interface, so the tracker (and its replay history) can t
 
 - ``CtrvEKF``: the paper's filter. Prediction eq. 17-18 with the exact CTRV mean and, for the covariance,
   its analytic Jacobian Phi_k: P = Phi P Phi^T + Q (the paper's eq. 18 prints P + Q, leaving Phi out). Correction
-  eq. 20-22. Both run on filterpy's ``KalmanFilter``: the measurement is linear, so the EKF's correction is
-  exactly the linear one. filterpy's eq. 22 is the Joseph form P = (I-KH) P (I-KH)^T + K R K^T: the same as
-  eq. 22 for the optimal gain, but it stays symmetric and PSD. Its ``inv`` hook is set to a closed-form 2x2
-  inverse (S = H P H^T + R is 2x2), cheaper per update than a general matrix inverse.
+  eq. 20-22. The measurement is linear, so the EKF's correction is exactly filterpy's linear ``KalmanFilter``
+  one; filterpy's eq. 22 is the Joseph form P = (I-KH) P (I-KH)^T + K R K^T: the same as eq. 22 for the optimal
+  gain, but it stays symmetric and PSD.
 - ``CtrvUKF``: filterpy's ``UnscentedKalmanFilter`` with ``MerweScaledSigmaPoints`` on the same model (their
   per-sigma-point Python loops replaced by array operations, same results).
-- ``CvKF``: the same ``KalmanFilter`` on the linear constant-velocity model: the baseline.
+- ``CvKF``: the linear constant-velocity model, the baseline.
+
+The EKF and the CV filter run filterpy's ``KalmanFilter.predict`` / ``update`` equations through ``_LeanKF``:
+the same matrix products in the same order, written out with numpy for the 5x5 (4x4) state and 2x2
+measurement, without filterpy's per-call generic work (argument dispatch, ``reshape_z``, the ``deepcopy`` of z,
+the prior/posterior copies, products with H = [I 0] that only select rows and columns). With the other
+hot-path changes that cut a tracker update by about 30 % (valgrind: 443k -> 317k instructions per EKF update at
+20 Hz); ``_FilterpyKF`` runs the same step through filterpy itself (``use_filterpy=True``), and the tests check
+the two agree to 1e-12 (on the benchmark's runs they agree bit for bit).
 
 The filters are stateless workers: every call takes the estimate (x, P) and returns a new one, and no array is
 changed in place. That is what lets the tracker snapshot and replay its history by keeping references.
@@ -23,6 +30,8 @@ heading difference on the circle so they stay correct even if sigma points strad
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from filterpy.kalman import KalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 
@@ -33,6 +42,7 @@ from .models import (
     ctrv_jacobian,
     ctrv_predict,
     ctrv_process_noise,
+    ctrv_step,
     cv_process_noise,
     cv_transition,
     polar_state,
@@ -44,11 +54,19 @@ MEAS_DIM = 2
 
 def symmetric(P: np.ndarray) -> np.ndarray:
     """Symmetric part of P: rounding makes P and P^T drift apart over many steps."""
-    return 0.5 * (P + P.T)
+    out = P + P.T
+    out *= 0.5  # in place on the new array: one allocation fewer than 0.5 * (P + P.T), same numbers
+    return out
 
 
 def position_std(P: np.ndarray) -> np.ndarray:
-    """Largest position standard deviation (sqrt of the top eigenvalue of the x-y block), for (..., n, n)."""
+    """Largest position standard deviation (sqrt of the top eigenvalue of the x-y block), for (..., n, n).
+
+    One (n, n) matrix gives a float (evaluated with ``math``: it runs after every prediction).
+    """
+    if P.ndim == 2:
+        a, b, c = P.item(0, 0), P.item(0, 1), P.item(1, 1)
+        return math.sqrt(0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b))
     a, b, c = P[..., 0, 0], P[..., 0, 1], P[..., 1, 1]
     return np.sqrt(0.5 * (a + c) + np.sqrt(0.25 * (a - c) ** 2 + b * b))
 
@@ -60,13 +78,17 @@ def _propagated_position_std(F: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.
 
 
 def _inverse_2x2(S: np.ndarray) -> np.ndarray:
+    """Closed-form inverse of the 2x2 innovation covariance (filterpy's ``inv`` hook; cheaper than np.linalg)."""
     a, b, c, d = S.ravel().tolist()
     det = a * d - b * c
     return np.array([[d / det, -b / det], [-c / det, a / det]])
 
 
-class _LinearKF:
-    """filterpy's KalmanFilter as a worker: load (x, P), run one step, hand back the new (x, P)."""
+class _FilterpyKF:
+    """filterpy's KalmanFilter as a worker: load (x, P), run one step, hand back the new (x, P).
+
+    The reference implementation of ``_LeanKF`` (``use_filterpy=True`` on the filters).
+    """
 
     def __init__(self, dim: int):
         self._kf = KalmanFilter(dim_x=dim, dim_z=MEAS_DIM)
@@ -84,6 +106,46 @@ class _LinearKF:
         kf.x, kf.P = x, P
         kf.update(z, R=R, H=self._H)
         return kf.x, symmetric(kf.P)
+
+
+class _LeanKF:
+    """filterpy's ``KalmanFilter.predict`` / ``update`` equations for H = [I 0], computed directly with numpy.
+
+    Bypasses filterpy on the hot path (see the module docstring): each line below is the filterpy line it
+    replaces, the products in the same order, so the results are those of ``_FilterpyKF`` to rounding (tested
+    to 1e-12). H = [I 0] only selects: H x = x[:2], P H^T = P[:, :2], K H = K padded with zero columns.
+    """
+
+    def __init__(self, dim: int):
+        self._n = dim
+        self._I = np.eye(dim)
+
+    def predict(self, x, P, F, Q):
+        return np.dot(F, x), self.predict_cov(P, F, Q)
+
+    @staticmethod
+    def predict_cov(P, F, Q):
+        """eq. 18: P = F P F^T + Q (filterpy: alpha^2 F P F^T + Q with alpha = 1)."""
+        return symmetric(np.dot(np.dot(F, P), F.T) + Q)
+
+    def correct(self, x, P, z, R):
+        """eq. 20-22 (Joseph form), filterpy's ``update`` with the products by H written as selections."""
+        n = self._n
+        # eq. 20: S = H P H^T + R, the 2x2 block entry by entry, and its closed-form inverse (filterpy's inv hook)
+        a, b = P.item(0) + R.item(0), P.item(1) + R.item(1)
+        c, d = P.item(n) + R.item(2), P.item(n + 1) + R.item(3)
+        det = a * d - b * c
+        SI = np.array([[d / det, -b / det], [-c / det, a / det]])
+        K = np.dot(P[:, :MEAS_DIM], SI)  # eq. 21: K = P H^T S^-1
+        x = x + np.dot(K, z - x[:MEAS_DIM])  # eq. 22: x = x + K (z - H x)
+        I_KH = self._I.copy()
+        I_KH[:, :MEAS_DIM] -= K  # I - K H
+        P = np.dot(np.dot(I_KH, P), I_KH.T) + np.dot(np.dot(K, R), K.T)  # eq. 22, Joseph form
+        return x, symmetric(P)
+
+
+def _linear_kf(dim: int, use_filterpy: bool):
+    return _FilterpyKF(dim) if use_filterpy else _LeanKF(dim)
 
 
 def _position(x: np.ndarray) -> np.ndarray:
@@ -117,16 +179,26 @@ class _CtrvFilter:
 
 
 class CtrvEKF(_CtrvFilter):
-    """Extended Kalman filter on the paper's CTRV model (eq. 14-22)."""
+    """Extended Kalman filter on the paper's CTRV model (eq. 14-22).
+
+    ``use_filterpy``: run predict and correct through filterpy's ``KalmanFilter`` (the reference) instead of
+    the same equations written out in ``_LeanKF`` (the default, cheaper per update).
+    """
 
     name = "ekf"
 
-    def __init__(self, q_speed: float, q_turn_rate: float):
+    def __init__(self, q_speed: float, q_turn_rate: float, use_filterpy: bool = False):
         super().__init__(q_speed, q_turn_rate)
-        self._kf = _LinearKF(STATE_DIM)
+        self._kf = _linear_kf(STATE_DIM, use_filterpy)
+        self._lean = not use_filterpy
 
     def predict(self, x: np.ndarray, P: np.ndarray, dt: float):
         """eq. 17-18: x <- f(x, dt) exactly, P <- Phi P Phi^T + Q(dt) with Phi = df/dx at x."""
+        if self._lean:
+            # filterpy's predict bypassed (see _LeanKF: same products, without its per-call overhead); mean,
+            # Jacobian and noise from one evaluation of their shared terms
+            x_new, Phi, Q = ctrv_step(x, dt, self.q_speed, self.q_turn_rate)
+            return x_new, self._kf.predict_cov(P, Phi, Q)
         # filterpy's predict also forms Phi x, the linearised mean; the exact mean replaces it
         _, P = self._kf.predict(x, P, ctrv_jacobian(x, dt), self.Q(x, dt))
         return ctrv_predict(x, dt), P
@@ -214,16 +286,38 @@ class CtrvUKF(_CtrvFilter):
 
 
 class CvKF:
-    """Linear Kalman filter on the constant-velocity model [x, y, vx, vy] (the baseline)."""
+    """Linear Kalman filter on the constant-velocity model [x, y, vx, vy] (the baseline).
+
+    Process noise: white acceleration of density ``q_accel`` per axis (``cv_process_noise``). The default
+    (``TrackerConfig.q_accel``) is 3e-4 m^2/s^3; it was 5e-4, which left the baseline over-cautious in
+    ``deploy/bench_estimator.py``: mean NEES 2.43 / 2.34 at 10 / 20 Hz, below the 95 % band [2.44, 5.93] (dof 4:
+    position, heading, speed). Split by component (10 runs of 60 s, 10 Hz), 5e-4 gave position 1.72 (of 2),
+    heading 0.63 (of 1), speed 0.28 (of 1):
+
+    - speed stays at 0.27-0.28 for every q_accel from 1e-4 to 2e-3, and the EKF's is 0.27 too: the benchmark's
+      object keeps its speed, so the along-track noise of any random-walk model only inflates the speed
+      variance, by a ratio q does not change. Not the CV filter's to fix;
+    - heading (the cross-track velocity) and position follow q_accel. The object's accelerations are its turns,
+      v w = 1.9 cm/s^2 rms (16 cm/s, w uniform in +-12 deg/s); white noise of density q spreads the velocity by
+      sqrt(q tau) over the filter's memory tau (time constant 0.5-0.6 s here) where the turns move it by
+      a_rms tau, so q ~ a_rms^2 tau ~ 2e-4 to 4e-4: 5e-4 was above that. 3e-4 makes the heading consistent
+      (NEES 0.95; 2e-4 gives 1.41, over-confident) and the position 1.86.
+
+    With 3e-4: mean NEES 2.76 / 2.61 at 10 / 20 Hz, inside the band (the remaining gap to 4 is the speed
+    term); position RMSE 0.73 / 0.57 cm (was 0.74 / 0.58), 1 s prediction 2.73 / 2.45 cm (was 2.71 / 2.44).
+
+    Turn rate is not estimated: the five-state output reports 0 with the prior variance ``turn_rate_var``
+    (the benchmark's CV NEES leaves it out: dof 4).
+    """
 
     name = "cv"
     dim = CV_DIM
 
-    def __init__(self, q_accel: float, turn_rate_var: float):
+    def __init__(self, q_accel: float, turn_rate_var: float, use_filterpy: bool = False):
         self.q_accel = q_accel
         # the CV model does not estimate turn rate: the five-state output reports 0 with this variance
         self.turn_rate_var = turn_rate_var
-        self._kf = _LinearKF(CV_DIM)
+        self._kf = _linear_kf(CV_DIM, use_filterpy)
 
     def initial(self, x_cv: np.ndarray, P_cv: np.ndarray, turn_rate_var: float):
         return x_cv, P_cv

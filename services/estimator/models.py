@@ -59,12 +59,20 @@ def _sinc(u, xp):
 
 def _dsinc(u, xp):
     """d sinc(u) / du; series -u/3 + u^3/30 near 0, where (cos u - sinc u) / u loses all its digits."""
-    series = -u / 3.0 + u**3 / 30.0
     if xp is math:
-        return series if abs(u) < _SMALL_HALF_TURN else (math.cos(u) - math.sin(u) / u) / u
+        return -u / 3.0 + u**3 / 30.0 if abs(u) < _SMALL_HALF_TURN else (math.cos(u) - math.sin(u) / u) / u
+    series = -u / 3.0 + u**3 / 30.0
     small = np.abs(u) < _SMALL_HALF_TURN
     safe = np.where(small, 1.0, u)
     return np.where(small, series, (np.cos(safe) - np.sin(safe) / safe) / safe)
+
+
+_BASES = {
+    (dim, identity): np.eye(dim) if identity else np.zeros((dim, dim))
+    for dim in (CV_DIM, STATE_DIM)
+    for identity in (True, False)
+}
+_BASE_LISTS = {key: base.ravel().tolist() for key, base in _BASES.items()}
 
 
 def _matrix(dt, entries, dim=STATE_DIM, identity=True, symmetric=False):
@@ -72,12 +80,18 @@ def _matrix(dt, entries, dim=STATE_DIM, identity=True, symmetric=False):
 
     ``symmetric``: the entries are one triangle, mirrored into the other.
     """
-    base = np.eye(dim) if identity else np.zeros((dim, dim))
     if not isinstance(dt, np.ndarray):
-        m = view = base
-    else:
-        m = np.repeat(base[None], len(dt), axis=0)
-        view = m.transpose(1, 2, 0)  # view[i, j] is entry (i, j) of every step: one loop serves both cases
+        # one step: fill a Python list and convert once (numpy's per-element writes cost more than the maths)
+        flat = _BASE_LISTS[dim, identity].copy()
+        for (i, j), value in entries.items():
+            flat[i * dim + j] = value
+            if symmetric:
+                flat[j * dim + i] = value
+        m = np.array(flat)
+        m.shape = (dim, dim)
+        return m
+    m = np.repeat(_BASES[dim, identity][None], len(dt), axis=0)
+    view = m.transpose(1, 2, 0)  # view[i, j] is entry (i, j) of every step
     for (i, j), value in entries.items():
         view[i, j] = value
         if symmetric:
@@ -87,6 +101,8 @@ def _matrix(dt, entries, dim=STATE_DIM, identity=True, symmetric=False):
 
 def _unpack(x):
     """State as five Python floats (math on numpy scalars is several times slower)."""
+    if isinstance(x, np.ndarray) and x.shape == (STATE_DIM,) and x.dtype == np.float64:
+        return x.tolist()  # the filters' own states: skip the conversions
     return np.asarray(x, dtype=float).reshape(STATE_DIM).tolist()
 
 
@@ -98,9 +114,9 @@ def ctrv_predict(x, dt):
     """
     px, py, heading, v, w = _unpack(x)
     dt, xp = _ops(dt)
-    half = 0.5 * w * dt
-    chord = v * dt * _sinc(half, xp)
-    dx, dy = chord * xp.cos(heading + half), chord * xp.sin(heading + half)
+    half, s, c, sn = _arc_terms(heading, v, w, dt, xp)
+    chord = v * dt * s
+    dx, dy = chord * c, chord * sn
     if xp is math:
         return np.array([px + dx, py + dy, heading + 2.0 * half, v, w])
     out = np.tile([px, py, heading, v, w], (len(dt), 1))
@@ -110,26 +126,34 @@ def ctrv_predict(x, dt):
     return out
 
 
+def _arc_terms(heading, v, w, dt, xp):
+    """The quantities ctrv_predict and ctrv_jacobian share: half turn, sinc, and the midpoint direction."""
+    half = 0.5 * w * dt
+    s = _sinc(half, xp)
+    return half, s, xp.cos(heading + half), xp.sin(heading + half)
+
+
+def _jacobian_entries(v, dt, half, s, c, sn, xp):
+    """The entries of ``ctrv_jacobian`` that differ from the identity."""
+    ds = _dsinc(half, xp)
+    return {
+        (X, HEADING): -v * dt * sn * s,
+        (Y, HEADING): v * dt * c * s,
+        (X, SPEED): dt * c * s,
+        (Y, SPEED): dt * sn * s,
+        # chain rule through both the midpoint heading (d/dw = dt/2) and sinc(w dt/2)
+        (X, TURN_RATE): 0.5 * v * dt * dt * (c * ds - sn * s),
+        (Y, TURN_RATE): 0.5 * v * dt * dt * (sn * ds + c * s),
+        (HEADING, TURN_RATE): dt,
+    }
+
+
 def ctrv_jacobian(x, dt):
     """Analytic Jacobian d ctrv_predict / dx at ``x`` (the EKF's Phi_k of eq. 14, 17): (5, 5) or (N, 5, 5)."""
     _, _, heading, v, w = _unpack(x)
     dt, xp = _ops(dt)
-    half = 0.5 * w * dt
-    s, ds = _sinc(half, xp), _dsinc(half, xp)
-    c, sn = xp.cos(heading + half), xp.sin(heading + half)
-    return _matrix(
-        dt,
-        {
-            (X, HEADING): -v * dt * sn * s,
-            (Y, HEADING): v * dt * c * s,
-            (X, SPEED): dt * c * s,
-            (Y, SPEED): dt * sn * s,
-            # chain rule through both the midpoint heading (d/dw = dt/2) and sinc(w dt/2)
-            (X, TURN_RATE): 0.5 * v * dt * dt * (c * ds - sn * s),
-            (Y, TURN_RATE): 0.5 * v * dt * dt * (sn * ds + c * s),
-            (HEADING, TURN_RATE): dt,
-        },
-    )
+    half, s, c, sn = _arc_terms(heading, v, w, dt, xp)
+    return _matrix(dt, _jacobian_entries(v, dt, half, s, c, sn, xp))
 
 
 def ctrv_process_noise(x, dt, q_speed: float, q_turn_rate: float):
@@ -147,11 +171,16 @@ def ctrv_process_noise(x, dt, q_speed: float, q_turn_rate: float):
     """
     _, _, heading, v, _ = _unpack(x)
     dt, xp = _ops(dt)
+    return _matrix(dt, _noise_entries(heading, v, dt, q_speed, q_turn_rate, xp), identity=False, symmetric=True)
+
+
+def _noise_entries(heading, v, dt, q_speed, q_turn_rate, xp):
+    """Upper triangle of ``ctrv_process_noise``."""
     ca, sa = xp.cos(heading), xp.sin(heading)  # along-track unit vector; cross-track is (-sa, ca)
     d2, d3, d4, d5 = dt**2, dt**3, dt**4, dt**5
     qv, qw = q_speed, q_turn_rate
     along, cross = qv * d3 / 3.0, qw * v * v * d5 / 20.0
-    upper = {
+    return {
         (X, X): along * ca * ca + cross * sa * sa,
         (Y, Y): along * sa * sa + cross * ca * ca,
         (X, Y): (along - cross) * ca * sa,
@@ -166,7 +195,22 @@ def ctrv_process_noise(x, dt, q_speed: float, q_turn_rate: float):
         (SPEED, SPEED): qv * dt,
         (TURN_RATE, TURN_RATE): qw * dt,
     }
-    return _matrix(dt, upper, identity=False, symmetric=True)
+
+
+def ctrv_step(x, dt: float, q_speed: float, q_turn_rate: float):
+    """One EKF prediction step's model terms at once: (ctrv_predict, ctrv_jacobian, ctrv_process_noise).
+
+    The same formulas (and so bit for bit the same numbers) as the three functions called separately, for one
+    float ``dt``; the state is unpacked and the shared trigonometry evaluated once (the filter's hot path).
+    """
+    px, py, heading, v, w = _unpack(x)
+    dt = float(dt)
+    half, s, c, sn = _arc_terms(heading, v, w, dt, math)
+    chord = v * dt * s
+    x_new = np.array([px + chord * c, py + chord * sn, heading + 2.0 * half, v, w])
+    Phi = _matrix(dt, _jacobian_entries(v, dt, half, s, c, sn, math))
+    Q = _matrix(dt, _noise_entries(heading, v, dt, q_speed, q_turn_rate, math), identity=False, symmetric=True)
+    return x_new, Phi, Q
 
 
 def paper_predict(x, dt: float):

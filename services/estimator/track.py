@@ -66,8 +66,20 @@ class Track(NamedTuple):
 
 def nis(y: np.ndarray, S: np.ndarray) -> float:
     """Normalised innovation squared y^T S^-1 y of a 2-vector (closed-form 2x2 inverse: runs every update)."""
-    a, b, c = S[0, 0], S[0, 1], S[1, 1]
-    return float((c * y[0] * y[0] - 2.0 * b * y[0] * y[1] + a * y[1] * y[1]) / (a * c - b * b))
+    y0, y1 = y.tolist()
+    a, b, _, c = S.ravel().tolist()
+    return _nis(y0, y1, a, b, c)
+
+
+def innovation_nis(z: np.ndarray, R: np.ndarray, x: np.ndarray, P: np.ndarray) -> float:
+    """``nis(z - H x, H P H^T + R)`` for H = [I 0], from the few entries it needs (runs before every update)."""
+    y0, y1 = z.item(0) - x.item(0), z.item(1) - x.item(1)
+    return _nis(y0, y1, P.item(0, 0) + R.item(0, 0), P.item(0, 1) + R.item(0, 1), P.item(1, 1) + R.item(1, 1))
+
+
+def _nis(y0: float, y1: float, a: float, b: float, c: float) -> float:
+    """y^T S^-1 y for S = [[a, b], [b, c]], on Python floats (numpy scalar arithmetic is several times slower)."""
+    return (c * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / (a * c - b * b)
 
 
 class TrackLogic:
@@ -90,8 +102,7 @@ class TrackLogic:
             track = self._predict(track, m.stamp)
         if track.status in (NONE, LOST):
             return self._start(track, m), UpdateResult(True, None, "tentative")
-        y = m.z - track.x[:MEAS_DIM]
-        value = nis(y, track.P[:MEAS_DIM, :MEAS_DIM] + m.R)
+        value = innovation_nis(m.z, m.R, track.x, track.P)
         if value > self.gate:
             # an outlier, or the model no longer fits (a sudden change of speed or turn rate): widening P lets
             # a run of consistent "outliers" back in after a few frames instead of losing the track

@@ -20,27 +20,29 @@ def check_stamp(name: str, value) -> float:
     return stamp
 
 
-def _array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+def _array(name: str, value, shape: tuple[int, ...]) -> tuple[np.ndarray, list[float]]:
+    """A float copy of ``value`` (the caller may reuse its buffer) and its entries as Python floats."""
     try:
-        a = np.array(value, dtype=float)  # a copy: the caller may reuse its buffer
+        a = np.array(value, dtype=float)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be numeric, got {value!r}") from None
     if a.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
-    if not np.isfinite(a).all():
+    entries = a.ravel().tolist()  # checked as floats: numpy's isfinite/all cost more than they save on 2-4 values
+    if not all(map(math.isfinite, entries)):
         raise ValueError(f"{name} must be finite (no NaN or inf), got {a.tolist()}")
-    return a
+    return a, entries
 
 
 def check_measurement(z, R) -> tuple[np.ndarray, np.ndarray]:
     """z as a (2,) position in m, R as a symmetric positive definite (2, 2) covariance in m^2."""
-    z = _array("z", z, (2,))
-    R = _array("R", R, (2, 2))
-    a, b, b2, c = R.ravel().tolist()
+    z, _ = _array("z", z, (2,))
+    R, (a, b, b2, c) = _array("R", R, (2, 2))
     if abs(b - b2) > _SYMMETRY_RTOL * max(abs(a), abs(b), abs(b2), abs(c)):
         raise ValueError(f"R must be symmetric, got {R.tolist()}")
     b = 0.5 * (b + b2)
     if not (a > 0.0 and a * c - b * b > 0.0):
         raise ValueError(f"R must be positive definite, got {R.tolist()}")
-    R[0, 1] = R[1, 0] = b
+    if b != b2:  # symmetrise exactly (already symmetric, the usual case, needs no write)
+        R[0, 1] = R[1, 0] = b
     return z, R

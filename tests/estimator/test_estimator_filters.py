@@ -42,6 +42,13 @@ def test_correction_pulls_towards_the_measurement_and_shrinks_p(f):
     assert np.linalg.eigvalsh(P1).min() > 0
 
 
+def test_position_std_of_one_matrix_matches_the_stacked_form():
+    P = np.array([[4e-4, 1e-4, 0.0], [1e-4, 2e-4, 0.0], [0.0, 0.0, 1.0]])
+    stacked = position_std(np.stack([P, 2 * P]))
+    assert position_std(P) == pytest.approx(stacked[0], rel=1e-15)
+    assert position_std(2 * P) == pytest.approx(stacked[1], rel=1e-15)
+
+
 def test_ukf_captures_the_second_order_mean_the_ekf_misses():
     """Predicted mean against Monte Carlo: the UKF is within sampling error, the EKF is off by the curvature
     term E[cos(h + e)] = cos(h) exp(-var/2); both covariances agree with the samples."""
@@ -107,3 +114,33 @@ def test_ekf_path_is_the_ctrv_mean():
     x, P = np.array([1.0, 1.0, 0.2, 0.16, -0.1]), np.eye(5) * 1e-4
     xy, _ = ekf.path(x, P, np.array([0.0, 3.0, 10.0]))
     np.testing.assert_allclose(xy[2], ctrv_predict(x, 10.0)[:2])
+
+
+@pytest.mark.parametrize(
+    ("lean", "reference"),
+    [
+        (CtrvEKF(Q_SPEED, Q_TURN), CtrvEKF(Q_SPEED, Q_TURN, use_filterpy=True)),
+        (CvKF(2e-3, 0.04), CvKF(2e-3, 0.04, use_filterpy=True)),
+    ],
+    ids=["ekf", "cv"],
+)
+def test_lean_path_matches_filterpy(lean, reference):
+    """The EKF's (and CV filter's) equations written out with numpy give filterpy's KalmanFilter results, step
+    by step over a seeded run of uneven steps, manoeuvres and measurement covariances."""
+    rng = np.random.default_rng(11)
+    truth = synthetic.random_walk_truth(rng, [0.0, 0.0, 0.7, 0.16, 0.1], 30.0, 0.01, 1e-4, 4e-2)
+    x_cv = np.array([truth[0, 0], truth[0, 1], 0.16 * np.cos(0.7), 0.16 * np.sin(0.7)])
+    (xa, Pa), (xb, Pb) = (f.initial(x_cv, np.diag([1e-4, 1e-4, 1e-3, 1e-3]), 0.04) for f in (lean, reference))
+    k = 0
+    for _ in range(300):
+        dt = rng.uniform(0.02, 0.15)
+        k = min(k + round(dt / 0.01), len(truth) - 1)
+        A = rng.normal(0.0, 0.01, (2, 2))
+        R_k = A @ A.T + 1e-5 * np.eye(2)
+        z = truth[k, :2] + rng.multivariate_normal([0.0, 0.0], R_k)
+        for step in ("predict", "correct"):
+            args = (dt,) if step == "predict" else (z, R_k)
+            (xa, Pa), (xb, Pb) = getattr(lean, step)(xa, Pa, *args), getattr(reference, step)(xb, Pb, *args)
+            np.testing.assert_allclose(xa, xb, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(Pa, Pb, rtol=1e-12, atol=1e-12 * np.abs(Pb).max())
+            np.testing.assert_array_equal(Pa, Pa.T)

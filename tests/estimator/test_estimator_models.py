@@ -9,6 +9,7 @@ from services.estimator.models import (
     ctrv_jacobian,
     ctrv_predict,
     ctrv_process_noise,
+    ctrv_step,
     cv_process_noise,
     cv_transition,
     paper_predict,
@@ -47,6 +48,16 @@ def test_ctrv_full_circle_returns_to_start():
     end = ctrv_predict(x, 2 * np.pi / w)
     np.testing.assert_allclose(end[:2], x[:2], atol=1e-12)
     assert end[2] == pytest.approx(x[2] + 2 * np.pi)  # heading stays continuous, not wrapped
+
+
+@pytest.mark.parametrize("x", STATES)
+@pytest.mark.parametrize("dt", [0.05, 0.1, 2.0])
+def test_fused_step_is_the_three_functions_bit_for_bit(x, dt):
+    """ctrv_step (the EKF's hot path) evaluates the same formulas as ctrv_predict, _jacobian, _process_noise."""
+    fused = ctrv_step(np.array(x), dt, 1e-4, 4e-3)
+    separate = (ctrv_predict(x, dt), ctrv_jacobian(x, dt), ctrv_process_noise(x, dt, 1e-4, 4e-3))
+    for a, b in zip(fused, separate, strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_vectorised_path_matches_single_steps():
