@@ -127,7 +127,10 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     try:
         procs = _start(graph, run_id, scenario_path, endpoint, out, opts)
         result.status, result.reason = _supervise(graph, scenario, procs, watch, opts, t0)
-        result.stats = _collect_stats(session, run_id, graph) if result.status == 0 else _query(session, run_id, graph)
+        if result.status == 0:
+            result.stats = _collect_stats(session, run_id, graph, scenario.clock.mode == "lockstep")
+        else:
+            result.stats = _query(session, run_id, graph)
     except KeyboardInterrupt:
         result.status, result.reason = 130, "interrupted (Ctrl-C)"
     finally:
@@ -208,9 +211,18 @@ def _wall_budget(scenario: Scenario) -> float:
     return pace + c.tick_timeout_s + 60.0
 
 
-def _settled(graph: Graph, stats: dict[str, NodeStats]) -> bool:
-    """Every message published on an edge has reached its receiver (the counters can no longer change)."""
+def _settled(graph: Graph, stats: dict[str, NodeStats], lockstep: bool = True) -> bool:
+    """Every message published on an edge has reached its receiver (the counters can no longer change).
+
+    In lockstep also: every service has stepped every tick the world published. After a capture the episode
+    ends on a tick the services still answer; without this the counters could be read before or after those
+    answers, and two same-seed runs would differ by them.
+    """
     if set(stats) != set(graph.services):
+        return False
+    clock_from = graph.publisher_of("clock")
+    ticks = stats[clock_from].published.get("clock", 0)
+    if lockstep and any(st.steps < ticks for name, st in stats.items() if name != clock_from):
         return False
     for name, spec in graph.services.items():
         for inp in spec.subscribes:
@@ -220,13 +232,13 @@ def _settled(graph: Graph, stats: dict[str, NodeStats]) -> bool:
     return True
 
 
-def _collect_stats(session, run_id: str, graph: Graph, timeout: float = 10.0) -> dict[str, NodeStats]:
+def _collect_stats(session, run_id: str, graph: Graph, lockstep: bool, timeout: float = 10.0) -> dict[str, NodeStats]:
     """Counters once the last messages of the episode have landed, so same-seed runs report the same numbers."""
     deadline = time.monotonic() + timeout
     while True:
         stats = _query(session, run_id, graph)
-        if _settled(graph, stats) or time.monotonic() > deadline:
-            if not _settled(graph, stats):
+        if _settled(graph, stats, lockstep) or time.monotonic() > deadline:
+            if not _settled(graph, stats, lockstep):
                 log.warning("message counters did not settle within %g s", timeout)
             return stats
         time.sleep(0.05)
