@@ -93,9 +93,9 @@ def approach_goal(robot: RobotSnapshot, target: ApproachTarget, grasp_offset: fl
 
 
 def approach_command(robot: RobotSnapshot, target: ApproachTarget, limits: RobotLimits, grasp_offset: float):
-    """(v, omega, heading goal) of the final approach; the caller limits it."""
+    """(v, omega, heading goal, e_n) of the final approach; the caller limits it (and guards it with e_n)."""
     goal, e_n = approach_goal(robot, target, grasp_offset)
-    return approach_speed(e_n, limits), turn_rate_to(goal - robot.heading, limits), goal
+    return approach_speed(e_n, limits), turn_rate_to(goal - robot.heading, limits), goal, e_n
 
 
 def turn_braking(limits: RobotLimits) -> float:

@@ -7,7 +7,7 @@ import numpy as np
 
 from sim.robot_geometry import RobotGeometry
 
-from .approach import ApproachTarget, approach_command, approach_goal, forward_distance
+from .approach import ApproachTarget, approach_command, forward_distance
 from .capture_pose import capture_heading, capture_point, grasp_point, side_of
 from .clearance import guard
 from .limits import command, search
@@ -77,8 +77,7 @@ class GuidancePlanner:
         path = ObjectPath.from_forecast(target, now + PATH_AHEAD).after(now)
         stage = self._capture(now, robot, path)
         if stage is not None:
-            v, omega, goal = approach_command(robot, stage, self.limits, self.geometry.capture_offset)
-            stop_after = approach_goal(robot, stage, self.geometry.capture_offset)[1]
+            v, omega, goal, stop_after = approach_command(robot, stage, self.limits, self.geometry.capture_offset)
             mode, info = "capture", {"intercept_xy": stage.point, "intercept_t": stage.t_arrive, "heading_target": goal}
         else:
             mode, v, omega, info = self.guide(now, dt, robot, path)

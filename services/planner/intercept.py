@@ -28,7 +28,6 @@ from .approach import (
     BRAKE_SHARE,
     ApproachTarget,
     approach_command,
-    approach_goal,
     heading_when_stopped,
     nearest_right_angle,
     ray_crossings,
@@ -91,8 +90,7 @@ class InterceptPlanner:
         self._capturing, self._held = final is not None, final
         if final is not None:
             self._ref = None
-            v, omega, goal = approach_command(robot, final, self.limits, self.geometry.capture_offset)
-            _, e_n = approach_goal(robot, final, self.geometry.capture_offset)
+            v, omega, goal, e_n = approach_command(robot, final, self.limits, self.geometry.capture_offset)
             v, omega = self._guard(v, omega, robot, path, now, stop_after=e_n)
             return command("capture", v, omega, robot, self.limits, dt, intercept_xy=final.point,
                            intercept_t=final.t_arrive, heading_target=goal)  # fmt: skip
