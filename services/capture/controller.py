@@ -132,7 +132,8 @@ class CaptureController:
         """
         self._advance_actuators(now, arm_joints, gripper)
         if beam and self._g_est >= self.geometry.object_size and self.phase in ("idle", "reach", "missed"):
-            self.attempts += self.phase != "reach"  # a catch from idle is an attempt of its own
+            if self.phase != "reach":
+                self.attempts += 1  # a catch from idle or missed is an attempt of its own
             self._enter("grasp", now)  # something is between the open fingers: close on it, whatever the estimate
             return self._command()
         forecast = None if robot_pose is None else usable(target, self.params.statuses)  # no pose: no frame
