@@ -243,15 +243,24 @@ class Node:
         return self._release(k)
 
     def collect_until(self, deadline: float) -> Inbox:
-        """Realtime: take arrivals until the wall-clock ``deadline`` and return what the gates released."""
+        """Realtime: take arrivals until the wall-clock ``deadline`` and return what the gates released.
+
+        A caller already past its deadline (a slow tick on a loaded machine) still gets everything that has
+        arrived: otherwise a world that has fallen behind its schedule would never see a command again.
+        """
         pending: Inbox = defaultdict(list)
         while not self.stop.is_set():
             now = time.monotonic()
-            if now >= deadline:
-                break
-            self._take(deadline - now if not self._held else max(0.0, min(deadline, self._held[0][0]) - now))
+            late = now >= deadline
+            if late:
+                while self._take(0.0):
+                    pass
+            else:
+                self._take(deadline - now if not self._held else max(0.0, min(deadline, self._held[0][0]) - now))
             for topic, msgs in self._release(time.monotonic()).items():
                 pending[topic].extend(msgs)
+            if late:
+                break
         return dict(pending)
 
     def drain(self, timeout: float = 0.1) -> None:
