@@ -117,7 +117,6 @@ class _LeanKF:
     """
 
     def __init__(self, dim: int):
-        self._n = dim
         self._I = np.eye(dim)
 
     def predict(self, x, P, F, Q):
@@ -130,12 +129,7 @@ class _LeanKF:
 
     def correct(self, x, P, z, R):
         """eq. 20-22 (Joseph form), filterpy's ``update`` with the products by H written as selections."""
-        n = self._n
-        # eq. 20: S = H P H^T + R, the 2x2 block entry by entry, and its closed-form inverse (filterpy's inv hook)
-        a, b = P.item(0) + R.item(0), P.item(1) + R.item(1)
-        c, d = P.item(n) + R.item(2), P.item(n + 1) + R.item(3)
-        det = a * d - b * c
-        SI = np.array([[d / det, -b / det], [-c / det, a / det]])
+        SI = _inverse_2x2(P[:MEAS_DIM, :MEAS_DIM] + R)  # eq. 20: S = H P H^T + R, inverted as filterpy's hook does
         K = np.dot(P[:, :MEAS_DIM], SI)  # eq. 21: K = P H^T S^-1
         x = x + np.dot(K, z - x[:MEAS_DIM])  # eq. 22: x = x + K (z - H x)
         I_KH = self._I.copy()
