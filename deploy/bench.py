@@ -80,8 +80,10 @@ def plot_bench(results: list[dict], summary: dict, path: Path) -> None:
     names = list(summary)
     fig, axes = plt.subplots(1, 3, figsize=(13, 4), dpi=100)
     rates = [summary[n]["success_rate"] or 0.0 for n in names]
-    errs = [[r - (summary[n]["success_ci95"] or [r, r])[0] for n, r in zip(names, rates, strict=True)],
-            [(summary[n]["success_ci95"] or [r, r])[1] - r for n, r in zip(names, rates, strict=True)]]  # fmt: skip
+    cis = [summary[n]["success_ci95"] or [r, r] for n, r in zip(names, rates, strict=True)]
+    # clamped: at 10/10 the Wilson upper end is 1 - 1e-16, and matplotlib refuses a negative bar
+    errs = [[max(0.0, r - lo) for r, (lo, _) in zip(rates, cis, strict=True)],
+            [max(0.0, hi - r) for r, (_, hi) in zip(rates, cis, strict=True)]]  # fmt: skip
     axes[0].bar(names, rates, yerr=errs, capsize=4, color="tab:blue")
     axes[0].set_ylim(0, 1.05)
     axes[0].set_title("capture rate (95 % Wilson)")

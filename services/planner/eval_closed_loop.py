@@ -16,6 +16,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from deploy.stats import wilson_interval
 from sim.oracle import lower_bound
 from sim.robot_geometry import RobotGeometry
 
@@ -40,16 +41,6 @@ def episode(planner: str, seed: int, forecast: str = "legs") -> dict:
     }  # fmt: skip
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a rate k / n."""
-    if n == 0:
-        return 0.0, 1.0
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return centre - half, centre + half
-
-
 def summary(rows: list[dict]) -> str:
     head = f"{'planner':10s} {'caught':>8s} {'rate':>6s} {'95% CI':>13s} {'ratio p50':>9s} {'p90':>6s} "
     head += f"{'t p50 s':>8s} {'min gap m':>9s} {'hits':>4s} {'max viol':>8s} {'wall s':>7s}"
@@ -57,7 +48,7 @@ def summary(rows: list[dict]) -> str:
     for name in dict.fromkeys(r["planner"] for r in rows):
         rs = [r for r in rows if r["planner"] == name]
         k, n = sum(r["captured"] for r in rs), len(rs)
-        lo, hi = wilson(k, n)
+        lo, hi = wilson_interval(k, n)
         ratios = [r["ratio"] for r in rs if r["ratio"] is not None]
         times = [r["capture_time"] for r in rs if r["captured"]]
         gaps = [r["min_gap"] for r in rs]

@@ -61,3 +61,25 @@ def test_wilson_interval_known_values():
     assert lo == 0.0 and hi == pytest.approx(0.2775, abs=1e-3)
     assert quantile([None, 1.0, 3.0], 0.5) == 2.0 and quantile([None], 0.5) is None
     assert math.isfinite(hi)
+
+
+def _bench_result(seed, captured, ratio):
+    return {"label": {"planner": "intercept"}, "scenario": f"gen-{seed:05d}", "captured": captured,
+            "time_ratio": ratio if captured else None, "capture_time_s": 10.0 * ratio if captured else None,
+            "exit_status": 0, "wall_s": 1.0}  # fmt: skip
+
+
+@pytest.mark.parametrize("caught", [10, 7, 0])
+def test_bench_summary_and_plot_at_every_rate(tmp_path, caught):
+    """10/10 once crashed the plot: the Wilson upper end 1 - 1e-16 gave matplotlib a negative error bar."""
+    from deploy.bench import plot_bench, summarise
+
+    results = [_bench_result(s, s < caught, 1.0 + s) for s in range(10)]
+    summary = summarise(results, ["intercept"])
+    s = summary["intercept"]
+    assert s["captured"] == caught and s["feasible"] == 10
+    assert s["success_ci95"][0] <= s["success_rate"] <= s["success_ci95"][1] + 1e-12
+    if caught:
+        assert s["time_ratio_median"] == pytest.approx(float(np.median([1.0 + k for k in range(caught)])))
+    plot_bench(results, summary, tmp_path / "bench.png")
+    assert (tmp_path / "bench.png").stat().st_size > 1000
