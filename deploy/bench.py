@@ -42,6 +42,7 @@ def planner_summary(results: list[dict]) -> dict:
             [(r.get("estimator") or {}).get("pred1s_rmse_m") for r in results], 0.5
         ),
         "perception_found_rate_mean": mean([(r.get("perception") or {}).get("found_rate") for r in results]),
+        "first_found_median_s": quantile([(r.get("perception") or {}).get("first_found_s") for r in results], 0.5),
         "wall_s_mean": mean([r.get("wall_s") for r in results]),
         "infeasible": len(infeasible),
         "infeasible_captured": sum(bool(r.get("captured")) for r in infeasible),

@@ -4,7 +4,8 @@ Every figure is a function of message contents joined on ``tick`` (never of arri
 lockstep run with the same seed gives the same figures.
 
 - perception: ``found_rate`` = found detections / frames; ``ground_rmse_m`` = RMS distance between a found
-  detection's ground point and the object's true position at that frame's exposure tick.
+  detection's ground point and the object's true position at that frame's exposure tick; ``first_found_s`` the
+  stamp of the first found detection (what the search cost: the oracle bound knows the object from t = 0).
 - estimator (over estimates whose status is tracking or coasting): ``pos_rmse_m`` position error at the
   estimate's stamp; ``pred1s_rmse_m`` error of the predicted path 1 s ahead (interpolated) against the truth 1 s
   later; ``nees_mean`` mean of e^T P^-1 e over the 5-state [x, y, heading, speed, turn_rate] (heading wrapped).
@@ -40,13 +41,14 @@ def path_length(truth: list[Truth]) -> float:
 
 def perception_metrics(detections, truth: dict[int, Truth]) -> dict:
     if not detections:
-        return {"found_rate": None, "ground_rmse_m": None, "frames": 0}
+        return {"found_rate": None, "ground_rmse_m": None, "frames": 0, "first_found_s": None}
     found = [d for d in detections if d.found and d.x is not None]
     errors = [math.hypot(d.x - truth[d.tick].object_x, d.y - truth[d.tick].object_y) for d in found if d.tick in truth]
     return {
         "found_rate": len(found) / len(detections),
         "ground_rmse_m": _rms(errors),
         "frames": len(detections),
+        "first_found_s": min((d.stamp for d in found), default=None),
     }
 
 

@@ -10,8 +10,9 @@ from sim.robot_geometry import RobotGeometry
 from .approach import ApproachTarget, approach_command, forward_distance
 from .capture_pose import capture_heading, capture_point, grasp_point, side_of
 from .clearance import guard
-from .limits import command, search
+from .limits import command
 from .object_path import ObjectPath
+from .search_turn import SearchTurn
 from .types import TRACKED, PlanCommand, RobotLimits, RobotSnapshot, TargetForecast
 
 NEXT_DT = 1.0  # s: the "next predicted position" (the paper does not give its sampling interval)
@@ -54,6 +55,7 @@ class GuidancePlanner:
     def __init__(self, limits: RobotLimits, geometry: RobotGeometry):
         self.limits, self.geometry = limits, geometry
         self._capture_t: float | None = None  # the next-position time the capture stage is held on
+        self._search = SearchTurn(limits, geometry)
 
     def reset(self) -> None:
         """Forget state kept between calls (the target is gone)."""
@@ -73,7 +75,8 @@ class GuidancePlanner:
     def plan(self, now: float, dt: float, robot: RobotSnapshot, target: TargetForecast | None) -> PlanCommand:
         if target is None or target.status not in TRACKED:
             self.reset()
-            return search(robot, self.limits, dt)
+            return self._search.command(robot, dt)
+        self._search.saw(target)
         path = ObjectPath.from_forecast(target, now + PATH_AHEAD).after(now)
         stage = self._capture(now, robot, path)
         if stage is not None:

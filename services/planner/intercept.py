@@ -37,10 +37,11 @@ from .approach import (
 from .capture_pose import capture_point, grasp_point
 from .clearance import GUARD_HORIZON, MIN_CLEARANCE, base_gap, guard
 from .guidance import motion_mode
-from .limits import command, search
+from .limits import command
 from .object_path import ObjectPath
 from .planar import wrap
 from .search import HORIZON, CaptureSearch
+from .search_turn import SearchTurn
 from .tail import tail_chase, tail_time
 from .tracking import LOST, Reference
 from .types import TRACKED, PlanCommand, RobotLimits, RobotSnapshot, TargetForecast
@@ -75,11 +76,13 @@ class InterceptPlanner:
         self._searcher = CaptureSearch(limits, geometry)
         self._late_until = -np.inf
         self._tailing = False
+        self._search = SearchTurn(limits, geometry)
 
     def plan(self, now: float, dt: float, robot: RobotSnapshot, target: TargetForecast | None) -> PlanCommand:
         if target is None or target.status not in TRACKED:
             self._ref, self._capturing = None, False
-            return search(robot, self.limits, dt)
+            return self._search.command(robot, dt)
+        self._search.saw(target)
         path = ObjectPath.from_forecast(target, now + HORIZON).after(now)
         final = self._final_approach(now, robot, path, np.inf) if self._capturing else None
         if final is None:

@@ -77,8 +77,3 @@ def command(
         curvature=omega / v if abs(v) > 1e-6 else 0.0,  # a turn on the spot has none to speak of: 0
         heading_target=None if heading_target is None else float(heading_target),
     )
-
-
-def search(robot: RobotSnapshot, limits: RobotLimits, dt: float) -> PlanCommand:
-    """Nothing to chase: decelerate to a stop (mode "search")."""
-    return command("search", 0.0, 0.0, robot, limits, dt)

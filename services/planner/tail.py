@@ -10,12 +10,16 @@ overtakes enters them from the front, exactly as the capture controller's relati
 
 The law (a lead pursuit that ends in a speed match):
 
-    aim    = object position predicted ``lead`` ahead,  lead = clip((d - grasp_offset) / v_max, 0, TAIL_LEAD)
+    aim    = object position predicted ``lead`` ahead,  lead = clip((d - d_tips) / v_max, 0, TAIL_LEAD)
     omega  = turn rate that brings the heading onto the aim (approach.turn_rate_to)
     v      = clip(v_along + approach_speed(e), 0, v_max),   e = d cos(bearing error) - (grasp_offset - TAIL_DEPTH)
 
 ``d`` is the axle-to-object distance, ``v_along`` the object's speed along the robot's heading: far away the
-robot drives flat out and cuts the object's corners (the lead); close, it closes the last gap ``e`` with the
+robot drives flat out and cuts the object's corners (the lead). From ``d_tips = grasp_offset + finger_length``
+on, where the object's near face meets the finger tips, the lead is zero and the heading points at the object
+itself: a lead there aims the gripper's axis beside a turning object, and 6 deg off at 0.55 m puts a finger tip
+against the object's face, where it holds the robot back and the object never enters (gen-8 of the bench,
+stalled 14 s). Close, the robot closes the last gap ``e`` with the
 approach's braking law on top of the object's speed, so the object ends TAIL_DEPTH inside the gripper's
 stretched reach, where the arm takes it without the stretched singularity. Facing more than ALIGN off the aim
 point the robot turns before driving.
@@ -70,7 +74,7 @@ def tail_chase(now: float, robot: RobotSnapshot, path: ObjectPath, limits: Robot
     axle = np.array([robot.x, robot.y])
     obj = path.xy[0]
     d = float(np.hypot(*(obj - axle)))
-    lead = float(np.clip((d - geometry.grasp_offset) / limits.v_max, 0.0, TAIL_LEAD))
+    lead = float(np.clip((d - geometry.grasp_offset - geometry.finger_length) / limits.v_max, 0.0, TAIL_LEAD))
     aim_xy, _ = path.at(now + lead)
     goal = float(np.arctan2(aim_xy[1] - robot.y, aim_xy[0] - robot.x))
     error = float(wrap(goal - robot.heading))

@@ -26,6 +26,8 @@ def test_path_length_and_perception_metrics():
                       x=0.03 if k % 2 == 0 else None, y=0.04 if k % 2 == 0 else None) for k in range(10)]  # fmt: skip
     m = ev.perception_metrics(dets, by)
     assert m["found_rate"] == 0.5 and m["ground_rmse_m"] == pytest.approx(0.05)
+    assert m["first_found_s"] == 0.0
+    assert ev.perception_metrics(dets[1:], by)["first_found_s"] == pytest.approx(2 * TICK)
 
 
 def test_estimator_metrics_nees_and_one_second_prediction():

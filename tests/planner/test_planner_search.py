@@ -1,0 +1,58 @@
+"""Search: with nothing tracked the base turns on the spot towards where the object was last known."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from services.planner.registry import PLANNERS, make_planner
+from services.planner.search_turn import SearchTurn
+from services.planner.sim_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast
+from services.planner.types import RobotSnapshot
+from sim.robot_geometry import RobotGeometry
+
+GEOMETRY = RobotGeometry()
+FULL_TURN = PAPER_LIMITS.v_max / PAPER_LIMITS.half_track  # 1.33 rad/s: both wheels at v_max, opposite ways
+
+
+def _forecast_at(x, y, status="tracking"):
+    scenario = Scenario((0.0, 0.0, 0.0), (x, y, 0.0), (Leg(30.0, 0.1, 0.0),))
+    return replace(perfect_forecast(scenario, 0.0), status=status)
+
+
+@pytest.mark.parametrize("name", sorted(PLANNERS))
+def test_every_planner_turns_left_at_the_full_rate_with_nothing_ever_seen(name):
+    planner = make_planner(name, PAPER_LIMITS, GEOMETRY)
+    robot = RobotSnapshot(0.0, 0.0, 0.0, 0.0, 0.0)
+    for k in range(60):
+        cmd = planner.plan(0.05 * k, 0.05, robot, None)
+        assert cmd.mode == "search"
+        assert max(abs(cmd.wheel_left), abs(cmd.wheel_right)) <= PAPER_LIMITS.v_max + 1e-12
+        robot = RobotSnapshot(0.0, 0.0, robot.heading + cmd.omega * 0.05, cmd.v, cmd.omega)
+    assert robot.v == pytest.approx(0.0, abs=1e-12)
+    assert robot.omega == pytest.approx(FULL_TURN)  # reached through the wheel acceleration limit
+
+
+@pytest.mark.parametrize("name", sorted(PLANNERS))
+@pytest.mark.parametrize(("y", "sign"), [(1.5, 1.0), (-1.5, -1.0)])
+def test_a_lost_object_is_searched_for_on_its_side(name, y, sign):
+    planner = make_planner(name, PAPER_LIMITS, GEOMETRY)
+    robot = RobotSnapshot(0.0, 0.0, 0.0, 0.0, 0.0)
+    planner.plan(0.0, 0.05, robot, _forecast_at(0.5, y))  # seen on that side ...
+    cmd = planner.plan(0.05, 0.05, robot, _forecast_at(0.5, y, status="lost"))  # ... then lost
+    assert cmd.mode == "search"
+    assert math.copysign(1.0, cmd.omega) == sign and abs(cmd.v) < 1e-12
+
+
+def test_no_turn_with_the_object_last_known_within_the_fingers_sweep():
+    turn = SearchTurn(PAPER_LIMITS, GEOMETRY)
+    turn.saw(_forecast_at(0.5, 0.2))  # 0.54 m: inside reach_max + margin
+    robot = RobotSnapshot(0.0, 0.0, 0.0, 0.1, 0.5)
+    assert turn.direction(robot) == 0.0
+    cmd = turn.command(robot, 0.05)
+    assert cmd.mode == "search" and abs(cmd.v) < robot.v and abs(cmd.omega) < robot.omega  # braking
+    far = RobotSnapshot(-1.0, 0.0, 0.0, 0.0, 0.0)  # the same object 1.5 m away: turn towards it
+    assert turn.direction(far) == 1.0
+    behind_right = RobotSnapshot(1.5, 1.0, np.radians(30.0), 0.0, 0.0)  # object behind and to the right
+    assert turn.direction(behind_right) == -1.0
