@@ -9,8 +9,9 @@ Each call:
    (reach.py: both sides of the path, all turn radii; coarse capture times first, the promising ones then on
    the fine grid), of those the quickest whose base keeps clear of the object.
 3. Follow the plan as a reference path with feedback (tracking.py). The reference is kept while the robot is
-   on it and in time and the forecast still puts the capture pose where it was; a new plan replaces it when
-   it meets the object at least SWITCH earlier.
+   on it and in time and the forecast still puts the capture pose where it was (within a tolerance that grows
+   with the time still to go, as the forecast's error does); a new plan replaces it when it meets the object at
+   least SWITCH earlier.
 4. With no capture time in reach, the tail chase (tail.py): the robot pursues the object and the arm takes it
    over its tail, fingers ahead. That is the object nearly as fast as the robot and moving away, whose
    right-angle capture would need tens of seconds of overtaking; a still object with no chain clear of it
@@ -49,7 +50,8 @@ from .types import TRACKED, PlanCommand, RobotLimits, RobotSnapshot, TargetForec
 LATE_RESEARCH = 0.5  # s: with nothing in time, the full search for a chain in time runs this often
 EARLIER_WINDOW = 10.0  # s ahead searched for an earlier plan while one is held
 SWITCH = 0.5  # s: a new plan must meet the object this much earlier to replace the one being followed
-MOVED = 0.08  # m / rad: the forecast moved the capture pose this much: the reference is out of date
+MOVED = 0.08  # m / rad: the forecast moved the capture pose this much: the reference is out of date ...
+MOVED_GROWTH = 0.03  # m/s, rad/s: ... plus this much per second still to go (the forecast is that unsure there)
 ENTER_SLACK = 0.3  # s: the final approach may meet the object this much later than the plan would
 SPIN_CURVATURE = 100.0  # 1/m: sharper than this a turn is a turn on the spot (mode "rotate")
 ENTER_HEADING, KEEP_HEADING = np.radians(10.0), np.radians(25.0)  # final approach: square enough to enter / stay
@@ -217,7 +219,11 @@ class InterceptPlanner:
         xy, heading = path.at(chain.t_capture)
         moved = np.hypot(*(capture_point(xy, heading, path.speed) - chain.capture_xy))
         turned = abs(wrap(heading + chain.side * np.pi / 2 - chain.psi))
-        return bool(moved <= MOVED and turned <= MOVED)
+        # the forecast's error grows with how far ahead it looks: a capture pose 20 s out moves by decimetres with
+        # every degree per second of turn-rate noise, and re-planning for that restarted the chain each tick (the
+        # robot never got past its first segment); the tolerance closes in to MOVED as the capture comes
+        tolerance = MOVED + MOVED_GROWTH * max(chain.t_capture - now, 0.0)
+        return bool(moved <= tolerance and turned <= tolerance)
 
     # -- 3. follow ----------------------------------------------------------------------------------------
     def _track(self, robot: RobotSnapshot, path: ObjectPath, now: float, dt: float) -> PlanCommand:

@@ -54,3 +54,12 @@ def test_intercept_catches_a_receding_object_over_its_tail_soon_after_the_bound(
     robot_x = np.array([r[1] for r in ep.robot_path])
     object_x = np.array([o[0] for o in ep.object_path])
     assert np.all(robot_x < object_x)
+
+
+def test_tail_chase_aims_at_the_object_itself_once_it_is_at_the_finger_tips():
+    # a turning object: any lead would aim the gripper's axis beside it, and a finger tip would strike its face
+    turning = Scenario((0, 0, 0), (0.52, 0.02, 0.0), (Leg(100.0, 0.1, math.radians(15.0)),))
+    cmd = tail_chase(0.0, RobotSnapshot(0.0, 0.0, 0.0, 0.1, 0.0), _path(turning), PAPER_LIMITS, G)
+    assert cmd.aim_t == pytest.approx(0.0) and cmd.aim_xy == pytest.approx([0.52, 0.02], abs=1e-6)
+    far = Scenario((0, 0, 0), (1.2, 0.0, 0.0), (Leg(100.0, 0.1, math.radians(15.0)),))
+    assert tail_chase(0.0, AT_REST, _path(far), PAPER_LIMITS, G).aim_t > 0.5  # far out it cuts the corner
