@@ -18,7 +18,7 @@ ROBOT = RobotSnapshot(0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def _shifted(forecast, dy: float):
-    return replace(forecast, y=forecast.y + dy, path_xy=forecast.path_xy + [0.0, dy])
+    return replace(forecast, y=forecast.y + dy, path_xy=forecast.path_xy + np.array([0.0, dy]))
 
 
 def _path(forecast) -> ObjectPath:
