@@ -11,8 +11,11 @@ The turn goes towards where the object was last known, which is also the side th
 nothing known, that is the left, as the camera's first sweep. Each planner's own law then turns the robot to the
 object once it is found; a robot that was already turning that way has gained the time.
 
-The fingers reach ``reach_max`` ahead of the axle and would sweep the floor round it, so the robot does not turn
-with the object last known within SPIN_CLEAR. It then brakes to a stop as it always did.
+The fingers reach ``reach_max`` ahead of the axle and would sweep the floor round it, so the robot does not
+turn with the object last known within ``reach_max + SPIN_MARGIN`` (0.73 m); it then brakes to a stop as it
+always did. An object never seen cannot be kept clear of so: one that starts out of the camera's view and
+within that circle would be swept. The bench's objects start 0.8 to 2 m away, the paper's farther; and the
+camera, tilted to see the floor from 0.3 m on, sees a near object ahead in its first frame.
 """
 
 from __future__ import annotations
