@@ -85,7 +85,7 @@ class Node:
         self.spec = ctx.spec
         self.tick_s = ctx.scenario.clock.tick_s
         self.lockstep = ctx.scenario.clock.mode == "lockstep"
-        self.stop = threading.Event()
+        self.stop = StopEvent()  # set from signal handlers (install_signal_handlers)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._held: list = []  # heap of (release tick or wall time, seq, topic, message)
         self._seq = itertools.count()
@@ -329,7 +329,21 @@ class Node:
             self.session.close()
 
 
-def install_signal_handlers(stop: threading.Event) -> None:
+class StopEvent(threading.Event):
+    """A threading.Event a signal handler may set: its lock is reentrant.
+
+    Python runs signal handlers in the main thread between bytecodes, so a handler that sets a plain Event can
+    interrupt the main thread while it holds that Event's (non-reentrant) lock, inside ``set`` or ``wait``, and
+    then wait for that lock for ever. Two SIGTERMs close together did exactly that to services whose launcher had
+    been killed (its own SIGTERM, then the parent-death SIGTERM): they hung in ``Event.set`` for good.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._cond = threading.Condition(threading.RLock())
+
+
+def install_signal_handlers(stop: StopEvent) -> None:
     """SIGINT/SIGTERM ask the main loop to finish; the session is then closed in order."""
 
     def handler(signum, _frame):
