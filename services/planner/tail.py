@@ -14,15 +14,14 @@ The law (a lead pursuit that ends in a speed match):
     omega  = turn rate that brings the heading onto the aim (approach.turn_rate_to)
     v      = clip(v_along + approach_speed(e), 0, v_max),   e = d cos(bearing error) - (grasp_offset - TAIL_DEPTH)
 
-``d`` is the axle-to-object distance, ``v_along`` the object's speed along the robot's heading: far away the
-robot drives flat out and cuts the object's corners (the lead). From ``d_tips = grasp_offset + finger_length``
-on, where the object's near face meets the finger tips, the lead is zero and the heading points at the object
-itself: a lead there aims the gripper's axis beside a turning object, and 6 deg off at 0.55 m puts a finger tip
-against the object's face, where it holds the robot back and the object never enters (gen-8 of the bench,
-stalled 14 s). Close, the robot closes the last gap ``e`` with the
-approach's braking law on top of the object's speed, so the object ends TAIL_DEPTH inside the gripper's
-stretched reach, where the arm takes it without the stretched singularity. Facing more than ALIGN off the aim
-point the robot turns before driving.
+``d`` is the axle-to-object distance, ``v_along`` the object's speed along the robot's heading: far away the robot
+drives flat out and cuts the object's corners (the lead). From ``d_tips = grasp_offset + finger_length`` on, where
+the object's near face meets the finger tips, the lead is zero and the heading points at the object itself: a lead
+there aims the gripper's axis beside a turning object, and 6 deg off at 0.55 m puts a finger tip against the
+object's face, where it holds the robot back and the object never enters (gen-8 of the bench, stalled 14 s). Close,
+the robot closes the last gap ``e`` with the approach's braking law on top of the object's speed, so the object
+ends TAIL_DEPTH inside the gripper's stretched reach, where the arm takes it without the stretched singularity.
+Facing more than ALIGN off the aim point the robot turns before driving.
 
 When to chase the tail rather than drive to a right-angle capture pose is decided on time (:func:`tail_time`):
 the earliest T at which a robot driving straight at v_max, after turning to face the object, could put the
