@@ -21,7 +21,10 @@ there aims the gripper's axis beside a turning object, and 6 deg off at 0.55 m p
 object's face, where it holds the robot back and the object never enters (gen-8 of the bench, stalled 14 s). Close,
 the robot closes the last gap ``e`` with the approach's braking law on top of the object's speed, so the object
 ends TAIL_DEPTH inside the gripper's stretched reach, where the arm takes it without the stretched singularity.
-Facing more than ALIGN off the aim point the robot turns before driving.
+Facing more than ALIGN off the aim point the robot turns before driving. A known weakness: behind an object that
+circles at about 10 deg/s and 0.14 m/s, the heading loop's lag can settle into a relative equilibrium with the
+object 10 cm beside the fingers (gen-4 of the rendered bench, 55 s). Feeding the line of sight's turn rate forward
+removed that there but lost two other rendered episodes, so it is not in.
 
 When to chase the tail rather than drive to a right-angle capture pose is decided on time (:func:`tail_time`):
 the earliest T at which a robot driving straight at v_max, after turning to face the object, could put the
