@@ -22,9 +22,11 @@ object's face, where it holds the robot back and the object never enters (gen-8 
 the robot closes the last gap ``e`` with the approach's braking law on top of the object's speed, so the object
 ends TAIL_DEPTH inside the gripper's stretched reach, where the arm takes it without the stretched singularity.
 Facing more than ALIGN off the aim point the robot turns before driving. A known weakness: behind an object that
-circles at about 10 deg/s and 0.14 m/s, the heading loop's lag can settle into a relative equilibrium with the
-object 10 cm beside the fingers (gen-4 of the rendered bench, 55 s). Feeding the line of sight's turn rate forward
-removed that there but lost two other rendered episodes, so it is not in.
+circles at about 10 deg/s and 0.14 m/s, the robot can end with the outside of a finger pressed against the
+object's flank, 9 cm off the gripper's axis (gen-4 of the rendered bench, 55 s at the same relative place). The
+object, which nothing pushes, then holds the robot: it no longer follows its commands. Neither feeding the line of
+sight's turn rate forward nor holding an object out of line off the finger tips got it out, and the second made
+the model-camera bench slower (median time ratio 2.66 against 2.46 on seeds 1-40), so neither is in.
 
 When to chase the tail rather than drive to a right-angle capture pose is decided on time (:func:`tail_time`):
 the earliest T at which a robot driving straight at v_max, after turning to face the object, could put the
