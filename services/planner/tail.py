@@ -24,9 +24,10 @@ ends TAIL_DEPTH inside the gripper's stretched reach, where the arm takes it wit
 Facing more than ALIGN off the aim point the robot turns before driving. A known weakness: behind an object that
 circles at about 10 deg/s and 0.14 m/s, the robot can end with the outside of a finger pressed against the
 object's flank, 9 cm off the gripper's axis (gen-4 of the rendered bench, 55 s at the same relative place). The
-object, which nothing pushes, then holds the robot: it no longer follows its commands. Neither feeding the line of
-sight's turn rate forward nor holding an object out of line off the finger tips got it out, and the second made
-the model-camera bench slower (median time ratio 2.66 against 2.46 on seeds 1-40), so neither is in.
+object, which nothing pushes, then holds the robot: it no longer follows its commands. Tried and not in: feeding
+the line of sight's turn rate forward everywhere freed gen-4 but lost gen-22 and gen-23 (the object ended pressed
+against the base's front corner); fed forward only near the tips it did not free gen-4; holding an object out of
+line off the tips made the model-camera bench slower (median time ratio 2.66 against 2.46 on seeds 1-40).
 
 When to chase the tail rather than drive to a right-angle capture pose is decided on time (:func:`tail_time`):
 the earliest T at which a robot driving straight at v_max, after turning to face the object, could put the
