@@ -7,9 +7,10 @@ the run for an object 70 to 150 deg to the right. Turned at the wheels' full rat
 direction in the world covers the circle in one pass of the pan: it has looked everywhere about 2 s into the run.
 On the way back the two nearly cancel, and the camera then looks at the bearings it passed last.
 
-The turn goes towards where the object was last known, which is also the side the camera sweeps first. With
-nothing known, that is the left, as the camera's first sweep. Each planner's own law then turns the robot to the
-object once it is found; a robot that was already turning that way has gained the time.
+The turn goes towards where the object was last known, usually also the side the camera sweeps first (it sweeps
+towards where it last saw the object drift). With nothing known, that is the left, as the camera's first sweep.
+Each planner's own law then turns the robot to the object once it is found; a robot that was already turning that
+way has gained the time.
 
 The fingers reach ``reach_max`` ahead of the axle and would sweep the floor round it, so the robot does not
 turn with the object last known within ``reach_max + SPIN_MARGIN`` (0.73 m); it then brakes to a stop as it
