@@ -16,9 +16,10 @@ import json
 import sys
 from pathlib import Path
 
+from deploy.evaluation.stats import mean, quantile, wilson_interval
+
 from .batch import Episode, run_all
 from .generator import GeneratorRanges, write_scenarios
-from .stats import mean, quantile, wilson_interval
 
 
 def planner_summary(results: list[dict]) -> dict:

@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import chi2
 
-from services.estimator import ObjectTracker, TrackerConfig, synthetic
+from deploy.evaluation import synthetic_tracks as synthetic
+from services.estimator import ObjectTracker, TrackerConfig
 
 SPEED = 0.16  # m/s
 MAX_TURN_RATE = np.radians(12.0)  # rad/s

@@ -26,10 +26,10 @@ import time
 import cv2
 import numpy as np
 
+from deploy.evaluation.synthetic_images import SquareObject, render_scene
 from services.perception.camera_model import Intrinsics, pan_tilt_towards
 from services.perception.detectors import DETECTORS, make_detector
 from services.perception.pipeline import Perception, PerceptionConfig
-from services.perception.synthetic import SquareObject, render_scene
 
 RESOLUTIONS = ((160, 120), (320, 240))
 RANGES_M = (0.5, 1.0, 2.0, 3.0)
@@ -84,7 +84,7 @@ def timing_table(frames: int) -> None:
 
 def _world_frames(width: int, height: int, range_m: float, frames: int, seed: int):
     """(frame, truth) pairs from the world with the object ``range_m`` from the camera on the ground."""
-    from sim.scenario import load_scenario, with_overrides
+    from services.common.config import load_scenario, with_overrides
     from sim.world import World
 
     rng = np.random.default_rng(seed)

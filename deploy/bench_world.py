@@ -13,8 +13,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from services.common.config import load_scenario, with_overrides
 from sim import camera as cam
-from sim.scenario import load_scenario, with_overrides
 from sim.world import World
 
 

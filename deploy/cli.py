@@ -12,9 +12,9 @@ import sys
 import time
 from pathlib import Path
 
+from services.common.config import Scenario, ScenarioError, load_scenario, with_overrides
 from services.runtime.graph import GRAPH_FILE, Graph, GraphError, load_graph
 from services.runtime.session import ZenohSettings
-from sim.scenario import Scenario, ScenarioError, load_scenario, with_overrides
 
 EXIT_BAD_INPUT = 2
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.scenario import PAPER_SCENARIO, load_scenario
+from services.common.config import PAPER_SCENARIO, load_scenario
 
 from .toml_out import to_toml
 

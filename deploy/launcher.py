@@ -27,9 +27,9 @@ from pathlib import Path
 import msgspec
 
 from messages import NodeStats, alive_pattern, decode, stats_key
+from services.common.config import Scenario, dump_scenario
 from services.runtime.graph import Graph
 from services.runtime.session import ZenohSettings, free_tcp_port, open_session
-from sim.scenario import Scenario, dump_scenario
 
 from .recorder import Recorder
 

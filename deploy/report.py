@@ -6,9 +6,9 @@ import itertools
 import logging
 import os
 
-from sim.scenario import Scenario
+from deploy.evaluation import metrics as ev
+from services.common.config import Scenario
 
-from . import evaluation as ev
 from .launcher import RunResult, write_json
 from .recorder import Recording
 
@@ -66,7 +66,7 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
         "latency_wall_ms": ev.hop_latency_ms(rec.by_topic, rec.walls),
         "load_average": list(os.getloadavg()),
         "limits": _limit_check(scenario, truth),
-        "min_base_gap_m": ev.min_base_gap(truth),
+        "min_base_gap_m": ev.min_base_gap(truth, scenario.geometry),
         "why_not_captured": None if capture is not None else _why_not(scenario, truth, bound, result, end),
         "messages": _message_totals(result),
         "run_id": result.run_id,

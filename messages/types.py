@@ -11,7 +11,6 @@ checked on construction and on decode, so a NaN or infinity is rejected with the
 
 from __future__ import annotations
 
-import bisect
 import math
 from typing import Annotated, ClassVar, Literal
 
@@ -192,16 +191,6 @@ class Estimate(Message, kw_only=True):
     path_y: list[float] = []
 
     _finite: ClassVar[tuple[str, ...]] = ("state", "cov", "nis", "path_t", "path_x", "path_y")
-
-    def position_at(self, t: float) -> tuple[float, float] | None:
-        """The predicted position at sim time ``t`` (linear between path samples); None outside the path."""
-        pt = self.path_t
-        if len(pt) < 2 or not pt[0] <= t <= pt[-1]:
-            return None
-        i = min(max(bisect.bisect_right(pt, t) - 1, 0), len(pt) - 2)
-        w = (t - pt[i]) / (pt[i + 1] - pt[i]) if pt[i + 1] > pt[i] else 0.0
-        return (self.path_x[i] + w * (self.path_x[i + 1] - self.path_x[i]),
-                self.path_y[i] + w * (self.path_y[i + 1] - self.path_y[i]))  # fmt: skip
 
 
 class WheelCmd(Message, kw_only=True):

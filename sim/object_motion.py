@@ -10,13 +10,10 @@ speed and turn rate. The world samples this path; nothing here is stepped, so th
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-from .scenario import ObjectLeg
-
-# Below this |w * dt| the arc formulas lose precision; the Taylor form of the chord is used instead.
-_SMALL_TURN = 1e-9
+from services.common.config import ObjectLeg
+from services.common.planar import advance_arc
 
 
 @dataclass(frozen=True)
@@ -28,26 +25,8 @@ class ObjectState:
     turn_rate: float
 
 
-def advance(x: float, y: float, h: float, speed: float, turn_rate: float, dt: float) -> tuple[float, float, float]:
-    """Exact solution of the constant-speed, constant-turn-rate model over ``dt`` (eq. 9-13 in closed form)."""
-    dh = turn_rate * dt
-    if abs(dh) < _SMALL_TURN:
-        # chord of a (near) straight segment: sin(dh)/dh -> 1, (1 - cos dh)/dh -> dh/2
-        return (
-            x + speed * dt * math.cos(h + dh / 2.0),
-            y + speed * dt * math.sin(h + dh / 2.0),
-            h + dh,
-        )
-    r = speed / turn_rate
-    return (
-        x + r * (math.sin(h + dh) - math.sin(h)),
-        y - r * (math.cos(h + dh) - math.cos(h)),
-        h + dh,
-    )
-
-
-class ObjectPath:
-    """The analytic path of the scenario's object: ``state(t)`` for any t >= 0."""
+class ScheduledPath:
+    """The analytic path of the scenario's object, as scheduled: ``state(t)`` for any t >= 0."""
 
     def __init__(self, pose: tuple[float, float, float], legs: tuple[ObjectLeg, ...]):
         if not legs:
@@ -58,7 +37,7 @@ class ObjectPath:
         t0, x, y, h = 0.0, *pose
         for leg in legs:
             self._starts.append((t0, x, y, h))
-            x, y, h = advance(x, y, h, leg.speed, leg.turn_rate, leg.duration)
+            x, y, h = advance_arc(x, y, h, leg.speed, leg.turn_rate, leg.duration)
             t0 += leg.duration
 
     def state(self, t: float) -> ObjectState:
@@ -66,7 +45,7 @@ class ObjectPath:
         i = self._leg_index(t)
         leg = self._legs[i]
         t0, x, y, h = self._starts[i]
-        x, y, h = advance(x, y, h, leg.speed, leg.turn_rate, max(0.0, t - t0))
+        x, y, h = advance_arc(x, y, h, leg.speed, leg.turn_rate, max(0.0, t - t0))
         return ObjectState(x, y, h, leg.speed, leg.turn_rate)
 
     def _leg_index(self, t: float) -> int:

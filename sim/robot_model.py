@@ -27,7 +27,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .robot_geometry import RobotGeometry
+from services.common.geometry import RobotGeometry
 
 MODELS_DIR = Path(__file__).parent / "models"
 

@@ -26,11 +26,13 @@ import pybullet
 from pybullet_utils import bullet_client
 
 from messages.types import CameraFrame, Event, RobotState, Truth
+from services.common.config import Scenario
+from services.common.planar import wrap_scalar
+from services.common.wheels import limit_wheels
 
 from . import camera as cam
 from . import robot_model as model
-from .object_motion import ObjectPath
-from .scenario import Scenario
+from .object_motion import ScheduledPath
 
 GRAVITY = 9.81
 HOME_TILT = math.radians(-20.0)  # the camera starts looking at the floor about 1.2 m ahead
@@ -48,19 +50,10 @@ def _require_display() -> None:
         raise RuntimeError("the PyBullet GUI needs a display, and DISPLAY is not set")
 
 
-def wrap(a: float) -> float:
-    """An angle in [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 class WheelLimiter:
-    """Clip wheel-speed commands to the robot's limits, counting every command that needed it.
-
-    Speed: the faster wheel's |u| <= v_max; both wheels are scaled together so the curvature (eq. 5) is kept, and
-    |v| = |u_r + u_l| / 2 <= v_max follows. Acceleration: each wheel changes by at most a_max * T per tick from the
-    speed applied the tick before (the step is scaled as a whole, so its direction in (u_l, u_r) is kept); then
-    |dv/dt| <= a_max too, and the faster wheel never outruns S(T) of the oracle's bound.
-    """
+    """The robot's motor drivers: every wheel command goes through the shared limiter
+    (:func:`services.common.wheels.limit_wheels`) from the speeds applied the tick before; commands that needed
+    clipping are counted."""
 
     def __init__(self, v_max: float, a_max: float, tick_s: float):
         self.v_max, self.dv_max = v_max, a_max * tick_s
@@ -68,15 +61,9 @@ class WheelLimiter:
         self.clipped = 0
 
     def apply(self, left: float, right: float) -> tuple[float, float]:
-        want = (left, right) if math.isfinite(left) and math.isfinite(right) else (0.0, 0.0)
-        peak = max(abs(want[0]), abs(want[1]))
-        scale = min(1.0, self.v_max / peak) if peak > 0 else 1.0
-        target = (want[0] * scale, want[1] * scale)
-        step = (target[0] - self.applied[0], target[1] - self.applied[1])
-        jump = max(abs(step[0]), abs(step[1]))
-        k = min(1.0, self.dv_max / jump) if jump > 0 else 1.0
-        out = (self.applied[0] + k * step[0], self.applied[1] + k * step[1])
-        if max(abs(out[0] - left), abs(out[1] - right)) > 1e-12 or want != (left, right):
+        out = limit_wheels(left, right, *self.applied, self.v_max, self.dv_max)
+        finite = math.isfinite(left) and math.isfinite(right)
+        if not finite or max(abs(out[0] - left), abs(out[1] - right)) > 1e-12:
             self.clipped += 1
         self.applied = out
         return out
@@ -140,7 +127,7 @@ class World:
         self._setup_physics()
         self._floor = self._load_floor()
         self._robot = self._load_robot()
-        self._path = ObjectPath(scenario.object_pose, scenario.object_legs)
+        self._path = ScheduledPath(scenario.object_pose, scenario.object_legs)
         self._object_time = 0.0  # the object's own clock: it stops when the object is caught
         self._object = self._load_object(mass=0.0)
         self._hold: int | None = None  # the fixed constraint holding a caught object
@@ -409,7 +396,7 @@ class World:
     def _object_truth(self) -> tuple[float, float, float, float, float]:
         if not self.captured:
             st = self._path.state(self._object_time)
-            return st.x, st.y, wrap(st.heading), st.speed, st.turn_rate
+            return st.x, st.y, wrap_scalar(st.heading), st.speed, st.turn_rate
         # held: it rides with the robot, so report the body's own motion
         pos, orn = self._p.getBasePositionAndOrientation(self._object)
         lin, ang = self._p.getBaseVelocity(self._object)

@@ -6,6 +6,5 @@ phase; ``ArmKinematics`` holds the arm's forward and inverse kinematics.
 
 from .arm_kinematics import ArmKinematics
 from .controller import PHASES, ArmCommand, CaptureController, CaptureParams
-from .forecast import TargetForecast
 
 __all__ = ["PHASES", "ArmCommand", "ArmKinematics", "CaptureController", "CaptureParams", "TargetForecast"]

@@ -27,9 +27,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sim.robot_geometry import RobotGeometry
-
-from .frames import unit, wrap_angle
+from services.common.geometry import RobotGeometry
+from services.common.planar import unit, wrap
 
 _EPS = 1e-9  # tolerance on cos q2 and on the limits: the ready pose (q = 0) is exactly at full stretch
 READY = np.zeros(3)  # straight ahead: centre of every joint's range, so any reach pose is at most one limit away
@@ -54,7 +53,7 @@ class ArmKinematics:
     def fk(self, q: ArrayLike) -> tuple[NDArray[np.float64], float]:
         """Grasp point (base frame) and finger direction ``phi = q1 + q2 + q3`` of one joint vector."""
         q = np.asarray(q, dtype=float)
-        return self.joint_points(q)[-1], float(wrap_angle(q.sum()))
+        return self.joint_points(q)[-1], float(wrap(q.sum()))
 
     # ------------------------------------------------------------ inverse
     def ik(
@@ -83,7 +82,7 @@ class ArmKinematics:
         for elbow in (1.0, -1.0):
             q2 = elbow * np.arccos(np.clip(cos_q2, -1.0, 1.0))
             q1 = np.arctan2(w[:, 1], w[:, 0]) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
-            q = wrap_angle(np.stack([q1, q2, phis - q1 - q2], axis=-1))
+            q = wrap(np.stack([q1, q2, phis - q1 - q2], axis=-1))
             ok = in_reach & self._admissible(q)
             cost = np.where(ok, np.max(np.abs(q - prefer), axis=-1), np.inf)
             better = cost < best_cost
@@ -149,6 +148,6 @@ class ArmKinematics:
             _, mid_ok = self.ik_batch(targets[edge], want[edge] + mid, prefer, margin)
             g, b = np.where(mid_ok, mid, g), np.where(mid_ok, b, mid)
         good[edge] = g
-        phi = wrap_angle(want + good)
+        phi = wrap(want + good)
         q, q_ok = self.ik_batch(targets, phi, prefer, margin)
         return phi, q, ok & q_ok

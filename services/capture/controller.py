@@ -37,11 +37,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.robot_geometry import RobotGeometry
+from services.common.forecast import CONFIRMED_STATUSES, TargetForecast
+from services.common.geometry import RobotGeometry
 
 from .arm_kinematics import READY, ArmKinematics
-from .forecast import USABLE_STATUSES, usable
-from .intercept import GraspPlan, RelativePath, SelectParams, in_gripper_frame, relative_path, select_grasp
+from .grasp import GraspPlan, RelativePath, SelectParams, in_gripper_frame, relative_path, select_grasp
 
 PHASES = ("idle", "reach", "grasp", "holding", "missed")
 
@@ -67,7 +67,7 @@ class CaptureParams:
     miss_dwell: float = 0.1  # s: ... for this long is a miss
     lost_grace: float = 0.5  # s a closed gripper ignores an unusable estimate (the gripper may hide the object)
     default_tick: float = 0.05  # s, used until two steps have shown the real period
-    statuses: tuple[str, ...] = USABLE_STATUSES
+    statuses: tuple[str, ...] = CONFIRMED_STATUSES  # "tentative" is too young to move an arm for
 
 
 @dataclass(frozen=True)
@@ -118,17 +118,17 @@ class CaptureController:
         robot_pose: tuple[float, float, float] | None,
         robot_v: float,
         robot_omega: float,
-        target: Any,
+        target: TargetForecast | None,
         arm_joints: Any = None,
         gripper: float | None = None,
         beam: bool = False,
     ) -> ArmCommand:
         """Advance to ``now`` and return the command for the coming tick.
 
-        ``target``: a :class:`~.forecast.TargetForecast`, anything with its fields (an ``Estimate`` message), or
-        None. ``robot_pose`` None (no robot state yet) is treated like an unusable target. ``arm_joints`` /
-        ``gripper``: measured joint angles and finger opening (``RobotState.arm``/``.gripper``), when available.
-        ``beam``: the gripper's beam-break sensor (``RobotState.beam``): something is between the fingers.
+        ``target``: the object's forecast (:class:`services.common.forecast.TargetForecast`), or None.
+        ``robot_pose`` None (no robot state yet) is treated like an unusable target. ``arm_joints`` / ``gripper``:
+        measured joint angles and finger opening (``RobotState.arm``/``.gripper``), when available. ``beam``: the
+        gripper's beam-break sensor (``RobotState.beam``): something is between the fingers.
         """
         self._advance_actuators(now, arm_joints, gripper)
         if beam and self._g_est >= self.geometry.object_size and self.phase in ("idle", "reach", "missed"):
@@ -136,7 +136,8 @@ class CaptureController:
                 self.attempts += 1  # a catch from idle or missed is an attempt of its own
             self._enter("grasp", now)  # something is between the open fingers: close on it, whatever the estimate
             return self._command()
-        forecast = None if robot_pose is None else usable(target, self.params.statuses)  # no pose: no frame
+        usable = robot_pose is not None and target is not None and target.status in self.params.statuses
+        forecast = target if usable else None  # no pose: no frame to see the object in
         if beam and self.phase in ("grasp", "holding"):
             return self._command()  # the sensor sees it held: an estimate that says otherwise is wrong
         if forecast is None:

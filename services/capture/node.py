@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from messages import ArmCmd, CaptureStatus
+from services.common.forecast import CONFIRMED_STATUSES, TargetForecast
 from services.runtime.node import Inbox, Latest, RunContext, run_service
 
 from .controller import CaptureController
@@ -16,7 +17,8 @@ class CaptureStep:
 
     def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
         self.latest.update(inbox)
-        rs, est = self.latest.get("robot_state"), self.latest.get("estimate")
+        rs = self.latest.get("robot_state")
+        est = TargetForecast.from_estimate(self.latest.get("estimate"), CONFIRMED_STATUSES)
         if rs is None:  # realtime start-up: the controller holds the ready pose
             cmd = self.controller.step(now, None, 0.0, 0.0, est)
         else:

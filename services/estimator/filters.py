@@ -35,6 +35,8 @@ import math
 import numpy as np
 from filterpy.kalman import KalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 
+from services.common.planar import wrap
+
 from .models import (
     CV_DIM,
     HEADING,
@@ -46,7 +48,6 @@ from .models import (
     cv_process_noise,
     cv_transition,
     polar_state,
-    wrap_angle,
 )
 
 MEAS_DIM = 2
@@ -206,13 +207,13 @@ def _circular_mean(sigmas: np.ndarray, Wm: np.ndarray) -> np.ndarray:
     """Weighted mean of sigma points, heading averaged as offsets from the central point on the circle."""
     mean = Wm @ sigmas
     ref = sigmas[0, HEADING]
-    mean[HEADING] = ref + Wm @ wrap_angle(sigmas[:, HEADING] - ref)
+    mean[HEADING] = ref + Wm @ wrap(sigmas[:, HEADING] - ref)
     return mean
 
 
 def _state_residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     d = a - b
-    d[..., HEADING] = wrap_angle(d[..., HEADING])
+    d[..., HEADING] = wrap(d[..., HEADING])
     return d
 
 

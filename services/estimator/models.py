@@ -39,11 +39,6 @@ CV_DIM = 4
 _SMALL_HALF_TURN = 1e-4
 
 
-def wrap_angle(a):
-    """Angle(s) wrapped to [-pi, pi)."""
-    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def _ops(dt):
     """(dt, math) for one step (math is several times faster on floats), (dt, numpy) for an array of them."""
     if isinstance(dt, np.ndarray) and dt.ndim:

@@ -15,10 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from services.common.planar import wrap
+
 from .config import TrackerConfig
 from .filters import MEAS_DIM, CtrvEKF, CtrvUKF, CvKF, position_std
 from .history import ReplayHistory
-from .models import HEADING, STATE_DIM, wrap_angle
+from .models import HEADING, STATE_DIM
 from .track import LOST, TENTATIVE, Measurement, Miss, Track, TrackLogic, UpdateResult
 from .validation import check_measurement, check_stamp
 
@@ -170,5 +172,5 @@ def _optional_stamp(name: str, value) -> float | None:
 
 def _wrapped(state: np.ndarray) -> np.ndarray:
     out = np.array(state, dtype=float)
-    out[HEADING] = wrap_angle(out[HEADING])
+    out[HEADING] = wrap(out[HEADING])
     return out

@@ -23,8 +23,8 @@ from .detectors import (
     RepresentativeBlockDetector,
     make_detector,
 )
-from .frames import decode_frame, validate_image
 from .ground import GroundPoint, ground_covariance, pixel_ray, pixel_to_ground, project_point
+from .images import decode_frame, validate_image
 from .pipeline import GroundMeasurement, Perception, PerceptionConfig, PerceptionResult
 
 __all__ = [

@@ -4,7 +4,7 @@
 head angles, ``d = R_head(pan, tilt) r``; the angles that would put it on the optical axis are
 ``pan* = atan2(d_y, d_x)``, ``tilt* = atan2(d_z, |d_xy|)`` (exact at any tilt, unlike ``du / fx``, which
 only holds near the horizon). The command is proportional: ``target = current + gain * (angle* - current)``
-(pan error wrapped to (-pi, pi]); ``gain < 1`` because the pixel is one frame old by the time the joints move.
+(pan error wrapped to [-pi, pi)); ``gain < 1`` because the pixel is one frame old by the time the joints move.
 
 **Lost.** For ``hold_frames`` frames after the object was last seen the head holds still (a missed detection
 is more often a bad frame than a lost object). After that, when the caller has a prediction of where the
@@ -24,7 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.robot_geometry import RobotGeometry
+from services.common.geometry import RobotGeometry
+from services.common.planar import wrap_scalar
 
 from .camera_model import Intrinsics, Pose2D, direction_angles, head_rotation, pan_tilt_towards
 from .detection import Pixel
@@ -45,11 +46,6 @@ class ActiveCameraConfig:
     search_tilt: float = math.radians(-25.0)
     sweep_speed: float = 1.5  # rad/s, at most the joints' speed
     limit_tolerance: float = 0.05  # rad: the sweep turns back this close to a pan limit
-
-
-def wrap_angle(angle: float) -> float:
-    """``angle`` in (-pi, pi]."""
-    return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
 class ActiveCamera:
@@ -107,7 +103,7 @@ class ActiveCamera:
         self._sweep_dir = None
         ray = head_rotation(pan, tilt) @ pixel_ray(pixel[0], pixel[1], self.intrinsics)
         want_pan, want_tilt = direction_angles(ray)
-        pan_error = wrap_angle(want_pan - pan)
+        pan_error = wrap_scalar(want_pan - pan)
         if pan_error != 0.0:
             self._last_side = math.copysign(1.0, pan_error)
         gain = self.config.gain

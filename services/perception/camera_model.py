@@ -31,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sim.robot_geometry import RobotGeometry
+from services.common.geometry import RobotGeometry
 
 R_OPT = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 OBJECT_CENTRE_Z = RobotGeometry().object_size / 2.0  # m: the plane the object's centre moves in

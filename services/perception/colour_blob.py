@@ -31,7 +31,7 @@ import cv2
 import numpy as np
 
 from .detection import Pixel, PixelDetection
-from .frames import crop_around, validate_image
+from .images import crop_around, validate_image
 
 OBJECT_RGB = (235, 90, 20)
 _CLOSE_3x3 = np.ones((3, 3), np.uint8)

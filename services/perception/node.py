@@ -18,6 +18,7 @@ import logging
 import numpy as np
 
 from messages import CameraFrame, Detection, PanTiltCmd
+from services.common.forecast import CONFIRMED_STATUSES, ObjectPath, TargetForecast
 from services.runtime.node import Inbox, Latest, RunContext, run_service
 
 from .camera_model import Intrinsics
@@ -27,11 +28,9 @@ log = logging.getLogger("capture.perception")
 
 
 def predicted_at(estimate, stamp: float):
-    """The estimator's predicted object position at ``stamp`` (the exposure), from its path; None if it has none."""
-    if estimate is None or estimate.status not in ("tracking", "coasting"):
-        return None
-    p = estimate.position_at(stamp)
-    return None if p is None else np.array(p)
+    """The estimator's predicted object position at ``stamp`` (the exposure); None without a confirmed track."""
+    forecast = TargetForecast.from_estimate(estimate, CONFIRMED_STATUSES)
+    return None if forecast is None else ObjectPath.from_forecast(forecast, stamp).at(stamp)[0]
 
 
 def intrinsics_of(frame: CameraFrame) -> Intrinsics:

@@ -29,14 +29,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.robot_geometry import RobotGeometry
+from services.common.geometry import RobotGeometry
 
 from .active_camera import ActiveCamera, ActiveCameraConfig, PanTiltTarget
 from .camera_model import OBJECT_CENTRE_Z, CameraPose, Intrinsics, Pose2D, camera_pose
 from .detection import Detector, Pixel, PixelDetection
 from .detectors import make_detector
-from .frames import decode_frame, validate_image
 from .ground import ground_covariance, pixel_to_ground, project_point
+from .images import decode_frame, validate_image
 
 CAMERA_MODES = ("render", "model")
 

@@ -57,7 +57,7 @@ import numpy as np
 
 from .colour_blob import ColourBlobConfig, ColourBlobDetector
 from .detection import BBox, Pixel, PixelDetection
-from .frames import crop_around, validate_image
+from .images import crop_around, validate_image
 
 _LUMINANCE = np.array([0.299, 0.587, 0.114], np.float32)
 _SEEDS = 3  # colour blobs tried as predictions when there is none

@@ -2,24 +2,12 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from messages import Plan, WheelCmd
+from services.common.forecast import TargetForecast
 from services.runtime.node import Inbox, Latest, RunContext, run_service
 
 from .registry import make_planner
-from .types import RobotLimits, RobotSnapshot, TargetForecast
-
-
-def forecast(est) -> TargetForecast | None:
-    """The bus's Estimate as the planners' TargetForecast (None when there is nothing to chase)."""
-    if est is None or est.status in ("none", "lost"):
-        return None
-    x, y, heading, speed, turn_rate = est.state
-    return TargetForecast(
-        stamp=est.stamp, status=est.status, x=x, y=y, heading=heading, speed=speed, turn_rate=turn_rate,
-        path_t=np.asarray(est.path_t), path_xy=np.column_stack([est.path_x, est.path_y]),
-    )  # fmt: skip
+from .types import RobotSnapshot
 
 
 def snapshot(rs) -> RobotSnapshot:
@@ -32,7 +20,7 @@ class PlannerStep:
         self.source = ctx.service
         self.name = sc.planner.name
         self.dt = sc.clock.tick_s
-        self.planner = make_planner(self.name, RobotLimits(sc.v_max, sc.a_max, sc.geometry.wheel_base), sc.geometry)
+        self.planner = make_planner(self.name, sc.limits, sc.geometry)
         self.latest = Latest()
 
     def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
@@ -54,7 +42,7 @@ class PlannerStep:
                 "wheel_cmd": WheelCmd(tick=tick, stamp=now, source=self.source, left=0.0, right=0.0),
                 "plan": stop,
             }
-        cmd = self.planner.plan(now, self.dt, snapshot(rs), forecast(est))
+        cmd = self.planner.plan(now, self.dt, snapshot(rs), TargetForecast.from_estimate(est))
         exposure = est.exposure_stamp if est is not None else None
         return {
             "wheel_cmd": WheelCmd(

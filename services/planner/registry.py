@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from sim.robot_geometry import RobotGeometry
+from services.common.geometry import RobotGeometry, RobotLimits
+from services.planner.guided.baselines import ProportionalNavigationPlanner, PursuitPlanner
+from services.planner.guided.paper import PaperPlanner
+from services.planner.intercept.planner import InterceptPlanner
 
-from .baselines import ProportionalNavigationPlanner, PursuitPlanner
-from .intercept import InterceptPlanner
-from .paper import PaperPlanner
-from .types import Planner, RobotLimits
+from .types import Planner
 
 PLANNERS = {
     "paper": PaperPlanner,

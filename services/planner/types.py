@@ -5,24 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
-import numpy as np
+from services.common.forecast import TargetForecast
 
 Mode = Literal["search", "rotate", "curve", "straight", "capture"]
-TRACKED = ("tentative", "tracking", "coasting")  # statuses worth chasing; "none" and "lost" mean search
-
-
-@dataclass(frozen=True)
-class RobotLimits:
-    """Paper eq. 26-27: |v| <= v_max, |a| <= a_max; the wheel base L of eq. 2/5."""
-
-    v_max: float
-    a_max: float
-    wheel_base: float
-
-    @property
-    def half_track(self) -> float:
-        """b = L / 2, each wheel's lever about the axle midpoint."""
-        return self.wheel_base / 2.0
 
 
 @dataclass(frozen=True)
@@ -34,21 +19,6 @@ class RobotSnapshot:
     heading: float
     v: float
     omega: float
-
-
-@dataclass(frozen=True, eq=False)
-class TargetForecast:
-    """The estimator's object state at ``stamp`` and its predicted path (path_t absolute sim times from stamp)."""
-
-    stamp: float
-    status: str
-    x: float
-    y: float
-    heading: float
-    speed: float
-    turn_rate: float
-    path_t: np.ndarray
-    path_xy: np.ndarray
 
 
 @dataclass(frozen=True)

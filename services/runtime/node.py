@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from messages import Message, MessageError, NodeStats, alive_key, decode, encode, stats_key, topic_key
-from sim.scenario import Scenario
+from services.common.config import Scenario
 
 from .faults import FaultGate
 from .graph import Graph, ServiceSpec

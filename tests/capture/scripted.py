@@ -16,9 +16,9 @@ import numpy as np
 
 from services.capture.arm_kinematics import ArmKinematics
 from services.capture.controller import ArmCommand, CaptureController
-from services.capture.forecast import TargetForecast
-from services.capture.frames import base_to_world, constant_twist, world_to_base
-from sim.robot_geometry import RobotGeometry
+from services.common.forecast import TargetForecast
+from services.common.geometry import RobotGeometry
+from services.common.planar import advance_arc, base_to_world, world_to_base
 
 TICK = 0.05
 
@@ -53,7 +53,7 @@ class ScriptedRun:
         for i, (duration, speed, turn) in enumerate(self.legs):
             last = i == len(self.legs) - 1
             dt = left if last else min(left, duration)
-            x, y, h = (float(a) for a in constant_twist(x, y, h, speed, turn, dt))
+            x, y, h = (float(a) for a in advance_arc(x, y, h, speed, turn, dt))
             left -= dt
             if left <= 0.0 or last:
                 return np.array([x, y, h, speed, turn])
@@ -61,7 +61,7 @@ class ScriptedRun:
 
     def robot_at(self, t):
         """Robot pose ``(x, y, heading)`` at time(s) ``t``: constant speed and turn rate from the start pose."""
-        return constant_twist(*self.robot_pose, self.robot_v, self.robot_omega, t)
+        return advance_arc(*self.robot_pose, self.robot_v, self.robot_omega, t)
 
     def run(self, duration: float, controller: CaptureController | None = None) -> list[Record]:
         g = self.geometry
@@ -103,9 +103,9 @@ class ScriptedRun:
         if held:  # moves with the robot: the constant-twist robot path shifted to the object
             path_xy = base_to_world(_to_base(state[:2], self.robot_at(t)), *self.robot_at(path_t))
         else:
-            px, py, _ = constant_twist(*state, path_t - t)
+            px, py, _ = advance_arc(*state, path_t - t)
             path_xy = np.stack([px, py], axis=-1)
-        return TargetForecast("tracking", tuple(state), path_t, path_xy, stamp=t)
+        return TargetForecast.from_state("tracking", state, t, path_t, path_xy)
 
 
 def _to_base(p: np.ndarray, pose: tuple[float, float, float]) -> np.ndarray:

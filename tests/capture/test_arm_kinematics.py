@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from services.capture.arm_kinematics import ArmKinematics
-from services.capture.frames import base_to_world, constant_twist, world_to_base, wrap_angle
-from sim.robot_geometry import RobotGeometry
+from services.common.geometry import RobotGeometry
+from services.common.planar import base_to_world, world_to_base, wrap
 
 G = RobotGeometry()
 
@@ -37,7 +37,7 @@ def test_fk_ik_round_trip_over_random_reachable_targets(kin):
         assert np.all(np.abs(sol) <= G.joint_limit + 1e-9)
         got, got_phi = kin.fk(sol)
         np.testing.assert_allclose(got, target, atol=1e-9)
-        assert abs(wrap_angle(got_phi - phi)) < 1e-9
+        assert abs(wrap(got_phi - phi)) < 1e-9
         # with the original as the preferred configuration, IK gives the same elbow back
         np.testing.assert_allclose(kin.ik(target, phi, prefer=q), q, atol=1e-7)
 
@@ -108,14 +108,14 @@ def test_closest_reachable_phi_finds_the_nearest_direction(kin):
         if not ok.any():
             assert kin.closest_reachable_phi(target, want) is None
             continue
-        best = np.min(np.abs(wrap_angle(grid[ok] - want)))
+        best = np.min(np.abs(wrap(grid[ok] - want)))
         phi, q = kin.closest_reachable_phi(target, want)
-        err = abs(wrap_angle(phi - want))
+        err = abs(wrap(phi - want))
         assert err <= best + 1e-3  # never farther than the fine brute force
         assert err >= best - math.radians(0.1)  # and a real solution, not a near miss
         got, got_phi = kin.fk(q)
         np.testing.assert_allclose(got, target, atol=1e-9)
-        assert abs(wrap_angle(got_phi - phi)) < 1e-9
+        assert abs(wrap(got_phi - phi)) < 1e-9
 
 
 def test_closest_reachable_phi_respects_max_error(kin):
@@ -133,12 +133,3 @@ def test_world_base_round_trip_and_convention():
     pts = rng.normal(size=(20, 2))
     np.testing.assert_allclose(base_to_world(world_to_base(pts, *pose), *pose), pts)
     np.testing.assert_allclose(world_to_base([0.0, 1.0], 0.0, 0.0, math.pi / 2), [1.0, 0.0], atol=1e-12)
-
-
-def test_constant_twist_is_an_arc_and_continuous_at_zero_turn_rate():
-    x, y, h = constant_twist(0.0, 0.0, 0.0, 0.2, 0.5, np.array([math.pi / 0.5]))  # half a turn
-    np.testing.assert_allclose([x[0], y[0], h[0]], [0.0, 2 * 0.2 / 0.5, math.pi], atol=1e-12)
-    straight = constant_twist(0.0, 0.0, 0.3, 0.2, 0.0, 2.0)
-    nearly = constant_twist(0.0, 0.0, 0.3, 0.2, 1e-9, 2.0)
-    np.testing.assert_allclose(straight, nearly, atol=1e-9)
-    np.testing.assert_allclose(straight[:2], [0.4 * math.cos(0.3), 0.4 * math.sin(0.3)])

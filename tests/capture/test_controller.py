@@ -7,9 +7,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from services.capture import PHASES, CaptureController, TargetForecast
-from services.capture.frames import base_to_world
-from sim.robot_geometry import RobotGeometry
+from services.capture import PHASES, CaptureController
+from services.common.forecast import CONFIRMED_STATUSES, TargetForecast
+from services.common.geometry import RobotGeometry
+from services.common.planar import base_to_world
 
 from .scripted import TICK, ScriptedRun, phases
 
@@ -115,7 +116,7 @@ def test_unusable_target_returns_to_idle_and_ready_pose(status):
     ctl = CaptureController(G)
     records = crossing().run(4.0, ctl)
     assert records[-1].cmd.phase == "reach"
-    target = None if status is None else TargetForecast(status, (0.0, 0.0, 0.0, 0.1, 0.0))
+    target = None if status is None else TargetForecast.from_state(status, (0.0, 0.0, 0.0, 0.1, 0.0), 0.0)
     cmd = ctl.step(4.05, POSE, 0.0, 0.0, target)
     assert cmd.phase == "idle"
     assert cmd.joints == (0.0, 0.0, 0.0)
@@ -137,13 +138,13 @@ def test_lost_track_during_reach_then_found_again_retries():
     assert seq == ["idle", "reach", "idle", "reach", "grasp", "holding"]
 
 
-def test_reads_estimate_messages_and_is_deterministic():
+def test_reads_estimate_messages_through_the_shared_reader_and_is_deterministic():
     state = (*base_to_world(np.array([0.38, 0.5]), *POSE), POSE[2] - math.pi / 2, 0.16, 0.0)
     path_t = np.arange(0.0, 3.0, 0.1)
     path = np.stack(
         [state[0] + 0.16 * path_t * math.cos(state[2]), state[1] + 0.16 * path_t * math.sin(state[2])], axis=-1
     )
-    forecast = TargetForecast("tracking", state, path_t, path, stamp=0.0)
+    forecast = TargetForecast.from_state("tracking", state, 0.0, path_t, path)
     message = SimpleNamespace(
         status="tracking",
         state=list(state),
@@ -152,11 +153,12 @@ def test_reads_estimate_messages_and_is_deterministic():
         path_x=list(path[:, 0]),
         path_y=list(path[:, 1]),
     )
-    a, b, c = (CaptureController(G).step(0.0, POSE, 0.0, 0.0, t) for t in (forecast, message, forecast))
+    read = TargetForecast.from_estimate(message, CONFIRMED_STATUSES)
+    a, b, c = (CaptureController(G).step(0.0, POSE, 0.0, 0.0, t) for t in (forecast, read, forecast))
     assert a == b == c
     assert a.phase == "reach"
     # without a path the constant-turn model of the state gives the same place and time
-    bare = CaptureController(G).step(0.0, POSE, 0.0, 0.0, TargetForecast("tracking", state, stamp=0.0))
+    bare = CaptureController(G).step(0.0, POSE, 0.0, 0.0, TargetForecast.from_state("tracking", state, 0.0))
     assert bare.arrival_t == pytest.approx(a.arrival_t, abs=0.011)
     np.testing.assert_allclose(bare.grasp_xy, a.grasp_xy, atol=1e-3)
 
@@ -164,7 +166,7 @@ def test_reads_estimate_messages_and_is_deterministic():
 def _far_estimate(now: float) -> TargetForecast:
     """An object estimated 1 m ahead of POSE, moving away: nothing the arm could reach within its horizon."""
     xy = base_to_world(np.array([1.0, 0.0]), *POSE)
-    return TargetForecast(status="tracking", state=(*xy, POSE[2], 0.05, 0.0), stamp=now)
+    return TargetForecast.from_state("tracking", (*xy, POSE[2], 0.05, 0.0), now)
 
 
 def test_beam_break_between_the_open_fingers_closes_them_whatever_the_estimate_says():

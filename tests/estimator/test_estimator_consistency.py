@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from services.estimator import ObjectTracker, TrackerConfig, synthetic
+from deploy.evaluation import synthetic_tracks as synthetic
+from services.estimator import ObjectTracker, TrackerConfig
 
 DURATION, RATE, SIGMA = 20.0, 10.0, 0.01
 GRID = 0.01

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from services.estimator import synthetic
+from deploy.evaluation import synthetic_tracks as synthetic
 from services.estimator.filters import CtrvEKF, CtrvUKF, CvKF, position_std
 from services.estimator.models import ctrv_predict
 

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from services.estimator import synthetic
+from deploy.evaluation import synthetic_tracks as synthetic
+from services.common.planar import wrap
 from services.estimator.models import (
     ctrv_jacobian,
     ctrv_predict,
@@ -14,7 +15,6 @@ from services.estimator.models import (
     cv_transition,
     paper_predict,
     polar_state,
-    wrap_angle,
 )
 
 STATES = [
@@ -143,5 +143,5 @@ def test_polar_state_maps_velocity_to_heading_and_speed():
 
 def test_wrap_angle():
     np.testing.assert_allclose(
-        wrap_angle([0.0, np.pi, -np.pi, 3 * np.pi / 2, 7.0]), [0, -np.pi, -np.pi, -np.pi / 2, 7 - 2 * np.pi]
+        wrap([0.0, np.pi, -np.pi, 3 * np.pi / 2, 7.0]), [0, -np.pi, -np.pi, -np.pi / 2, 7 - 2 * np.pi]
     )

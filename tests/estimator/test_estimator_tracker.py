@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from services.estimator import ObjectTracker, TrackerConfig, synthetic
+from deploy.evaluation import synthetic_tracks as synthetic
+from services.estimator import ObjectTracker, TrackerConfig
 
 GRID = 0.01
 SIGMA = 0.01

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from deploy import evaluation as ev
-from deploy.stats import quantile, wilson_interval
+from deploy.evaluation import metrics as ev
+from deploy.evaluation.stats import quantile, wilson_interval
 from messages import Detection, Estimate, RobotState, Truth
 
 TICK = 0.05

@@ -119,16 +119,3 @@ def test_keys_are_namespaced_by_run():
         parse_key("capture/run42/alive")
     with pytest.raises(ValueError, match="unknown topic"):
         decode("world", "nope", b"")
-
-
-def test_estimate_position_at_interpolates_its_path():
-    import numpy as np
-
-    t = [1.0, 1.1, 1.2, 1.3]
-    e = Estimate(tick=20, stamp=1.0, source="estimator", status="tracking", state=[0.0] * 5, cov=[0.0] * 25,
-                 path_t=t, path_x=[0.0, 0.1, 0.3, 0.6], path_y=[1.0, 1.0, 0.8, 0.8])  # fmt: skip
-    for when in (1.0, 1.05, 1.2, 1.27, 1.3):
-        x, y = e.position_at(when)
-        assert x == pytest.approx(np.interp(when, t, e.path_x)) and y == pytest.approx(np.interp(when, t, e.path_y))
-    assert e.position_at(0.99) is None and e.position_at(1.31) is None
-    assert Estimate(tick=0, stamp=0.0, source="e", status="none", state=[], cov=[]).position_at(0.0) is None

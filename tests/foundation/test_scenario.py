@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from sim.scenario import PAPER_SCENARIO, ScenarioError, load_scenario, with_overrides
+from services.common.config import PAPER_SCENARIO, ScenarioError, load_scenario, with_overrides
 
 BASE = PAPER_SCENARIO.read_text()
 
@@ -63,7 +63,7 @@ def test_missing_file():
 
 
 def test_overrides_revalidate_and_round_trip_through_json(tmp_path):
-    from sim.scenario import dump_scenario
+    from services.common.config import dump_scenario
 
     s = with_overrides(load_scenario(), **{"seed": 3, "planner.name": "paper", "camera.mode": "model"})
     assert (s.seed, s.planner.name, s.camera.mode) == (3, "paper", "model")

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from sim.scenario import PAPER_SCENARIO
+from services.common.config import PAPER_SCENARIO
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
+from deploy.evaluation.closed_loop import DT, PAPER_LIMITS, Leg, Scenario, random_scenario, run_episode
+from deploy.evaluation.oracle import ARM_HEADING_ALLOWANCE, lower_bound, wheel_distance
+from services.common.geometry import RobotGeometry
 from services.planner import make_planner
-from services.planner.sim_loop import DT, PAPER_LIMITS, Leg, Scenario, random_scenario, run_episode
-from sim.oracle import ARM_HEADING_ALLOWANCE, lower_bound, wheel_distance
-from sim.robot_geometry import RobotGeometry
 
 GEOMETRY = RobotGeometry()
 V, A, B, R = PAPER_LIMITS.v_max, PAPER_LIMITS.a_max, PAPER_LIMITS.half_track, GEOMETRY.reach_max

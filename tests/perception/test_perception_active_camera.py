@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from services.perception.active_camera import ActiveCamera, ActiveCameraConfig, wrap_angle
+from services.common.geometry import RobotGeometry
+from services.perception.active_camera import ActiveCamera, ActiveCameraConfig
 from services.perception.camera_model import camera_pose
 from services.perception.ground import project_point
-from sim.robot_geometry import RobotGeometry
 
 GEOMETRY = RobotGeometry()
 DT = 0.05
@@ -115,9 +115,3 @@ def test_point_at_is_speed_limited_and_exact(k160):
 def test_bad_dt_is_refused(k160):
     with pytest.raises(ValueError, match="dt"):
         ActiveCamera(k160).update(None, 0.0, 0.0, -0.1)
-
-
-def test_wrap_angle():
-    assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
-    assert wrap_angle(-3 * math.pi / 2) == pytest.approx(math.pi / 2)
-    assert wrap_angle(math.pi) == pytest.approx(math.pi)

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from deploy.evaluation.synthetic_images import SquareObject, render_scene
 from services.perception.colour_blob import ColourBlobDetector
 from services.perception.detectors import make_detector
 from services.perception.representative_blocks import BlockConfig, RepresentativeBlockDetector, refine_peak
-from services.perception.synthetic import SquareObject, render_scene
 
 SIZES_PX = (4, 6, 10, 20)  # ~1.5 m .. ~0.3 m at 160x120; doubled at 320x240 below
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from services.perception.detectors import make_detector
-from services.perception.frames import crop_around, decode_frame, validate_image
+from services.perception.images import crop_around, decode_frame, validate_image
 
 
 def test_decode_round_trip():

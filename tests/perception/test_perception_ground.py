@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from services.common.geometry import RobotGeometry
 from services.perception.camera_model import OBJECT_CENTRE_Z, camera_pose, pan_tilt_towards
 from services.perception.ground import ground_covariance, pixel_ray, pixel_to_ground, project_point
-from sim.robot_geometry import RobotGeometry
 
 GEOMETRY = RobotGeometry()
 

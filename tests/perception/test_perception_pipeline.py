@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from deploy.evaluation.synthetic_images import render_scene, render_view
+from services.common.geometry import RobotGeometry
 from services.perception.camera_model import OBJECT_CENTRE_Z, camera_pose
 from services.perception.detection import PixelDetection
 from services.perception.ground import project_point
 from services.perception.pipeline import Perception, PerceptionConfig
-from services.perception.synthetic import render_scene, render_view
-from sim.robot_geometry import RobotGeometry
 
 GEOMETRY = RobotGeometry()
 DT = 0.05

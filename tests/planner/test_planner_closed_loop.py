@@ -4,9 +4,9 @@ import math
 
 import pytest
 
+from deploy.evaluation.closed_loop import PAPER_LIMITS, Leg, Scenario, random_scenario, run_episode
+from services.common.geometry import RobotGeometry
 from services.planner import make_planner
-from services.planner.sim_loop import PAPER_LIMITS, Leg, Scenario, random_scenario, run_episode
-from sim.robot_geometry import RobotGeometry
 
 GEOMETRY = RobotGeometry()
 SEEDS = range(1000, 1012)  # not the evaluation's seeds 0..99

@@ -5,16 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from services.planner.capture_pose import capture_point, grasp_point
-from services.planner.dubins import csc
-from services.planner.object_path import ObjectPath
-from services.planner.planar import advance_arc, wrap
-from services.planner.profile import chain_time
-from services.planner.reach import chain_at, chain_poses, evaluate
-from services.planner.sim_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast
-from services.planner.tracking import Reference
+from deploy.evaluation.closed_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast
+from services.common.forecast import ObjectPath
+from services.common.geometry import RobotGeometry
+from services.common.planar import advance_arc, wrap
+from services.planner.intercept.dubins import csc
+from services.planner.intercept.profile import chain_time
+from services.planner.intercept.reach import chain_at, chain_poses, evaluate
+from services.planner.intercept.tracking import Reference
+from services.planner.stages.capture_pose import capture_point, grasp_point
 from services.planner.types import RobotSnapshot
-from sim.robot_geometry import RobotGeometry
 
 GEOMETRY = RobotGeometry()
 

@@ -6,11 +6,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from deploy.evaluation.closed_loop import PAPER_LIMITS, limit_violation, perfect_forecast, random_scenario
+from services.common.geometry import RobotGeometry, RobotLimits
+from services.common.wheels import limit, wheel_speeds
 from services.planner import PLANNERS, make_planner
-from services.planner.limits import limit, wheel_speeds
-from services.planner.sim_loop import PAPER_LIMITS, limit_violation, perfect_forecast, random_scenario
-from services.planner.types import RobotLimits, RobotSnapshot
-from sim.robot_geometry import RobotGeometry
+from services.planner.types import RobotSnapshot
 
 GEOMETRY = RobotGeometry()
 TOL = 1e-9
@@ -36,7 +36,7 @@ def test_limiter_keeps_speed_wheel_and_acceleration_limits():
         limits = RobotLimits(rng.uniform(0.1, 0.5), rng.uniform(0.05, 1.0), rng.uniform(0.2, 0.5))
         robot = _random_robot(rng, limits)
         dt = rng.uniform(0.01, 0.2)
-        v, omega = limit(rng.normal(0, 1), rng.normal(0, 5), robot, limits, dt)
+        v, omega = limit(rng.normal(0, 1), rng.normal(0, 5), robot.v, robot.omega, limits, dt)
         left, right = wheel_speeds(v, omega, limits.half_track)
         assert abs(v) <= limits.v_max + TOL
         assert abs(left) <= limits.v_max + TOL and abs(right) <= limits.v_max + TOL
@@ -47,14 +47,14 @@ def test_limiter_keeps_speed_wheel_and_acceleration_limits():
 
 def test_limiter_keeps_the_curvature_of_a_reachable_wish():
     robot = RobotSnapshot(0, 0, 0, 0.1, 0.25)
-    v, omega = limit(0.1, 0.25, robot, PAPER_LIMITS, 0.05)
+    v, omega = limit(0.1, 0.25, robot.v, robot.omega, PAPER_LIMITS, 0.05)
     assert (v, omega) == pytest.approx((0.1, 0.25))
-    v, omega = limit(0.4, 1.0, RobotSnapshot(0, 0, 0, 0.2, 0.5), PAPER_LIMITS, 1.0)  # too fast: scaled down
+    v, omega = limit(0.4, 1.0, 0.2, 0.5, PAPER_LIMITS, 1.0)  # too fast: scaled down
     assert omega / v == pytest.approx(2.5)
 
 
 def test_limiter_survives_a_broken_wish():
-    v, omega = limit(float("nan"), float("inf"), RobotSnapshot(0, 0, 0, 0.1, 0.0), PAPER_LIMITS, 0.05)
+    v, omega = limit(float("nan"), float("inf"), 0.1, 0.0, PAPER_LIMITS, 0.05)
     assert math.isfinite(v) and math.isfinite(omega) and v < 0.1
 
 

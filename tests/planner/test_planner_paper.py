@@ -6,12 +6,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from services.planner.capture_pose import capture_heading
-from services.planner.object_path import ObjectPath
-from services.planner.paper import GAMMA_MAX, PaperPlanner, closing_speed, curve_rate, velocity_vector
-from services.planner.sim_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast
+from deploy.evaluation.closed_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast
+from services.common.forecast import ObjectPath
+from services.common.geometry import RobotGeometry
+from services.planner.guided.paper import GAMMA_MAX, PaperPlanner, closing_speed, curve_rate, velocity_vector
+from services.planner.stages.capture_pose import capture_heading
 from services.planner.types import RobotSnapshot
-from sim.robot_geometry import RobotGeometry
 
 GEOMETRY = RobotGeometry()
 

@@ -5,13 +5,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from deploy.evaluation.closed_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast
+from services.common.forecast import ObjectPath
+from services.common.geometry import RobotGeometry
 from services.planner import make_planner
-from services.planner.intercept import MOVED, MOVED_GROWTH
-from services.planner.object_path import ObjectPath
-from services.planner.search import HORIZON
-from services.planner.sim_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast
+from services.planner.intercept.meeting_search import HORIZON
+from services.planner.intercept.planner import MOVED, MOVED_GROWTH
 from services.planner.types import RobotSnapshot
-from sim.robot_geometry import RobotGeometry
 
 G = RobotGeometry()
 ROBOT = RobotSnapshot(0.0, 0.0, 0.0, 0.0, 0.0)

@@ -6,11 +6,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from deploy.evaluation.closed_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast
+from services.common.geometry import RobotGeometry
 from services.planner.registry import PLANNERS, make_planner
-from services.planner.search_turn import SearchTurn
-from services.planner.sim_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast
+from services.planner.stages.search_turn import SearchTurn
 from services.planner.types import RobotSnapshot
-from sim.robot_geometry import RobotGeometry
 
 GEOMETRY = RobotGeometry()
 FULL_TURN = PAPER_LIMITS.v_max / PAPER_LIMITS.half_track  # 1.33 rad/s: both wheels at v_max, opposite ways

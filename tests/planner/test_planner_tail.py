@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
+from deploy.evaluation.closed_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast, run_episode
+from services.common.forecast import ObjectPath
+from services.common.geometry import RobotGeometry
 from services.planner import make_planner
-from services.planner.object_path import ObjectPath
-from services.planner.sim_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast, run_episode
-from services.planner.tail import tail_chase, tail_grasp_offset, tail_time
+from services.planner.intercept.tail import tail_chase, tail_grasp_offset, tail_time
 from services.planner.types import RobotSnapshot
-from sim.robot_geometry import RobotGeometry
 
 G = RobotGeometry()
 AT_REST = RobotSnapshot(0.0, 0.0, 0.0, 0.0, 0.0)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from sim.object_motion import advance
-from sim.scenario import Scenario, load_scenario, with_overrides
+from services.common.config import Scenario, load_scenario, with_overrides
+from services.common.planar import advance_arc
 from sim.world import World
 
 
@@ -30,7 +30,7 @@ def drive(world: World, commands) -> tuple[float, float]:
         state, _, truth = world.observe()
         v = (truth.wheel_left + truth.wheel_right) / 2.0
         omega = (truth.wheel_right - truth.wheel_left) / wheel_base
-        x, y, h = advance(x, y, h, v, omega, tick_s)
+        x, y, h = advance_arc(x, y, h, v, omega, tick_s)
         worst_pos = max(worst_pos, math.hypot(state.x - x, state.y - y))
         worst_heading = max(worst_heading, abs(math.remainder(state.heading - h, 2 * math.pi)))
     return worst_pos, worst_heading

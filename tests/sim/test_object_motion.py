@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from sim.object_motion import ObjectPath
-from sim.scenario import load_scenario
+from services.common.config import load_scenario
+from sim.object_motion import ScheduledPath
 from sim.world import World
 
 from .helpers import scenario
@@ -58,7 +58,7 @@ def test_the_body_follows_the_paper_legs_within_1_mm_for_30_s_and_after():
 
 def test_speed_and_turn_rate_are_the_legs_and_the_last_leg_continues():
     sc = load_scenario()
-    path = ObjectPath(sc.object_pose, sc.object_legs)
+    path = ScheduledPath(sc.object_pose, sc.object_legs)
     legs = sc.object_legs
     assert path.state(1.0).speed == legs[0].speed and path.state(1.0).turn_rate == legs[0].turn_rate
     assert path.state(9.0).turn_rate == legs[1].turn_rate
@@ -68,7 +68,7 @@ def test_speed_and_turn_rate_are_the_legs_and_the_last_leg_continues():
 
 def test_heading_stays_tangent_to_the_path():
     sc = load_scenario()
-    path = ObjectPath(sc.object_pose, sc.object_legs)
+    path = ScheduledPath(sc.object_pose, sc.object_legs)
     for t in np.linspace(0.1, 35.0, 40):
         a, b = path.state(t - 1e-4), path.state(t + 1e-4)
         direction = math.atan2(b.y - a.y, b.x - a.x)

@@ -8,8 +8,8 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
+from services.common.geometry import RobotGeometry
 from sim.camera import quat_to_matrix
-from sim.robot_geometry import RobotGeometry
 from sim.robot_model import FINGER_BOTTOM, FINGER_TOP, MODELS_DIR, robot_urdf
 from sim.world import World
 

@@ -1,0 +1,87 @@
+"""Closed-loop success rates and time ratios of the planners on seeded random feasible scenarios.
+
+    .venv/bin/python -m services.planner.eval_closed_loop [--n 100] [--planners paper,pursuit,pn,intercept]
+
+Each episode runs in the small simulator of sim_loop.py (commands applied exactly; the forecast perfect, or with
+``--forecast model`` the true state extrapolated so that changes of leg come unforeseen); the time
+ratio is the capture time over the oracle lower bound of sim/oracle.py for the same scenario.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from deploy.evaluation.closed_loop import DT, FORECASTS, PAPER_LIMITS, random_scenario, run_episode
+from deploy.evaluation.oracle import lower_bound
+from deploy.evaluation.stats import wilson_interval
+from services.common.geometry import RobotGeometry
+from services.planner.registry import PLANNERS, make_planner
+
+
+def episode(planner: str, seed: int, forecast: str = "legs") -> dict:
+    """One seeded episode: captured, capture time, oracle bound, time ratio, base gap, limit violation."""
+    geometry = RobotGeometry()
+    scenario = random_scenario(seed)
+    start = time.perf_counter()
+    ep = run_episode(make_planner(planner, PAPER_LIMITS, geometry), scenario, geometry, forecast=forecast)
+    wall = time.perf_counter() - start
+    t = np.arange(0.0, scenario.time_limit + DT / 2, DT)
+    xy, heading, _, _ = scenario.object_state(t)
+    bound = lower_bound(t, xy, heading, scenario.robot_pose, 0.0, PAPER_LIMITS, geometry)
+    ratio = ep.capture_time / bound if ep.captured and bound else None
+    return {
+        "planner": planner, "seed": seed, "captured": ep.captured, "capture_time": ep.capture_time, "bound": bound,
+        "ratio": ratio, "min_gap": ep.min_gap, "violation": ep.worst_violation, "wall": wall,
+    }  # fmt: skip
+
+
+def summary(rows: list[dict]) -> str:
+    head = f"{'planner':10s} {'caught':>8s} {'rate':>6s} {'95% CI':>13s} {'ratio p50':>9s} {'p90':>6s} "
+    head += f"{'t p50 s':>8s} {'min gap m':>9s} {'hits':>4s} {'max viol':>8s} {'wall s':>7s}"
+    lines = [head]
+    for name in dict.fromkeys(r["planner"] for r in rows):
+        rs = [r for r in rows if r["planner"] == name]
+        k, n = sum(r["captured"] for r in rs), len(rs)
+        lo, hi = wilson_interval(k, n)
+        ratios = [r["ratio"] for r in rs if r["ratio"] is not None]
+        times = [r["capture_time"] for r in rs if r["captured"]]
+        gaps = [r["min_gap"] for r in rs]
+        p50, p90 = (np.median(ratios), np.percentile(ratios, 90)) if ratios else (np.nan, np.nan)
+        lines.append(
+            f"{name:10s} {k:>4d}/{n:<3d} {k / n:6.1%} [{lo:5.1%},{hi:5.1%}] {p50:9.2f} {p90:6.2f} "
+            f"{np.median(times) if times else np.nan:8.1f} {min(gaps):9.3f} {sum(g < 0 for g in gaps):4d} "
+            f"{max(r['violation'] for r in rs):8.1e} {sum(r['wall'] for r in rs):7.1f}"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=100, help="episodes per planner (seeds 0..n-1)")
+    ap.add_argument("--planners", default=",".join(PLANNERS), help="comma-separated planner names")
+    ap.add_argument(
+        "--forecast",
+        choices=sorted(FORECASTS),
+        default="legs",
+        help="legs: perfect (true future legs); model: true state extrapolated (legs change unforeseen)",
+    )
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    args = ap.parse_args(argv)
+    names = [p for p in args.planners.split(",") if p]
+    for name in names:
+        if name not in PLANNERS:
+            raise SystemExit(f"unknown planner {name!r}; known: {', '.join(PLANNERS)}")
+    tasks = [(name, seed, args.forecast) for name in names for seed in range(args.n)]
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        rows = list(pool.map(episode, *zip(*tasks)))
+    print(f"{args.n} seeded feasible scenarios per planner (sim_loop.random_scenario), forecast: {args.forecast}")
+    print(summary(rows))
+
+
+if __name__ == "__main__":
+    main()

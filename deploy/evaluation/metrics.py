@@ -1,0 +1,175 @@
+"""Metrics of one episode against ground truth, computed from the recording (never inside a service).
+
+Every figure is a function of message contents joined on ``tick`` (never of arrival order or wall time), so a
+lockstep run with the same seed gives the same figures.
+
+- perception: ``found_rate`` = found detections / frames; ``ground_rmse_m`` = RMS distance between a found
+  detection's ground point and the object's true position at that frame's exposure tick; ``first_found_s`` the
+  stamp of the first found detection (what the search cost: the oracle bound knows the object from t = 0).
+- estimator (over estimates whose status is tracking or coasting): ``pos_rmse_m`` position error at the
+  estimate's stamp; ``pred1s_rmse_m`` error of the predicted path 1 s ahead (interpolated) against the truth 1 s
+  later; ``nees_mean`` mean of e^T P^-1 e over the 5-state [x, y, heading, speed, turn_rate] (heading wrapped).
+- latency: exposure of the camera frame behind the applied wheel command to the sim time the world applied it,
+  one sample per distinct command, in ms.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from messages import Estimate, RobotState, Truth
+from services.common.forecast import CONFIRMED_STATUSES, ObjectPath, TargetForecast
+from services.common.geometry import RobotGeometry
+from services.common.planar import wrap_scalar
+
+
+def _rms(errors: list[float]) -> float | None:
+    return float(math.sqrt(np.mean(np.square(errors)))) if errors else None
+
+
+def truth_by_tick(truth: list[Truth]) -> dict[int, Truth]:
+    return {t.tick: t for t in truth}
+
+
+def path_length(truth: list[Truth]) -> float:
+    xy = np.array([[t.robot_x, t.robot_y] for t in sorted(truth, key=lambda t: t.tick)])
+    if len(xy) < 2:
+        return 0.0
+    return float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
+
+
+def perception_metrics(detections, truth: dict[int, Truth]) -> dict:
+    if not detections:
+        return {"found_rate": None, "ground_rmse_m": None, "frames": 0, "first_found_s": None}
+    found = [d for d in detections if d.found and d.x is not None]
+    errors = [math.hypot(d.x - truth[d.tick].object_x, d.y - truth[d.tick].object_y) for d in found if d.tick in truth]
+    return {
+        "found_rate": len(found) / len(detections),
+        "ground_rmse_m": _rms(errors),
+        "frames": len(detections),
+        "first_found_s": min((d.stamp for d in found), default=None),
+    }
+
+
+def _truth_state(t: Truth) -> np.ndarray:
+    return np.array([t.object_x, t.object_y, t.object_heading, t.object_speed, t.object_turn_rate])
+
+
+def _nees(e: Estimate, t: Truth) -> float | None:
+    err = np.asarray(e.state) - _truth_state(t)
+    err[2] = wrap_scalar(err[2])
+    cov = np.asarray(e.cov).reshape(5, 5)
+    try:
+        return float(err @ np.linalg.solve(cov, err))
+    except np.linalg.LinAlgError:
+        return None
+
+
+def predicted_position(e: Estimate, when: float) -> np.ndarray:
+    """Where the estimate says the object is at ``when``: the services' own forecast reader."""
+    forecast = TargetForecast.from_estimate(e, CONFIRMED_STATUSES)
+    return ObjectPath.from_forecast(forecast, when).at(when)[0]
+
+
+def estimator_metrics(estimates: list[Estimate], truth: dict[int, Truth], tick_s: float) -> dict:
+    pos, pred, nees = [], [], []
+    ahead = round(1.0 / tick_s)
+    for e in estimates:
+        if e.status not in CONFIRMED_STATUSES or e.tick not in truth:
+            continue
+        t = truth[e.tick]
+        pos.append(math.hypot(e.state[0] - t.object_x, e.state[1] - t.object_y))
+        if (n := _nees(e, t)) is not None:
+            nees.append(n)
+        later = truth.get(e.tick + ahead)
+        if later is not None:
+            p = predicted_position(e, later.stamp)
+            pred.append(math.hypot(p[0] - later.object_x, p[1] - later.object_y))
+    return {
+        "pos_rmse_m": _rms(pos),
+        "pred1s_rmse_m": _rms(pred),
+        "nees_mean": float(np.mean(nees)) if nees else None,
+        "tracked_ticks": len(pos),
+    }
+
+
+def latency_ms(robot_states: list[RobotState]) -> dict:
+    samples = {
+        (r.cmd_exposure_stamp, r.cmd_received_stamp)
+        for r in robot_states
+        if r.cmd_exposure_stamp is not None and r.cmd_received_stamp is not None
+    }
+    ms = [1000.0 * (received - exposure) for exposure, received in samples]
+    if not ms:
+        return {"p50": None, "p99": None, "samples": 0}
+    return {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)), "samples": len(ms)}
+
+
+HOPS = (("camera", "detection"), ("detection", "estimate"), ("estimate", "wheel_cmd"), ("camera", "wheel_cmd"))
+
+
+def hop_latency_ms(by_topic: dict, walls: dict) -> dict:
+    """Wall-clock latency of each hop of the chain, joined on tick, as the launcher saw the messages arrive.
+
+    One clock (the launcher's) times every arrival, so hops are comparable even across hosts; in lockstep they
+    measure compute and transport, in realtime also the waiting of each service for its trigger.
+    """
+    first_wall = {}
+    for topic in {t for hop in HOPS for t in hop}:
+        seen: dict[int, float] = {}
+        for msg, wall in zip(by_topic.get(topic, []), walls.get(topic, []), strict=True):
+            seen.setdefault(msg.tick, wall)
+        first_wall[topic] = seen
+    out = {}
+    for a, b in HOPS:
+        ms = [1000.0 * (wb - first_wall[a][k]) for k, wb in first_wall[b].items() if k in first_wall[a]]
+        ms = [x for x in ms if x >= 0.0]
+        out[f"{a}->{b}"] = (
+            {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)), "samples": len(ms)}
+            if ms
+            else {"p50": None, "p99": None, "samples": 0}
+        )
+    return out
+
+
+def min_base_gap(truth: list[Truth], geometry: RobotGeometry) -> float | None:
+    """Closest the robot's base came to the object on this run, m (negative: it drove into it)."""
+    if not truth:
+        return None
+    t = [m for m in truth if not m.captured]  # a held object rides in the gripper, by the base
+    if not t:
+        return None
+    gaps = geometry.base_gap(
+        np.array([m.robot_x for m in t]),
+        np.array([m.robot_y for m in t]),
+        np.array([m.robot_heading for m in t]),
+        np.array([[m.object_x, m.object_y] for m in t]),
+    )
+    return float(np.min(gaps))
+
+
+def lower_bound_s(scenario, truth: list[Truth]) -> float | None:
+    """The oracle lower bound on the capture time (DESIGN.md) on this run's true object path.
+
+    The heading term is switched off (``heading_allowance = pi``): the robot as built catches with a 3R arm
+    whose wrist turns the open fingers against the object's motion at any base heading (a tail chase included),
+    so the arm can take up the whole heading change and only the reach term is admissible for it.
+    """
+    from deploy.evaluation.oracle import lower_bound
+
+    ordered = sorted(truth, key=lambda t: t.tick)
+    if len(ordered) < 2:
+        return None
+    start = ordered[0]
+    return lower_bound(
+        [t.stamp for t in ordered],
+        [[t.object_x, t.object_y] for t in ordered],
+        [t.object_heading for t in ordered],
+        (start.robot_x, start.robot_y, start.robot_heading),
+        abs(start.robot_v),
+        scenario.limits,
+        scenario.geometry,
+        heading_allowance=math.pi,
+    )

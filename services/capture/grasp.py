@@ -1,0 +1,159 @@
+"""Where and when the gripper should wait for the object: the object's path relative to the moving robot.
+
+The robot is assumed to keep its current speed ``v`` and turn rate ``omega`` over the horizon, so its pose at
+``now + tau`` is the constant-twist pose ``P(tau)``. The object's world position ``o(tau)`` comes from the forecast.
+The arm is fixed in the base frame, so what matters is the object in the base frame of the *predicted* pose::
+
+    r(tau) = R(-h(tau)) (o(tau) - p(tau)),      u(tau) = dr / dtau
+
+``u`` is the object's velocity relative to the gripper (it includes the robot's own turning). The object enters
+the fingers moving along ``phi + pi``, so the fingers must point against ``u``: ``phi = atan2(-u)``. For a
+stationary robot this is the brief's ``phi = object heading + pi`` expressed in the base frame; for a moving robot
+it is what actually slides the object between the fingers.
+
+A sample ``r(tau)`` is a feasible grasp point when the arm reaches it with a direction within ``max_phi_error``
+of ``atan2(-u)`` (the arm taking up what it can of the heading error), the object there is clear of the base, and
+the arm can get there first: ``tau >= max_i |q_i - q_now_i| / joint_speed + settle``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from services.common.forecast import ObjectPath, TargetForecast
+from services.common.planar import advance_arc, base_to_world, unit, world_to_base, wrap
+
+from .arm_kinematics import ArmKinematics
+
+
+@dataclass(frozen=True)
+class RelativePath:
+    """The object seen from the robot's predicted base frame, sampled at ``tau`` seconds after ``now``."""
+
+    now: float
+    tau: NDArray[np.float64]  # (K,)
+    xy: NDArray[np.float64]  # (K, 2) base-frame position r(tau)
+    vel: NDArray[np.float64]  # (K, 2) base-frame relative velocity u(tau)
+    robot: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]  # predicted x, y, heading
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """A grasp point on the relative path, the finger direction and joints that realise it, and its time."""
+
+    point: NDArray[np.float64]  # base frame
+    phi: float
+    joints: NDArray[np.float64]
+    arrival_t: float  # absolute sim s at which the object reaches ``point``
+    world_xy: NDArray[np.float64]  # ``point`` in the world at ``arrival_t`` (for logs and plots)
+
+
+@dataclass(frozen=True)
+class SelectParams:
+    max_phi_error: float  # rad: largest misalignment of the fingers against the relative motion
+    margin: float  # m: wrist kept this far inside the arm's outer reach
+    object_min_x: float  # m: smallest base-frame x of the object centre (clear of the base's front)
+    settle: float  # s: the arm must be in place this long before the object arrives
+    phi_cost: float  # s/rad: how much later a grasp may be to be this much better aligned
+    min_rel_speed: float  # m/s: below this the object does not enter the fingers by itself
+    anchor_tol: float  # m: keep the previous grasp point if the path still passes this close to it ...
+    switch_gain: float  # s: ... unless another grasp point is better by this much cost
+
+
+def relative_path(
+    now: float,
+    pose: tuple[float, float, float],
+    v: float,
+    omega: float,
+    target: TargetForecast,
+    horizon: float,
+    dtau: float,
+) -> RelativePath:
+    """Sample ``r(tau)`` and ``u(tau)`` over ``[0, horizon]`` every ``dtau``."""
+    tau = np.arange(0.0, horizon + 0.5 * dtau, dtau)
+    rx, ry, rh = advance_arc(pose[0], pose[1], pose[2], v, omega, tau)
+    obj, _ = ObjectPath.from_forecast(target, now + horizon).at(now + tau)
+    xy = world_to_base(obj, rx, ry, rh)
+    return RelativePath(now, tau, xy, np.gradient(xy, dtau, axis=0), (rx, ry, rh))
+
+
+def select_grasp(
+    rel: RelativePath,
+    kin: ArmKinematics,
+    q_now: NDArray[np.float64],
+    p: SelectParams,
+    anchor: NDArray[np.float64] | None = None,
+) -> GraspPlan | None:
+    """The grasp plan for this path, or None when the object will not pass within reach in time.
+
+    The choice is the feasible sample of least cost ``tau + phi_cost |phi - atan2(-u)|`` (early, and aligned
+    where alignment costs little time). With an anchor (the plan being executed) the feasible sample nearest
+    to it is kept instead when within ``anchor_tol`` and not ``switch_gain`` worse: estimate noise then slides
+    the gripper a little rather than making it jump, yet a much better grasp coming into the horizon is taken.
+    """
+    idx = _plausible(rel, kin, p)
+    if len(idx) == 0:
+        return None
+    phi_want = np.arctan2(-rel.vel[idx, 1], -rel.vel[idx, 0])
+    phi, q, ok = kin.closest_reachable_phi_batch(rel.xy[idx], phi_want, p.max_phi_error, q_now, p.margin)
+    t_move = np.max(np.abs(q - q_now), axis=-1) / kin.g.arm_joint_speed
+    ok &= rel.tau[idx] >= t_move + p.settle
+    if not ok.any():
+        return None
+    idx, phi, q = idx[ok], phi[ok], q[ok]
+    cost = rel.tau[idx] + p.phi_cost * np.abs(wrap(phi - phi_want[ok]))
+    j = int(np.argmin(cost))
+    if anchor is not None:
+        dist = np.hypot(*(rel.xy[idx] - anchor).T)
+        near = int(np.argmin(dist))
+        if dist[near] <= p.anchor_tol and cost[near] <= cost[j] + p.switch_gain:
+            j = near
+    k = idx[j]
+    rx, ry, rh = (a[k] for a in rel.robot)
+    return GraspPlan(
+        point=rel.xy[k],
+        phi=float(phi[j]),
+        joints=q[j],
+        arrival_t=rel.now + float(rel.tau[k]),
+        world_xy=base_to_world(rel.xy[k], rx, ry, rh),
+    )
+
+
+def _plausible(rel: RelativePath, kin: ArmKinematics, p: SelectParams) -> NDArray[np.intp]:
+    """Indices of the samples worth an IK: moving, clear of the base, within the arm's outer circle, not now."""
+    g = kin.g
+    speed = np.hypot(rel.vel[:, 0], rel.vel[:, 1])
+    dist = np.hypot(*(rel.xy - kin.mount).T)
+    return np.flatnonzero(
+        (speed >= p.min_rel_speed)
+        & (rel.xy[:, 0] >= p.object_min_x)
+        & (dist <= g.l1 + g.l2 + g.l3)
+        & (rel.tau >= p.settle)
+    )
+
+
+def graspable(xy: NDArray[np.float64], vel: NDArray[np.float64], kin: ArmKinematics, p: SelectParams) -> NDArray:
+    """Which base-frame object positions ``xy (N, 2)`` moving at relative velocities ``vel (N, 2)`` the open
+    gripper could be waiting at right now: moving, clear of the base, and reachable with the fingers within
+    ``max_phi_error`` of pointing against the motion (:func:`select_grasp`'s test without the timing)."""
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    ok = (speed >= p.min_rel_speed) & (xy[:, 0] >= p.object_min_x)
+    phi_want = np.arctan2(-vel[:, 1], -vel[:, 0])
+    _, _, reach = kin.closest_reachable_phi_batch(xy, phi_want, p.max_phi_error, None, p.margin)
+    return ok & reach
+
+
+def in_gripper_frame(
+    point: NDArray[np.float64], vel: NDArray[np.float64], grasp: NDArray[np.float64], phi: float
+) -> tuple[float, float, float]:
+    """The object relative to a gripper at ``grasp`` with fingers along ``phi``: ``(along, lateral, closing)``.
+
+    ``along = (r - g) . e_phi`` (> 0: still outside, towards the finger tips), ``lateral = |(r - g) x e_phi|``,
+    ``closing = -u . e_phi`` (> 0: moving in between the fingers).
+    """
+    e = unit(phi)
+    d = point - grasp
+    return float(d @ e), abs(float(d[0] * e[1] - d[1] * e[0])), float(-(vel @ e))

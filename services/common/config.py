@@ -1,0 +1,286 @@
+"""The scenario file: format of DESIGN.md, validated before anything starts.
+
+Two layers. :class:`ScenarioFile` mirrors the TOML (degrees, milliseconds: the human edge) and is decoded by
+msgspec, which names the key of any wrong type or out-of-range value. :func:`load_scenario` then checks what a
+type cannot say (legs, fault keys, camera size) and converts to :class:`Scenario` (SI units, radians), the only
+form the rest of the code sees. Every problem raises :class:`ScenarioError` naming the file and the key.
+
+The effective scenario of a run (file plus command-line overrides) is written to the run folder as JSON with
+:func:`dump_scenario`; services load that copy, so every process of a run reads the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Literal
+
+import msgspec
+
+from .geometry import RobotGeometry, RobotLimits
+
+PosFloat = Annotated[float, msgspec.Meta(gt=0)]
+NonNegFloat = Annotated[float, msgspec.Meta(ge=0)]
+Probability = Annotated[float, msgspec.Meta(ge=0, le=1)]
+Pose = tuple[float, float, float]
+Leg = tuple[float, float, float]
+
+# the scenario files are data beside the world that plays them
+PAPER_SCENARIO = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "paper_fig5.toml"
+
+
+class ScenarioError(ValueError):
+    """A bad scenario: ``key`` is the dotted TOML key, ``reason`` says what is wrong with it."""
+
+    def __init__(self, path: str, key: str, reason: str):
+        self.path, self.key, self.reason = path, key, reason
+        super().__init__(f"{path}: {key}: {reason}")
+
+
+class _Section(msgspec.Struct, forbid_unknown_fields=True, kw_only=True):
+    pass
+
+
+class ClockSection(_Section):
+    mode: Literal["lockstep", "realtime"] = "lockstep"
+    rate: PosFloat = 1.0
+    tick_s: Annotated[float, msgspec.Meta(ge=0.005, le=1.0)] = 0.05
+    physics_hz: Annotated[int, msgspec.Meta(ge=60, le=2000)] = 240
+    tick_timeout_s: PosFloat = 30.0  # lockstep: a tick whose commands do not come in this long fails the run
+    watchdog_s: PosFloat = 0.5  # realtime: wheels stop when no command came for this long
+
+
+class RobotSection(_Section):
+    pose: Pose
+    v_max: PosFloat
+    a_max: PosFloat
+    wheel_base: Annotated[float, msgspec.Meta(ge=0.1, le=2.0)] = 0.30
+
+
+class ObjectSection(_Section):
+    pose: Pose
+    legs: list[Leg]
+    size_m: Annotated[float, msgspec.Meta(ge=0.03, le=0.07)] = 0.06  # the arm links pass over it
+
+
+class CameraSection(_Section):
+    mode: Literal["render", "model"] = "render"
+    width: Annotated[int, msgspec.Meta(ge=32, le=1920)] = 160
+    height: Annotated[int, msgspec.Meta(ge=24, le=1080)] = 120
+    fov_deg: Annotated[float, msgspec.Meta(gt=10, lt=170)] = 60.0  # vertical field of view
+    pixel_noise_px: NonNegFloat = 0.5  # model mode: std of the projected pixel's noise
+
+
+class PerceptionSection(_Section):
+    detector: Literal["blocks", "blob"] = "blocks"
+    pixel_sigma_px: PosFloat = 0.5  # pixel noise assumed when propagating to the ground plane
+
+
+class EstimatorSection(_Section):
+    filter: Literal["ekf", "ukf", "cv"] = "ekf"
+    delay_compensation: bool = True
+
+
+class PlannerSection(_Section):
+    name: Literal["paper", "pursuit", "pn", "intercept"] = "intercept"
+
+
+class FaultSection(_Section):
+    delay_ms: NonNegFloat = 0.0
+    jitter_ms: NonNegFloat = 0.0
+    drop: Probability = 0.0
+    duplicate: Probability = 0.0
+
+
+class ScenarioFile(_Section):
+    name: str
+    seed: Annotated[int, msgspec.Meta(ge=0)]
+    time_limit_s: PosFloat
+    robot: RobotSection
+    object: ObjectSection
+    clock: ClockSection = msgspec.field(default_factory=ClockSection)
+    camera: CameraSection = msgspec.field(default_factory=CameraSection)
+    perception: PerceptionSection = msgspec.field(default_factory=PerceptionSection)
+    estimator: EstimatorSection = msgspec.field(default_factory=EstimatorSection)
+    planner: PlannerSection = msgspec.field(default_factory=PlannerSection)
+    faults: dict[str, FaultSection] = msgspec.field(default_factory=dict)
+
+
+# ---------------------------------------------------------------- the internal form (SI, radians) ---------------
+
+
+@dataclass(frozen=True)
+class ObjectLeg:
+    duration: float  # s
+    speed: float  # m/s
+    turn_rate: float  # rad/s
+
+
+@dataclass(frozen=True)
+class Fault:
+    delay_s: float = 0.0
+    jitter_s: float = 0.0
+    drop: float = 0.0
+    duplicate: float = 0.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    seed: int
+    time_limit_s: float
+    clock: ClockSection
+    robot_pose: tuple[float, float, float]  # x, y, heading (rad)
+    v_max: float
+    a_max: float
+    geometry: RobotGeometry
+    object_pose: tuple[float, float, float]
+    object_legs: tuple[ObjectLeg, ...]
+    camera: CameraSection
+    perception: PerceptionSection
+    estimator: EstimatorSection
+    planner: PlannerSection
+    faults: dict[str, Fault] = field(default_factory=dict)
+    source: ScenarioFile | None = None  # the validated file form, for dump_scenario
+
+    @property
+    def limits(self) -> RobotLimits:
+        return RobotLimits.of(self.geometry, self.v_max, self.a_max)
+
+    @property
+    def camera_fov(self) -> float:
+        return math.radians(self.camera.fov_deg)
+
+
+_AT = re.compile(r"^(.*?)\s*-\s*at\s*`\$\.?([^`]*)`\s*$", re.S)
+_FAULT_KEY = re.compile(r"^[A-Za-z0-9_\-]+/[A-Za-z0-9_\-]+$")
+
+
+def load_scenario(path: str | Path | None = None) -> Scenario:
+    """Read, validate and convert a scenario file (.toml, or the .json a run folder holds)."""
+    path = Path(path) if path is not None else PAPER_SCENARIO
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(str(path), "(file)", f"cannot read: {exc.strerror or exc}") from None
+    if path.suffix == ".json":
+        data = _parse(path, lambda: msgspec.json.decode(raw))
+    else:
+        data = _parse(path, lambda: tomllib.loads(raw.decode("utf-8")))
+    return scenario_from_dict(data, str(path))
+
+
+def _parse(path: Path, read):
+    try:
+        return read()
+    except (tomllib.TOMLDecodeError, msgspec.DecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(str(path), "(syntax)", str(exc)) from None
+
+
+def scenario_from_dict(data: dict, where: str = "<scenario>") -> Scenario:
+    if not isinstance(data, dict):
+        raise ScenarioError(where, "(top level)", "a scenario is a table of keys")
+    data = dict(data)
+    faults = data.pop("faults", {})
+    sf = _convert(data, ScenarioFile, where, "")
+    if not isinstance(faults, dict):
+        raise ScenarioError(where, "faults", 'must be a table of [faults."<service>/<topic>"] tables')
+    # dict keys are invisible in msgspec's error paths, so each fault table is converted under its own key
+    sf.faults = {k: _convert(v, FaultSection, where, f"faults.{k}") for k, v in faults.items()}
+    return _checked(sf, where)
+
+
+def _convert(data, kind: type, where: str, prefix: str):
+    try:
+        return msgspec.convert(data, kind)
+    except msgspec.ValidationError as exc:
+        raise _key_error(where, str(exc), prefix, kind) from None
+
+
+def _key_error(where: str, text: str, prefix: str, kind: type) -> ScenarioError:
+    m = _AT.match(text)
+    reason, key = (m.group(1), m.group(2)) if m else (text, "")
+    for pattern, says in (
+        (r"Object contains unknown field `([^`]*)`", "unknown key"),
+        (r"Object missing required field `([^`]*)`", "missing required key"),
+    ):
+        if found := re.match(pattern, reason):
+            key, reason = ".".join(x for x in (key, found.group(1)) if x), says
+    if reason.startswith("Invalid enum value"):
+        reason += f"; expected one of {', '.join(map(repr, _choices(kind, key)))}"
+    full = ".".join(x for x in (prefix, key) if x) or "(top level)"
+    return ScenarioError(where, full, reason)
+
+
+def _choices(kind: type, dotted: str) -> tuple:
+    """The allowed values of the Literal field at ``dotted`` (for enum errors)."""
+    import typing
+
+    t = kind
+    for part in dotted.split("."):
+        t = typing.get_type_hints(t, include_extras=False).get(part)
+    return typing.get_args(t)
+
+
+def _checked(sf: ScenarioFile, where: str) -> Scenario:
+    def fail(key: str, reason: str):
+        raise ScenarioError(where, key, reason)
+
+    if not sf.object.legs:
+        fail("object.legs", "needs at least one [duration s, speed m/s, turn rate deg/s] leg")
+    for i, (duration, speed, _turn) in enumerate(sf.object.legs):
+        if not duration > 0:
+            fail(f"object.legs[{i}][0]", f"duration must be > 0 s, got {duration}")
+        if speed < 0:
+            fail(f"object.legs[{i}][1]", f"speed must be >= 0 m/s, got {speed}")
+    for key in sf.faults:
+        if not _FAULT_KEY.match(key):
+            fail(f"faults.{key}", "fault tables are keyed by <receiving service>/<topic>")
+    for name, values in (("robot.pose", sf.robot.pose), ("object.pose", sf.object.pose)):
+        if not all(math.isfinite(x) for x in values):
+            fail(name, "must be finite numbers")
+    geometry = RobotGeometry(wheel_base=sf.robot.wheel_base, object_size=sf.object.size_m)
+    return Scenario(
+        name=sf.name,
+        seed=sf.seed,
+        time_limit_s=sf.time_limit_s,
+        clock=sf.clock,
+        robot_pose=_pose(sf.robot.pose),
+        v_max=sf.robot.v_max,
+        a_max=sf.robot.a_max,
+        geometry=geometry,
+        object_pose=_pose(sf.object.pose),
+        object_legs=tuple(ObjectLeg(d, s, math.radians(w)) for d, s, w in sf.object.legs),
+        camera=sf.camera,
+        perception=sf.perception,
+        estimator=sf.estimator,
+        planner=sf.planner,
+        faults={k: Fault(f.delay_ms / 1000.0, f.jitter_ms / 1000.0, f.drop, f.duplicate) for k, f in sf.faults.items()},
+        source=sf,
+    )
+
+
+def _pose(p: Pose) -> tuple[float, float, float]:
+    return (float(p[0]), float(p[1]), math.radians(p[2]))
+
+
+def with_overrides(scenario: Scenario, **changes) -> Scenario:
+    """A copy with file-level keys replaced, e.g. ``{"seed": 3, "planner.name": "paper"}``; re-validated."""
+    data = msgspec.to_builtins(scenario.source)
+    for dotted, value in changes.items():
+        node = data
+        *parents, leaf = dotted.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return scenario_from_dict(data, f"{scenario.name} (with overrides)")
+
+
+def dump_scenario(scenario: Scenario, path: str | Path) -> Path:
+    """Write the effective scenario (file form) as JSON for the services of a run."""
+    path = Path(path)
+    path.write_bytes(msgspec.json.format(msgspec.json.encode(scenario.source), indent=2))
+    return path

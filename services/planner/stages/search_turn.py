@@ -1,0 +1,58 @@
+"""Search (mode "search"): with no object to chase, the base turns on the spot to help the camera find it.
+
+The camera sweeps its pan joint from limit to limit at 1.5 rad/s, first to the left (perception.active_camera).
+A robot that stands still meanwhile sees an object on its right only on the sweep's way back: 4 to 6 s into
+the run for an object 70 to 150 deg to the right. Turned at the wheels' full rate the same way
+(omega = v_max / b = 1.33 rad/s for the paper's robot), the base adds its rate to the pan's, so the camera's
+direction in the world covers the circle in one pass of the pan: it has looked everywhere about 2 s into the run.
+On the way back the two nearly cancel, and the camera then looks at the bearings it passed last.
+
+The turn goes towards where the object was last known, usually also the side the camera sweeps first (it sweeps
+towards where it last saw the object drift). With nothing known, that is the left, as the camera's first sweep.
+Each planner's own law then turns the robot to the object once it is found; a robot that was already turning that
+way has gained the time.
+
+The fingers reach ``reach_max`` ahead of the axle and would sweep the floor round it, so the robot does not
+turn with the object last known within ``reach_max + SPIN_MARGIN`` (0.73 m); it then brakes to a stop as it
+always did. An object never seen cannot be kept clear of so: one that starts out of the camera's view and
+within that circle would be swept. The bench's objects start 0.8 to 2 m away, the paper's farther; and the
+camera, tilted to see the floor from 0.3 m on, sees a near object ahead in its first frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+from services.common.geometry import RobotGeometry, RobotLimits
+from services.planner.stages.command import command
+from services.planner.types import PlanCommand, RobotSnapshot, TargetForecast
+
+SPIN_MARGIN = 0.2  # m kept between the swept fingers and the object's last known position
+
+
+class SearchTurn:
+    """Which way the base turns while nothing is tracked (module doc): remembers where the object was."""
+
+    def __init__(self, limits: RobotLimits, geometry: RobotGeometry):
+        self.limits = limits
+        self.spin_clear = geometry.reach_max + SPIN_MARGIN
+        self._last_xy: tuple[float, float] | None = None
+
+    def saw(self, target: TargetForecast) -> None:
+        """Remember a tracked target's position."""
+        self._last_xy = (target.x, target.y)
+
+    def direction(self, robot: RobotSnapshot) -> float:
+        """+1 (left), -1 (right) or 0 (stand still: the object was last known too close to turn)."""
+        if self._last_xy is None:
+            return 1.0
+        dx, dy = self._last_xy[0] - robot.x, self._last_xy[1] - robot.y
+        if math.hypot(dx, dy) < self.spin_clear:
+            return 0.0
+        bearing = math.atan2(dy, dx) - robot.heading
+        return 1.0 if math.sin(bearing) >= 0.0 else -1.0
+
+    def command(self, robot: RobotSnapshot, dt: float) -> PlanCommand:
+        """Brake the linear speed and turn on the spot at the full rate the wheels allow."""
+        omega = self.direction(robot) * self.limits.v_max / self.limits.half_track
+        return command("search", 0.0, omega, robot, self.limits, dt)

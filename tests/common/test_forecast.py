@@ -1,0 +1,55 @@
+"""The one forecast reader: every consumer of an Estimate reads it the same way."""
+
+import math
+
+import numpy as np
+import pytest
+
+from messages import Estimate
+from services.common.forecast import CHASED_STATUSES, CONFIRMED_STATUSES, ObjectPath, TargetForecast
+
+
+def _estimate(**kw) -> Estimate:
+    path = {"path_t": [1.0, 1.1, 1.2, 1.3], "path_x": [0.0, 0.1, 0.3, 0.6], "path_y": [1.0, 1.0, 0.8, 0.8]}
+    fields = dict(tick=20, stamp=1.0, source="estimator", status="tracking", state=[0.0, 1.0, 0.0, 1.0, 0.0],
+                  cov=[0.0] * 25, **path)  # fmt: skip
+    fields.update(kw)
+    return Estimate(**fields)
+
+
+def test_the_path_is_interpolated_between_its_samples():
+    f = TargetForecast.from_estimate(_estimate())
+    path = ObjectPath.from_forecast(f, 1.3)
+    for when, want in ((1.0, (0.0, 1.0)), (1.05, (0.05, 1.0)), (1.2, (0.3, 0.8)), (1.25, (0.45, 0.8))):
+        np.testing.assert_allclose(path.at(when)[0], want, atol=1e-12)
+
+
+def test_past_its_horizon_the_path_goes_on_straight_at_the_forecast_speed():
+    f = TargetForecast.from_estimate(_estimate())
+    path = ObjectPath.from_forecast(f, 3.3)
+    end, heading = path.at(1.3)
+    later, _ = path.at(3.3)
+    assert np.hypot(*(later - end)) == pytest.approx(2.0 * f.speed, rel=1e-6)
+    assert math.atan2(*(later - end)[::-1]) == pytest.approx(float(heading), abs=1e-9)
+
+
+def test_without_a_path_the_state_is_extrapolated():
+    f = TargetForecast.from_estimate(_estimate(path_t=[], path_x=[], path_y=[]))
+    xy, _ = ObjectPath.from_forecast(f, 2.0).at(2.0)
+    np.testing.assert_allclose(xy, (1.0, 1.0), atol=1e-9)  # 1 m/s along +x for 1 s
+
+
+@pytest.mark.parametrize("status", ["none", "lost"])
+def test_no_track_reads_as_nothing(status):
+    assert TargetForecast.from_estimate(_estimate(status=status, state=[], cov=[])) is None
+
+
+def test_a_malformed_state_reads_as_nothing():
+    assert TargetForecast.from_estimate(_estimate(state=[0.0, 1.0])) is None
+    assert TargetForecast.from_estimate(None) is None
+
+
+def test_the_status_rules_are_one_nested_in_the_other():
+    assert set(CONFIRMED_STATUSES) < set(CHASED_STATUSES)
+    assert TargetForecast.from_estimate(_estimate(status="tentative")) is not None
+    assert TargetForecast.from_estimate(_estimate(status="tentative"), CONFIRMED_STATUSES) is None
