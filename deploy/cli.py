@@ -12,9 +12,18 @@ import sys
 import time
 from pathlib import Path
 
-from services.common.config import Scenario, ScenarioError, load_scenario, with_overrides
+from services.common.config import (
+    PAPER_SCENARIO,
+    Scenario,
+    ScenarioError,
+    literal_choices,
+    load_scenario,
+    with_overrides,
+)
 from services.runtime.graph import GRAPH_FILE, Graph, GraphError, load_graph
 from services.runtime.session import ZenohSettings
+
+from .choices import check_choices, names
 
 EXIT_BAD_INPUT = 2
 
@@ -49,7 +58,9 @@ def _scenario(args) -> Scenario:
             "time_limit_s": getattr(args, "time_limit", None),
         }
         overrides = {k: v for k, v in overrides.items() if v is not None}
-        return with_overrides(scenario, **overrides) if overrides else scenario
+        scenario = with_overrides(scenario, **overrides) if overrides else scenario
+        check_choices(scenario, str(args.scenario or PAPER_SCENARIO))
+        return scenario
     except ScenarioError as exc:
         raise BadInput(str(exc)) from None
 
@@ -82,12 +93,12 @@ def _add_zenoh_flags(p: argparse.ArgumentParser, default_mode: str) -> None:
 
 
 def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--planner", choices=["paper", "pursuit", "pn", "intercept"])
+    p.add_argument("--planner", choices=names("planner.name"))
     p.add_argument("--seed", type=int)
-    p.add_argument("--camera-mode", choices=["render", "model"])
-    p.add_argument("--clock-mode", choices=["lockstep", "realtime"])
-    p.add_argument("--detector", choices=["blocks", "blob"])
-    p.add_argument("--filter", choices=["ekf", "ukf", "cv"])
+    p.add_argument("--camera-mode", choices=literal_choices("camera.mode"))
+    p.add_argument("--clock-mode", choices=literal_choices("clock.mode"))
+    p.add_argument("--detector", choices=names("perception.detector"))
+    p.add_argument("--filter", choices=names("estimator.filter"))
     p.add_argument("--time-limit", type=float, metavar="S")
     p.add_argument("--graph", default=str(GRAPH_FILE), help="dataflow graph file")
 
@@ -183,7 +194,7 @@ def _add_batch_flags(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--episodes", type=int, default=20, help="seeded scenarios (each run by every planner)")
     p.add_argument("--seed", type=int, default=1, help="first seed")
     p.add_argument("--time-limit", type=float, default=60.0, metavar="S")
-    p.add_argument("--camera-mode", choices=["render", "model"], default="render")
+    p.add_argument("--camera-mode", choices=literal_choices("camera.mode"), default="render")
     p.add_argument("--jobs", type=int, help="episodes in parallel (default: one per two cores)")
     p.add_argument("--out", default=default_out)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -250,7 +261,7 @@ def _parser() -> argparse.ArgumentParser:
 
     stress = sub.add_parser("stress", help="capture rate and time ratio vs injected latency, jitter, drops")
     _add_batch_flags(stress, "runs/stress")
-    stress.add_argument("--planner", default="intercept", choices=["paper", "pursuit", "pn", "intercept"])
+    stress.add_argument("--planner", default="intercept", choices=names("planner.name"))
     stress.add_argument(
         "--links",
         type=lambda t: t.split(","),

@@ -153,6 +153,7 @@ def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: P
             *prefix, sys.executable, "-m", "deploy.cli", "service", name,
             "--run-id", run_id, "--scenario", str(scenario_path),
             "--mode", "client", "--connect", place.connect if place else endpoint, "--artifacts", str(out),
+            "--graph", str(graph.path),
         ]  # fmt: skip
         if opts.gui and name == "world":
             cmd.append("--gui")

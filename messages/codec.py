@@ -14,7 +14,7 @@ from .keys import message_type
 from .types import Message
 
 _encoder = msgspec.msgpack.Encoder()
-_decoders: dict[tuple[str, str], msgspec.msgpack.Decoder] = {}
+_decoders: dict[str, msgspec.msgpack.Decoder] = {}
 _any = msgspec.msgpack.Decoder()
 _AT = re.compile(r"\s*-\s*at\s*`([^`]*)`\s*$")
 
@@ -33,10 +33,13 @@ def encode(msg: Message) -> bytes:
 
 def decode(service: str, topic: str, data: bytes) -> Message:
     """Decode the payload of ``<service>/<topic>``; MessageError on any problem."""
-    key = (service, topic)
-    dec = _decoders.get(key)
+    dec = _decoders.get(topic)
     if dec is None:
-        dec = _decoders[key] = msgspec.msgpack.Decoder(message_type(service, topic))
+        try:
+            kind = message_type(topic)
+        except ValueError as exc:
+            raise MessageError(f"{service}/{topic}", str(exc), "$", _sender(data)) from None
+        dec = _decoders[topic] = msgspec.msgpack.Decoder(kind)
     try:
         return dec.decode(data)
     except (msgspec.DecodeError, msgspec.ValidationError, ValueError, TypeError) as exc:

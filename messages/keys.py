@@ -29,20 +29,21 @@ from .types import (
 
 PREFIX = "capture"
 
-#: (publisher, topic) -> message type. Topic names are fixed by DESIGN.md.
-TOPICS: dict[tuple[str, str], type[Message]] = {
-    ("world", "clock"): Clock,
-    ("world", "robot_state"): RobotState,
-    ("world", "camera"): CameraFrame,
-    ("world", "truth"): Truth,
-    ("world", "event"): Event,
-    ("perception", "detection"): Detection,
-    ("perception", "pan_tilt_cmd"): PanTiltCmd,
-    ("estimator", "estimate"): Estimate,
-    ("planner", "wheel_cmd"): WheelCmd,
-    ("planner", "plan"): Plan,
-    ("capture", "arm_cmd"): ArmCmd,
-    ("capture", "capture_status"): CaptureStatus,
+#: topic -> message type: the wire contract of each topic. Who publishes it is the graph's to say
+#: (deploy/graph.toml); the topic names are fixed by the design contract.
+TOPICS: dict[str, type[Message]] = {
+    "clock": Clock,
+    "robot_state": RobotState,
+    "camera": CameraFrame,
+    "truth": Truth,
+    "event": Event,
+    "detection": Detection,
+    "pan_tilt_cmd": PanTiltCmd,
+    "estimate": Estimate,
+    "wheel_cmd": WheelCmd,
+    "plan": Plan,
+    "arm_cmd": ArmCmd,
+    "capture_status": CaptureStatus,
 }
 
 _NAME = re.compile(r"^[A-Za-z0-9_\-]+$")
@@ -84,9 +85,8 @@ def parse_key(key: str) -> tuple[str, str, str]:
     return parts[1], parts[2], parts[3]
 
 
-def message_type(service: str, topic: str) -> type[Message]:
+def message_type(topic: str) -> type[Message]:
     try:
-        return TOPICS[(service, topic)]
+        return TOPICS[topic]
     except KeyError:
-        known = ", ".join(f"{s}/{t}" for s, t in TOPICS)
-        raise ValueError(f"unknown topic {service}/{topic}; known: {known}") from None
+        raise ValueError(f"unknown topic {topic!r}; known: {', '.join(TOPICS)}") from None

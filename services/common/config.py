@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Literal
@@ -74,18 +75,23 @@ class CameraSection(_Section):
     pixel_noise_px: NonNegFloat = 0.5  # model mode: std of the projected pixel's noise
 
 
+# The detector, filter and planner names are checked against their services' registries by the launcher
+# (deploy/choices.py): this module sits below the services and cannot see them.
+ChoiceName = Annotated[str, msgspec.Meta(pattern=r"^[a-z][a-z0-9_]*$")]
+
+
 class PerceptionSection(_Section):
-    detector: Literal["blocks", "blob"] = "blocks"
+    detector: ChoiceName = "blocks"
     pixel_sigma_px: PosFloat = 0.5  # pixel noise assumed when propagating to the ground plane
 
 
 class EstimatorSection(_Section):
-    filter: Literal["ekf", "ukf", "cv"] = "ekf"
+    filter: ChoiceName = "ekf"
     delay_compensation: bool = True
 
 
 class PlannerSection(_Section):
-    name: Literal["paper", "pursuit", "pn", "intercept"] = "intercept"
+    name: ChoiceName = "intercept"
 
 
 class FaultSection(_Section):
@@ -215,10 +221,13 @@ def _key_error(where: str, text: str, prefix: str, kind: type) -> ScenarioError:
     return ScenarioError(where, full, reason)
 
 
+def literal_choices(dotted: str) -> list[str]:
+    """The values a Literal key of the scenario file may take, e.g. ``camera.mode`` (for the command line)."""
+    return list(_choices(ScenarioFile, dotted))
+
+
 def _choices(kind: type, dotted: str) -> tuple:
     """The allowed values of the Literal field at ``dotted`` (for enum errors)."""
-    import typing
-
     t = kind
     for part in dotted.split("."):
         t = typing.get_type_hints(t, include_extras=False).get(part)

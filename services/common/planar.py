@@ -12,6 +12,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+SMALL_TURN = 1e-4  # rad: below this swept angle the arc is computed as its chord (advance_arc)
+
 
 def wrap(angle):
     """Angle(s) folded into [-pi, pi)."""
@@ -31,31 +33,39 @@ def unit(angle) -> np.ndarray:
 
 def advance_arc(x, y, heading, v, omega, t):
     """Pose after time t at constant speed v and turn rate omega: the exact solution of the unicycle (paper eq.
-    1-5 for the robot, eq. 9-11 for the object without their small-step approximation).
+    1-5 for the robot, eq. 9-11 for the object without their small-step approximation)::
 
-    The path is an arc; its chord has length ``v t sinc(omega t / 2)`` and direction ``h + omega t / 2``::
+        x(t) = x + v / omega (sin(h + omega t) - sin h)
+        y(t) = y - v / omega (cos(h + omega t) - cos h)          h(t) = h + omega t
 
-        x(t) = x + v t sinc(omega t / 2) cos(h + omega t / 2)
-        y(t) = y + v t sinc(omega t / 2) sin(h + omega t / 2)          h(t) = h + omega t
-
-    exact for every turn rate, zero included: no straight-line special case and no v / omega that cancels
-    catastrophically for small turns. Broadcasts; plain numbers take a ``math`` path (the per-step loops call it
-    often, and numpy's overhead would dominate).
+    Where the swept angle |omega t| is below SMALL_TURN that form cancels (v / omega is huge, the difference of
+    sines tiny), so there the arc is written as its chord, length ``v t sinc(omega t / 2)`` along
+    ``h + omega t / 2``, which is exact for every turn rate, zero included. Broadcasts; plain numbers take a
+    ``math`` path (the per-step loops call it often, and numpy's overhead would dominate).
     """
     if all(np.ndim(a) == 0 for a in (x, y, heading, v, omega, t)):
         return _advance_arc_scalar(float(x), float(y), float(heading), float(v), float(omega), float(t))
-    t = np.asarray(t, dtype=float)
-    half = 0.5 * np.asarray(omega, dtype=float) * t
-    chord = np.asarray(v, dtype=float) * t * np.sinc(half / np.pi)  # numpy's sinc is sin(pi u) / (pi u)
-    mid = np.asarray(heading, dtype=float) + half
-    return x + chord * np.cos(mid), y + chord * np.sin(mid), heading + 2.0 * half
+    arrays = (np.asarray(a, dtype=float) for a in (x, y, heading, v, omega, t))
+    x, y, heading, v, omega, t = np.broadcast_arrays(*arrays)
+    turn = omega * t
+    small = np.abs(turn) < SMALL_TURN
+    safe_w = np.where(small, 1.0, omega)
+    chord = v * t * np.sinc(turn / (2.0 * np.pi))  # numpy's sinc is sin(pi u) / (pi u)
+    mid = heading + turn / 2.0
+    dx = np.where(small, chord * np.cos(mid), v / safe_w * (np.sin(heading + turn) - np.sin(heading)))
+    dy = np.where(small, chord * np.sin(mid), -v / safe_w * (np.cos(heading + turn) - np.cos(heading)))
+    return x + dx, y + dy, heading + turn
 
 
 def _advance_arc_scalar(x: float, y: float, heading: float, v: float, omega: float, t: float):
-    half = 0.5 * omega * t
-    chord = v * t * (math.sin(half) / half if half != 0.0 else 1.0)
-    mid = heading + half
-    return x + chord * math.cos(mid), y + chord * math.sin(mid), heading + 2.0 * half
+    turn = omega * t
+    if abs(turn) < SMALL_TURN:
+        half = turn / 2.0
+        chord = v * t * (math.sin(half) / half if half != 0.0 else 1.0)
+        return x + chord * math.cos(heading + half), y + chord * math.sin(heading + half), heading + turn
+    r = v / omega
+    return (x + r * (math.sin(heading + turn) - math.sin(heading)),
+            y - r * (math.cos(heading + turn) - math.cos(heading)), heading + turn)  # fmt: skip
 
 
 def world_to_base(points: ArrayLike, x: ArrayLike, y: ArrayLike, heading: ArrayLike) -> NDArray[np.float64]:

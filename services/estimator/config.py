@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-FILTERS = ("ekf", "ukf", "cv")
 INIT_STRATEGIES = ("least_squares", "two_point")
 MIN_HORIZON_S = 10.0  # the planner needs at least this much predicted path
 
@@ -36,7 +35,6 @@ class TrackerConfig:
     path_dt: float = 0.1  # predicted path spacing, s
 
     def __post_init__(self):
-        _choice(self, "filter", FILTERS)
         _choice(self, "init_strategy", INIT_STRATEGIES)
         for name in ("q_speed", "q_turn_rate", "q_accel", "init_turn_rate_std", "max_speed", "max_pos_std"):
             _positive(self, name)

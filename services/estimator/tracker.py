@@ -55,12 +55,20 @@ class TrackCounters:
     too_old: int = 0  # late measurements beyond history_s, dropped
 
 
+#: The filters by name (``[estimator] filter``, ``--filter``): the one list of them.
+FILTERS = {
+    "ekf": lambda c: CtrvEKF(c.q_speed, c.q_turn_rate),
+    "ukf": lambda c: CtrvUKF(c.q_speed, c.q_turn_rate),
+    "cv": lambda c: CvKF(c.q_accel, c.init_turn_rate_std**2),
+}
+
+
 def make_filter(config: TrackerConfig):
-    if config.filter == "ekf":
-        return CtrvEKF(config.q_speed, config.q_turn_rate)
-    if config.filter == "ukf":
-        return CtrvUKF(config.q_speed, config.q_turn_rate)
-    return CvKF(config.q_accel, config.init_turn_rate_std**2)
+    try:
+        factory = FILTERS[config.filter]
+    except KeyError:
+        raise ValueError(f"unknown filter {config.filter!r}; choose one of {sorted(FILTERS)}") from None
+    return factory(config)
 
 
 class ObjectTracker:

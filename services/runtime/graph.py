@@ -1,7 +1,8 @@
 """The dataflow graph (deploy/graph.toml): which service publishes and subscribes to what.
 
-Loaded and checked once against the topic table of ``messages.keys.TOPICS``; the launcher starts services from
-it and the node runtime declares each service's inputs and outputs from it, so the dataflow is written once.
+Loaded and checked once (topics against ``messages.keys.TOPICS``, every edge against its publisher); the
+launcher starts services from it and passes the same file to each of them, and the node runtime declares each
+service's inputs and outputs from it, so the dataflow is written once.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ class ServiceSpec:
     publishes: tuple[str, ...]
     subscribes: tuple[Input, ...]
     trigger: Input | None
+    clock: Input | None = None  # realtime: where the service reads sim time (not joined in lockstep)
 
     def input_named(self, topic: str) -> Input | None:
         return next((i for i in self.subscribes if i.topic == topic), None)
@@ -48,6 +50,7 @@ class ServiceSpec:
 @dataclass(frozen=True)
 class Graph:
     services: dict[str, ServiceSpec]
+    path: Path = GRAPH_FILE  # the file it was read from: every service of a run reads the same one
 
     def publisher_of(self, topic: str) -> str:
         for spec in self.services.values():
@@ -78,7 +81,26 @@ def load_graph(path: str | Path = GRAPH_FILE) -> Graph:
         services[name] = _service(path, name, body)
     if "world" not in services:
         raise GraphError(f"{path}: a graph needs the world service")
-    return Graph(services)
+    _check_edges(path, services)
+    return Graph(services, path.resolve())
+
+
+def _check_edges(path: Path, services: dict[str, ServiceSpec]) -> None:
+    """Each topic has one publisher, and every subscription names a service that publishes that topic."""
+    publisher: dict[str, str] = {}
+    for spec in services.values():
+        for topic in spec.publishes:
+            if topic in publisher:
+                raise GraphError(f"{path}: services.{spec.name}.publishes: {topic} is also published by "
+                                 f"{publisher[topic]}")  # fmt: skip
+            publisher[topic] = spec.name
+    for spec in services.values():
+        for inp in (*spec.subscribes, *([spec.clock] if spec.clock else [])):
+            if publisher.get(inp.topic) != inp.publisher:
+                who = publisher.get(inp.topic)
+                says = f"it is published by {who}" if who else "no service publishes it"
+                raise GraphError(f"{path}: services.{spec.name}: {inp.name}: {inp.publisher} does not publish "
+                                 f"{inp.topic} ({says})")  # fmt: skip
 
 
 def _service(path: Path, name: str, body: dict) -> ServiceSpec:
@@ -87,8 +109,8 @@ def _service(path: Path, name: str, body: dict) -> ServiceSpec:
         if key not in body:
             raise GraphError(f"{where}.{key}: missing")
     for topic in body["publishes"]:
-        if (name, topic) not in TOPICS:
-            raise GraphError(f"{where}.publishes: {name}/{topic} is not in the message table")
+        if topic not in TOPICS:
+            raise GraphError(f"{where}.publishes: {topic} is not in the message table")
     lagged = set(body.get("lagged", []))
     inputs = tuple(_input(where, s, lag=int(s in lagged)) for s in body["subscribes"])
     if unknown := lagged - set(body["subscribes"]):
@@ -96,11 +118,12 @@ def _service(path: Path, name: str, body: dict) -> ServiceSpec:
     trigger = next((i for i in inputs if i.name == body["trigger"]), None) if "trigger" in body else None
     if "trigger" in body and trigger is None:
         raise GraphError(f"{where}.trigger: {body['trigger']} is not one of its subscriptions")
-    return ServiceSpec(name, body["module"], tuple(body["publishes"]), inputs, trigger)
+    clock = _input(f"{where}.clock", body["clock"]) if "clock" in body else None
+    return ServiceSpec(name, body["module"], tuple(body["publishes"]), inputs, trigger, clock)
 
 
 def _input(where: str, text: str, lag: int = 0) -> Input:
     publisher, _, topic = text.partition("/")
-    if (publisher, topic) not in TOPICS:
-        raise GraphError(f"{where}.subscribes: {text} is not in the message table")
+    if not publisher or topic not in TOPICS:
+        raise GraphError(f"{where}: {text!r} is not <publisher>/<topic> of a topic in the message table")
     return Input(publisher, topic, lag)

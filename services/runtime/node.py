@@ -121,8 +121,11 @@ class Node:
             self._subs.append(
                 self.session.declare_subscriber(topic_key(run, inp.publisher, inp.topic), self._enqueue(inp))
             )
-        if not self.lockstep and self.ctx.service != "world":
-            self._subs.append(self.session.declare_subscriber(topic_key(run, "world", "clock"), self._on_clock))
+        clock = self.spec.clock
+        if not self.lockstep and clock is not None:
+            self._subs.append(
+                self.session.declare_subscriber(topic_key(run, clock.publisher, clock.topic), self._on_clock)
+            )
         congestion = zenoh.CongestionControl.BLOCK
         self._pubs = {
             t: self.session.declare_publisher(topic_key(run, self.ctx.service, t), congestion_control=congestion)
@@ -141,7 +144,7 @@ class Node:
 
     def _on_clock(self, sample) -> None:
         try:
-            clock = decode("world", "clock", sample.payload.to_bytes())
+            clock = decode(self.spec.clock.publisher, self.spec.clock.topic, sample.payload.to_bytes())
         except MessageError:
             return
         self._clock = (clock.stamp, time.monotonic())

@@ -20,7 +20,9 @@ def test_the_arc_is_exact_and_continuous_through_a_zero_turn_rate():
     np.testing.assert_allclose([x[0], y[0], h[0]], [0.0, 2 * 0.2 / 0.5, math.pi], atol=1e-12)
     straight = advance_arc(0.0, 0.0, 0.3, 0.2, 0.0, 2.0)
     for w in (1e-12, 1e-9, 1e-6):  # the v / w form cancels here; the chord form does not
-        np.testing.assert_allclose(advance_arc(0.0, 0.0, 0.3, 0.2, w, 2.0), straight, atol=4.0 * w)  # the true arc is w t off
+        np.testing.assert_allclose(
+            advance_arc(0.0, 0.0, 0.3, 0.2, w, 2.0), straight, atol=4.0 * w
+        )  # the true arc is w t off
 
 
 def test_scalar_and_array_arcs_agree():

@@ -63,6 +63,7 @@ def test_missing_file():
 
 
 def test_overrides_revalidate_and_round_trip_through_json(tmp_path):
+    from deploy.choices import check_choices
     from services.common.config import dump_scenario
 
     s = with_overrides(load_scenario(), **{"seed": 3, "planner.name": "paper", "camera.mode": "model"})
@@ -70,4 +71,4 @@ def test_overrides_revalidate_and_round_trip_through_json(tmp_path):
     again = load_scenario(dump_scenario(s, tmp_path / "scenario.json"))
     assert again == s
     with pytest.raises(ScenarioError, match=r"planner\.name"):
-        with_overrides(s, **{"planner.name": "teleport"})
+        check_choices(with_overrides(s, **{"planner.name": "teleport"}), "s.toml")

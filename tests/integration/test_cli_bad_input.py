@@ -16,6 +16,8 @@ from .conftest import ROOT, capture_cmd, processes_with, scenario_file
         ({"v_max = 0.20": "v_max = -0.20"}, "", "robot.v_max", "> 0"),
         ({'mode = "render"': 'mode = "stereo"'}, "", "camera.mode", "'render', 'model'"),
         ({}, '[faults."estimator/camera"]\ndelay_ms = 10\n', "faults.estimator/camera", "does not subscribe"),
+        # a name no registry knows: refused by the registry itself, before perception ever sees a frame
+        ({}, '[perception]\ndetector = "blob"\n', "perception.detector", "expected one of blocks, colour"),
     ],
 )
 def test_bad_scenario_exits_2_naming_the_key(tmp_path, replace, extra, key, reason):

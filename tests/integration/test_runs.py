@@ -67,3 +67,21 @@ def test_realtime_run_completes_with_a_latency_figure(tmp_path):
     hops = report["latency_wall_ms"]
     assert hops["camera->wheel_cmd"]["samples"] > 10 and hops["camera->wheel_cmd"]["p50"] > 0.0
     assert 1.2 < report["realtime_factor"] < 2.5
+
+
+def test_a_custom_graph_wires_every_service(tmp_path):
+    """`capture run --graph X`: the launcher starts X's modules and every service wires its edges from X (here the
+    world no longer takes arm commands, so its own subscriptions must come from the file, not the default)."""
+    from services.runtime.graph import GRAPH_FILE
+
+    text = GRAPH_FILE.read_text()
+    old = 'subscribes = ["planner/wheel_cmd", "capture/arm_cmd", "perception/pan_tilt_cmd"]'
+    assert old in text
+    graph = tmp_path / "graph.toml"
+    graph.write_text(text.replace(old, 'subscribes = ["planner/wheel_cmd", "perception/pan_tilt_cmd"]'))
+    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'})
+    proc, report = run_capture(tmp_path / "run", str(path), "--time-limit", "3", "--no-images", "--graph", str(graph))
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    world = report["messages"]["services"]["world"]["by_topic"]["received"]
+    assert set(world) == {"wheel_cmd", "pan_tilt_cmd"}
+    assert report["messages"]["services"]["capture"]["published"] > 0
