@@ -27,7 +27,8 @@ import cv2
 import numpy as np
 
 from deploy.evaluation.synthetic_images import SquareObject, render_scene
-from services.perception.camera_model import Intrinsics, pan_tilt_towards
+from services.common.camera import Intrinsics
+from services.perception.camera_model import pan_tilt_towards
 from services.perception.detectors import DETECTORS, make_detector
 from services.perception.pipeline import Perception, PerceptionConfig
 

@@ -1,11 +1,7 @@
-"""The pinhole camera: intrinsics, projection, PyBullet rendering, and the model mode's noisy projection.
+"""The world's camera: projection, PyBullet rendering, and the model mode's noisy projection.
 
-Conventions. Pixels follow OpenCV: u = column, v = row, integer coordinates at pixel centres, so the image spans
-u in [-0.5, W - 0.5]. The camera frame has x right, y down, z forward (the optical axis); ``rot`` maps camera
-vectors into the world. The intrinsics come from the vertical field of view:
-
-    fy = (H / 2) / tan(fov / 2),  fx = fy,  cx = (W - 1) / 2,  cy = (H - 1) / 2
-    u = fx X / Z + cx,  v = fy Y / Z + cy        ((X, Y, Z) the point in the camera frame)
+Conventions and intrinsics: services/common/camera.py (OpenCV pixels, camera frame x right, y down, z forward);
+``rot`` maps camera vectors into the world.
 
 PyBullet's renderer takes an OpenGL view matrix (camera looks down -z, y up) and a gluPerspective projection.
 Measured (tests/sim/test_camera.py): TinyRenderer samples pixel (col, row) at window coordinates
@@ -23,31 +19,12 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from services.common.camera import Intrinsics
+
 NEAR = 0.02  # m: near clipping plane
-FAR = 12.0  # m: the robot camera's far plane (the renderer draws nothing beyond; model mode sees nothing beyond)
 
 # OpenCV camera axes expressed in a link frame whose x is the optical axis, y left, z up (the URDF camera link)
 LINK_TO_OPENCV = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-
-
-@dataclass(frozen=True)
-class Intrinsics:
-    width: int
-    height: int
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-    fov: float  # vertical, rad
-    far: float = FAR  # m: nothing beyond this depth is seen
-
-    @classmethod
-    def from_fov(cls, width: int, height: int, fov: float, far: float = FAR) -> Intrinsics:
-        f = (height / 2.0) / math.tan(fov / 2.0)
-        return cls(width, height, f, f, (width - 1) / 2.0, (height - 1) / 2.0, fov, far)
-
-    def inside(self, u: float, v: float) -> bool:
-        return -0.5 <= u <= self.width - 0.5 and -0.5 <= v <= self.height - 0.5
 
 
 @dataclass(frozen=True)
@@ -90,7 +67,7 @@ def project(k: Intrinsics, pose: CameraPose, point) -> tuple[float, float] | Non
         return None
     u = k.fx * p[0] / p[2] + k.cx
     v = k.fy * p[1] / p[2] + k.cy
-    return (float(u), float(v)) if k.inside(u, v) else None
+    return (float(u), float(v)) if k.contains(u, v) else None
 
 
 def project_many(k: Intrinsics, pose: CameraPose, points: np.ndarray) -> np.ndarray:

@@ -12,8 +12,10 @@ Pure algorithm (no bus, no clock, no pybullet); ``node.py`` binds it to zenoh. M
 - ``synthetic``: rendered test images with the object at known sub-pixel positions.
 """
 
+from services.common.camera import Intrinsics
+
 from .active_camera import ActiveCamera, ActiveCameraConfig, PanTiltTarget
-from .camera_model import OBJECT_CENTRE_Z, CameraPose, Intrinsics, camera_pose, pan_tilt_towards
+from .camera_model import CameraPose, camera_pose, pan_tilt_towards
 from .detectors import (
     BlockConfig,
     ColourBlobConfig,
@@ -28,7 +30,6 @@ from .images import decode_frame, validate_image
 from .pipeline import GroundMeasurement, Perception, PerceptionConfig, PerceptionResult
 
 __all__ = [
-    "OBJECT_CENTRE_Z",
     "ActiveCamera",
     "ActiveCameraConfig",
     "BlockConfig",

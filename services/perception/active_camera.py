@@ -24,10 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from services.common.camera import Intrinsics
 from services.common.geometry import RobotGeometry
 from services.common.planar import wrap_scalar
 
-from .camera_model import Intrinsics, Pose2D, direction_angles, head_rotation, pan_tilt_towards
+from .camera_model import Pose2D, direction_angles, head_rotation, pan_tilt_towards
 from .detection import Pixel
 from .ground import pixel_ray
 

@@ -26,7 +26,6 @@ from the pivot (``pan_tilt_towards``) is exact, whatever the distance.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -34,37 +33,8 @@ import numpy as np
 from services.common.geometry import RobotGeometry
 
 R_OPT = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-OBJECT_CENTRE_Z = RobotGeometry().object_size / 2.0  # m: the plane the object's centre moves in
 
 Pose2D = tuple[float, float, float]  # x m, y m, heading rad (from +x, counter-clockwise)
-
-
-@dataclass(frozen=True)
-class Intrinsics:
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-    width: int
-    height: int
-
-    @classmethod
-    def from_fov(cls, width: int, height: int, vertical_fov: float) -> Intrinsics:
-        """Square pixels, principal point at the image centre, ``vertical_fov`` in radians."""
-        f = (height / 2.0) / math.tan(vertical_fov / 2.0)
-        return cls(f, f, (width - 1) / 2.0, (height - 1) / 2.0, width, height)
-
-    @property
-    def K(self) -> np.ndarray:
-        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
-
-    @property
-    def centre(self) -> tuple[float, float]:
-        return self.cx, self.cy
-
-    def contains(self, u: float, v: float, margin: float = 0.0) -> bool:
-        """Whether ``(u, v)`` lies on the image, at least ``margin`` pixels inside its edge."""
-        return -0.5 + margin <= u <= self.width - 0.5 - margin and -0.5 + margin <= v <= self.height - 0.5 - margin
 
 
 class CameraPose(NamedTuple):

@@ -27,7 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .camera_model import OBJECT_CENTRE_Z, Intrinsics
+from services.common.camera import Intrinsics
 
 _PARALLEL = 1e-9  # |d_z| below this: the ray runs along the plane
 
@@ -59,7 +59,7 @@ def pixel_to_ground(
     intrinsics,
     cam_pos: np.ndarray,
     cam_R: np.ndarray,
-    plane_z: float = OBJECT_CENTRE_Z,
+    plane_z: float,
 ) -> GroundPoint | None:
     """Where pixel ``(u, v)``'s ray meets the plane ``z = plane_z``, and the Jacobian; None if never ahead."""
     fx, fy, _, _ = _focal_centre(intrinsics)

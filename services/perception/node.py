@@ -18,10 +18,10 @@ import logging
 import numpy as np
 
 from messages import CameraFrame, Detection, PanTiltCmd
+from services.common.camera import Intrinsics
 from services.common.forecast import CONFIRMED_STATUSES, ObjectPath, TargetForecast
 from services.runtime.node import Inbox, Latest, RunContext, run_service
 
-from .camera_model import Intrinsics
 from .pipeline import Perception, PerceptionConfig, PerceptionResult
 
 log = logging.getLogger("capture.perception")
@@ -34,7 +34,7 @@ def predicted_at(estimate, stamp: float):
 
 
 def intrinsics_of(frame: CameraFrame) -> Intrinsics:
-    return Intrinsics(frame.fx, frame.fy, frame.cx, frame.cy, frame.width, frame.height)
+    return Intrinsics.from_calibration(frame.width, frame.height, frame.fx, frame.fy, frame.cx, frame.cy)
 
 
 class PerceptionStep:

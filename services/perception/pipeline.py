@@ -29,10 +29,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from services.common.camera import Intrinsics
 from services.common.geometry import RobotGeometry
 
 from .active_camera import ActiveCamera, ActiveCameraConfig, PanTiltTarget
-from .camera_model import OBJECT_CENTRE_Z, CameraPose, Intrinsics, Pose2D, camera_pose
+from .camera_model import CameraPose, Pose2D, camera_pose
 from .detection import Detector, Pixel, PixelDetection
 from .detectors import make_detector
 from .ground import ground_covariance, pixel_to_ground, project_point
@@ -48,7 +49,7 @@ class PerceptionConfig:
     detector_options: Mapping[str, object] = field(default_factory=dict)
     pixel_sigma: float = 0.5  # px, 1-sigma of a detected centre (bench: ~0.2-0.3 px RMS vs the mask centroid)
     floor_sigma: float = 0.005  # m, added isotropically to every ground covariance
-    plane_z: float = OBJECT_CENTRE_Z
+    plane_z: float | None = None  # m: the plane the object's centre moves in; None: half the object's size
     max_range: float = 6.0  # m from the camera, on the ground
     memory_frames: int = 5  # a prediction is used for gating for this many missed frames
     trust_prediction_frames: int = 40  # the head points at the estimator's prediction this long, then sweeps
@@ -94,6 +95,7 @@ class Perception:
         self.intrinsics = intrinsics
         self.geometry = geometry or RobotGeometry()
         self.config = config or PerceptionConfig()
+        self.plane_z = self.geometry.object_size / 2.0 if self.config.plane_z is None else self.config.plane_z
         if detector is None and self.config.camera_mode == "render":
             detector = make_detector(self.config.detector, **self.config.detector_options)
         self.detector = detector
@@ -143,7 +145,7 @@ class Perception:
             self._last_xy = measurement.xy
         aim = None
         if predicted_xy is not None and misses < self.config.trust_prediction_frames:
-            aim = self.camera.aim_at((*np.asarray(predicted_xy, float)[:2], self.config.plane_z), robot_pose)
+            aim = self.camera.aim_at((*np.asarray(predicted_xy, float)[:2], self.plane_z), robot_pose)
         pan_tilt = self.camera.update(detection.pixel, pan, tilt, dt, aim)
         return PerceptionResult(detection, measurement, pan_tilt, rejected)
 
@@ -177,12 +179,12 @@ class Perception:
         """Where the ground point ``xy`` appears in this frame, if it is in view."""
         if xy is None:
             return None
-        point = np.array([*np.asarray(xy, float)[:2], self.config.plane_z])
+        point = np.array([*np.asarray(xy, float)[:2], self.plane_z])
         u, v, in_front = project_point(point, self.intrinsics, pose.position, pose.R)
         return (u, v) if in_front and self.intrinsics.contains(u, v) else None
 
     def _measure(self, detection: PixelDetection, pose: CameraPose) -> GroundMeasurement | None:
-        hit = pixel_to_ground(detection.u, detection.v, self.intrinsics, pose.position, pose.R, self.config.plane_z)
+        hit = pixel_to_ground(detection.u, detection.v, self.intrinsics, pose.position, pose.R, self.plane_z)
         if hit is None:
             return None
         range_m = float(np.hypot(*(hit.xy - pose.position[:2])))

@@ -8,7 +8,6 @@ from scipy.stats import chi2
 from services.estimator import TrackerConfig
 
 BAD = [
-    ("filter", "kalman"),
     ("init_strategy", "guess"),
     ("q_speed", 0.0),
     ("q_turn_rate", -1e-3),
@@ -37,6 +36,13 @@ BAD = [
 def test_invalid_field_is_named(field, value):
     with pytest.raises(ValueError, match=field):
         TrackerConfig(**{field: value})
+
+
+def test_an_unknown_filter_is_refused_by_the_registry():
+    from services.estimator import ObjectTracker
+
+    with pytest.raises(ValueError, match="unknown filter 'kalman'; choose one of"):
+        ObjectTracker(TrackerConfig(filter="kalman"))
 
 
 def test_defaults_are_valid_and_frozen():

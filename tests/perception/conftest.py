@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from services.perception.camera_model import Intrinsics
+from services.common.camera import Intrinsics
 
 VERTICAL_FOV = math.radians(60.0)
 

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from services.common.geometry import RobotGeometry
-from services.perception.camera_model import OBJECT_CENTRE_Z, camera_pose, pan_tilt_towards
+from services.perception.camera_model import camera_pose, pan_tilt_towards
 from services.perception.ground import ground_covariance, pixel_ray, pixel_to_ground, project_point
 
 GEOMETRY = RobotGeometry()
+OBJECT_CENTRE_Z = GEOMETRY.object_size / 2.0
 
 
 def test_camera_pose_conventions():
@@ -36,7 +37,7 @@ def _random_views(k, n, seed):
         pose = camera_pose((*rng.uniform(-3, 3, 2), rng.uniform(-math.pi, math.pi)),
                            rng.uniform(-2.9, 2.9), rng.uniform(-1.2, -0.1), GEOMETRY)  # fmt: skip
         u, v = rng.uniform(0, k.width - 1), rng.uniform(0, k.height - 1)
-        hit = pixel_to_ground(u, v, k, pose.position, pose.R)
+        hit = pixel_to_ground(u, v, k, pose.position, pose.R, OBJECT_CENTRE_Z)
         if hit is not None:
             views.append((pose, (u, v), hit))
     return views
@@ -64,7 +65,9 @@ def test_round_trip_with_the_worlds_projection(k160):
         if pixel is None:
             continue
         hits += 1
-        np.testing.assert_allclose(pixel_to_ground(*pixel, k160, pose.position, pose.R).xy, point[:2], atol=1e-9)
+        np.testing.assert_allclose(
+            pixel_to_ground(*pixel, k160, pose.position, pose.R, OBJECT_CENTRE_Z).xy, point[:2], atol=1e-9
+        )
     assert hits > 20
 
 
@@ -72,12 +75,12 @@ def test_jacobian_matches_finite_differences(k160):
     eps = 1e-4
     for pose, (u, v), hit in _random_views(k160, 50, seed=3):
         du = (
-            pixel_to_ground(u + eps, v, k160, pose.position, pose.R).xy
-            - pixel_to_ground(u - eps, v, k160, pose.position, pose.R).xy
+            pixel_to_ground(u + eps, v, k160, pose.position, pose.R, OBJECT_CENTRE_Z).xy
+            - pixel_to_ground(u - eps, v, k160, pose.position, pose.R, OBJECT_CENTRE_Z).xy
         )
         dv = (
-            pixel_to_ground(u, v + eps, k160, pose.position, pose.R).xy
-            - pixel_to_ground(u, v - eps, k160, pose.position, pose.R).xy
+            pixel_to_ground(u, v + eps, k160, pose.position, pose.R, OBJECT_CENTRE_Z).xy
+            - pixel_to_ground(u, v - eps, k160, pose.position, pose.R, OBJECT_CENTRE_Z).xy
         )
         numeric = np.column_stack([du, dv]) / (2 * eps)
         np.testing.assert_allclose(hit.J, numeric, rtol=1e-5, atol=1e-9)
@@ -85,11 +88,11 @@ def test_jacobian_matches_finite_differences(k160):
 
 def test_rays_that_miss_the_plane_ahead_give_none(k160):
     level = camera_pose((0, 0, 0), 0.0, 0.0, GEOMETRY)
-    assert pixel_to_ground(80.0, 20.0, k160, level.position, level.R) is None  # above the horizon
-    assert pixel_to_ground(80.0, k160.cy, k160, level.position, level.R) is None  # along the horizon
-    assert pixel_to_ground(80.0, 110.0, k160, level.position, level.R) is not None
+    assert pixel_to_ground(80.0, 20.0, k160, level.position, level.R, OBJECT_CENTRE_Z) is None  # above the horizon
+    assert pixel_to_ground(80.0, k160.cy, k160, level.position, level.R, OBJECT_CENTRE_Z) is None  # along the horizon
+    assert pixel_to_ground(80.0, 110.0, k160, level.position, level.R, OBJECT_CENTRE_Z) is not None
     # a camera under the plane looking down never meets it ahead
-    assert pixel_to_ground(80.0, 110.0, k160, np.array([0, 0, 0.01]), level.R) is None
+    assert pixel_to_ground(80.0, 110.0, k160, np.array([0, 0, 0.01]), level.R, OBJECT_CENTRE_Z) is None
 
 
 def test_range_error_grows_with_distance_squared(k160):
@@ -102,7 +105,7 @@ def test_range_error_grows_with_distance_squared(k160):
         pose = camera_pose((0, 0, 0), *pan_tilt_towards(point, (0, 0, 0), GEOMETRY), GEOMETRY)
         u, v, _ = project_point(point, k160, pose.position, pose.R)
         assert (u, v) == pytest.approx((k160.cx, k160.cy), abs=1e-9)
-        cov = ground_covariance(pixel_to_ground(u, v, k160, pose.position, pose.R).J, sigma_px)
+        cov = ground_covariance(pixel_to_ground(u, v, k160, pose.position, pose.R, OBJECT_CENTRE_Z).J, sigma_px)
         range_sd.append(math.sqrt(cov[0, 0]))  # x is the range direction here
         lateral_sd.append(math.sqrt(cov[1, 1]))
         h, dist = pose.position[2] - OBJECT_CENTRE_Z, point[0] - pose.position[0]

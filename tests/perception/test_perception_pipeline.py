@@ -9,12 +9,13 @@ import pytest
 
 from deploy.evaluation.synthetic_images import render_scene, render_view
 from services.common.geometry import RobotGeometry
-from services.perception.camera_model import OBJECT_CENTRE_Z, camera_pose
+from services.perception.camera_model import camera_pose
 from services.perception.detection import PixelDetection
 from services.perception.ground import project_point
 from services.perception.pipeline import Perception, PerceptionConfig
 
 GEOMETRY = RobotGeometry()
+OBJECT_CENTRE_Z = GEOMETRY.object_size / 2.0
 DT = 0.05
 
 

@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.common.forecast import CHASED_STATUSES, ObjectPath, TargetForecast
+from services.common.forecast import ObjectPath
 from services.common.geometry import RobotGeometry, RobotLimits
 from services.planner.stages.approach import ApproachTarget, approach_command, forward_distance
 from services.planner.stages.capture_pose import capture_heading, capture_point, grasp_point, side_of
-from services.planner.stages.clearance import guard
 from services.planner.stages.command import command
-from services.planner.stages.search_turn import SearchTurn
+from services.planner.stages.frame import PlannerFrame
 from services.planner.types import PlanCommand, RobotSnapshot
 
 NEXT_DT = 1.0  # s: the "next predicted position" (the paper does not give its sampling interval)
@@ -48,15 +47,16 @@ def motion_mode(v: float, omega: float, v_small: float = 0.02) -> str:
     return "curve" if abs(omega) >= TURNING else "straight"
 
 
-class GuidancePlanner:
+class GuidancePlanner(PlannerFrame):
     """Base of the paper planner and the baselines; subclasses implement ``guide``."""
 
-    def __init__(self, limits: RobotLimits, geometry: RobotGeometry):
-        self.limits, self.geometry = limits, geometry
-        self._capture_t: float | None = None  # the next-position time the capture stage is held on
-        self._search = SearchTurn(limits, geometry)
+    horizon = PATH_AHEAD
 
-    def reset(self) -> None:
+    def __init__(self, limits: RobotLimits, geometry: RobotGeometry):
+        super().__init__(limits, geometry)
+        self._capture_t: float | None = None  # the next-position time the capture stage is held on
+
+    def target_lost(self) -> None:
         """Forget state kept between calls (the target is gone)."""
         self._capture_t = None
 
@@ -71,12 +71,7 @@ class GuidancePlanner:
         self._capture_t = None if stage is None else now + NEXT_DT
         return stage
 
-    def plan(self, now: float, dt: float, robot: RobotSnapshot, target: TargetForecast | None) -> PlanCommand:
-        if target is None or target.status not in CHASED_STATUSES:
-            self.reset()
-            return self._search.command(robot, dt)
-        self._search.saw(target)
-        path = ObjectPath.from_forecast(target, now + PATH_AHEAD).after(now)
+    def chase(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> PlanCommand:
         stage = self._capture(now, robot, path)
         if stage is not None:
             v, omega, goal, stop_after = approach_command(robot, stage, self.limits, self.geometry.capture_offset)
@@ -85,7 +80,7 @@ class GuidancePlanner:
             mode, v, omega, info = self.guide(now, dt, robot, path)
             stop_after = np.inf
         # these laws do not look where the base goes: the guard keeps it out of the object
-        v, omega = guard(v, omega, robot, self.limits, self.geometry, lambda t: path.at(now + t)[0], stop_after)
+        v, omega = self.guard(v, omega, robot, path, now, stop_after)
         return command(mode, v, omega, robot, self.limits, dt, **info)
 
     def guide(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> tuple[str, float, float, dict]:

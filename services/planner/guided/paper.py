@@ -63,8 +63,8 @@ class PaperPlanner(GuidancePlanner):
         super().__init__(limits, geometry)
         self._curve_speed: float | None = None
 
-    def reset(self) -> None:
-        super().reset()
+    def target_lost(self) -> None:
+        super().target_lost()
         self._curve_speed = None
 
     def guide(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath):

@@ -21,9 +21,11 @@ The shared guard (clearance.py) backs every command up against a forecast that c
 
 from __future__ import annotations
 
+from enum import Enum
+
 import numpy as np
 
-from services.common.forecast import CHASED_STATUSES, ObjectPath, TargetForecast
+from services.common.forecast import ObjectPath
 from services.common.geometry import RobotGeometry, RobotLimits
 from services.common.planar import wrap
 from services.planner.guided.guidance import motion_mode
@@ -38,9 +40,9 @@ from services.planner.stages.approach import (
     turn_rate_to,
 )
 from services.planner.stages.capture_pose import capture_point, grasp_point
-from services.planner.stages.clearance import GUARD_HORIZON, MIN_CLEARANCE, guard
+from services.planner.stages.clearance import GUARD_HORIZON, MIN_CLEARANCE
 from services.planner.stages.command import command
-from services.planner.stages.search_turn import SearchTurn
+from services.planner.stages.frame import PlannerFrame
 from services.planner.types import PlanCommand, RobotSnapshot
 
 from .meeting_search import HORIZON, CaptureSearch
@@ -66,41 +68,53 @@ def _ray_distance(robot: RobotSnapshot, point: np.ndarray, geometry: RobotGeomet
     return float(np.hypot(point[0] - robot.x, point[1] - robot.y)) - geometry.capture_offset
 
 
-class InterceptPlanner:
+class Phase(Enum):
+    """What the intercept planner is doing; :meth:`InterceptPlanner.chase` holds every transition."""
+
+    SEARCH = "search"  # nothing chased: the shared search turn
+    FOLLOW = "follow"  # following the reference chain to the capture pose (self._ref)
+    APPROACH = "approach"  # the final right-angle approach onto a held path point (self._held)
+    TAIL = "tail"  # the tail chase
+
+
+class InterceptPlanner(PlannerFrame):
     """Earliest-intercept planner (see module doc)."""
 
-    def __init__(self, limits: RobotLimits, geometry: RobotGeometry):
-        self.limits, self.geometry = limits, geometry
-        self._ref: Reference | None = None
-        self._k = 0
-        self._capturing = False
-        self._held: ApproachTarget | None = None
-        self._searcher = CaptureSearch(limits, geometry)
-        self._late_until = -np.inf
-        self._tailing = False
-        self._search = SearchTurn(limits, geometry)
+    horizon = HORIZON
 
-    def plan(self, now: float, dt: float, robot: RobotSnapshot, target: TargetForecast | None) -> PlanCommand:
-        if target is None or target.status not in CHASED_STATUSES:
-            self._ref, self._capturing = None, False
-            return self._search.command(robot, dt)
-        self._search.saw(target)
-        path = ObjectPath.from_forecast(target, now + HORIZON).after(now)
-        final = self._final_approach(now, robot, path, np.inf) if self._capturing else None
+    def __init__(self, limits: RobotLimits, geometry: RobotGeometry):
+        super().__init__(limits, geometry)
+        self.phase = Phase.SEARCH
+        self._ref: Reference | None = None  # the plan being followed (FOLLOW), or the one a TAIL chase beats
+        self._k = 0  # the robot's place on the reference
+        self._held: ApproachTarget | None = None  # the approach target (APPROACH)
+        self._searcher = CaptureSearch(limits, geometry)
+        self._late_until = -np.inf  # the full search found nothing in time: it waits until then to look again
+        self._tailing = False  # the last choice between a tail chase and the reference (hysteresis, _chase_tail)
+
+    def target_lost(self) -> None:
+        self.phase, self._ref = Phase.SEARCH, None
+
+    def chase(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> PlanCommand:
+        """The transitions: an APPROACH holds while its target works; otherwise the plan is renewed and the
+        final approach entered where the heading ray meets the path square and in time; failing that, TAIL or
+        FOLLOW, whichever captures SWITCH earlier (with hysteresis)."""
+        final = self._hold(now, robot, path) if self.phase is Phase.APPROACH else None
         if final is None:
-            self._capturing = False
             self._replan(now, robot, path)
             deadline = self._ref.chain.t_capture + ENTER_SLACK if self._ref is not None else np.inf
-            final = self._final_approach(now, robot, path, deadline)
-        self._capturing, self._held = final is not None, final
+            final = self._enter_approach(now, robot, path, deadline)
+        self._held = final
         if final is not None:
-            self._ref = None
+            self.phase, self._ref = Phase.APPROACH, None
             v, omega, goal, e_n = approach_command(robot, final, self.limits, self.geometry.capture_offset)
-            v, omega = self._guard(v, omega, robot, path, now, stop_after=e_n)
+            v, omega = self.guard(v, omega, robot, path, now, stop_after=e_n)
             return command("capture", v, omega, robot, self.limits, dt, intercept_xy=final.point,
                            intercept_t=final.t_arrive, heading_target=goal)  # fmt: skip
         if self._chase_tail(now, robot, path):
+            self.phase = Phase.TAIL
             return self._tail_chase(robot, path, now, dt)
+        self.phase = Phase.FOLLOW
         return self._track(robot, path, now, dt)
 
     def _chase_tail(self, now: float, robot: RobotSnapshot, path: ObjectPath) -> bool:
@@ -120,31 +134,25 @@ class InterceptPlanner:
         if path.still:
             obj = path.xy[0]
             goal = float(np.arctan2(obj[1] - robot.y, obj[0] - robot.x))
-            v, omega = self._guard(0.0, turn_rate_to(goal - robot.heading, self.limits), robot, path, now)
+            v, omega = self.guard(0.0, turn_rate_to(goal - robot.heading, self.limits), robot, path, now)
             return command("rotate", v, omega, robot, self.limits, dt, intercept_xy=obj, intercept_t=now,
                            heading_target=goal)  # fmt: skip
         tail = tail_chase(now, robot, path, self.limits, self.geometry)
         # the wish stops when the gap is closed, but the object moves on meanwhile: so may the robot
         stop_after = max(tail.gap, 0.0) + max(tail.v_along, 0.0) * GUARD_HORIZON
-        v, omega = self._guard(tail.v, tail.omega, robot, path, now, stop_after)
+        v, omega = self.guard(tail.v, tail.omega, robot, path, now, stop_after)
         mode = "capture" if tail.gap <= TAIL_CAPTURE_GAP else motion_mode(v, omega)
         return command(mode, v, omega, robot, self.limits, dt, intercept_xy=tail.aim_xy, intercept_t=tail.aim_t,
                        heading_target=tail.heading_goal)  # fmt: skip
 
-    def _guard(self, v: float, omega: float, robot: RobotSnapshot, path: ObjectPath, now: float, stop_after=np.inf):
-        """Backstop for a forecast that changed under the plan (clearance.guard)."""
-        return guard(v, omega, robot, self.limits, self.geometry, lambda t: path.at(now + t)[0], stop_after)
-
     # -- 1. final approach ------------------------------------------------------------------------------
-    def _final_approach(self, now: float, robot: RobotSnapshot, path: ObjectPath, deadline: float):
-        """The final approach's target, or None if the robot is not (or no longer) in it.
+    def _enter_approach(self, now: float, robot: RobotSnapshot, path: ObjectPath, deadline: float):
+        """The final approach's target where the robot may enter it now, else None.
 
         Entered where the heading ray meets the path: that path point is then held (updated from the forecast
-        at the object's time there) and the heading ray kept on it, so the grasp point goes exactly there
-        even where the path curves tightly, with the heading within ENTER_HEADING of the right angle.
+        at the object's time there, :meth:`_hold`) and the heading ray kept on it, so the grasp point goes exactly
+        there even where the path curves tightly, with the heading within ENTER_HEADING of the right angle.
         """
-        if self._capturing:
-            return self._hold(now, robot, path)
         grasp = grasp_point(robot.x, robot.y, robot.heading, self.geometry.capture_offset)
         settled = heading_when_stopped(robot, self.limits)
         stop = max(robot.v, 0.0) ** 2 / (2 * BRAKE_SHARE * self.limits.a_max)
@@ -229,7 +237,7 @@ class InterceptPlanner:
     def _track(self, robot: RobotSnapshot, path: ObjectPath, now: float, dt: float) -> PlanCommand:
         ref = self._ref
         self._k = ref.locate(robot, self._k, self.limits.half_track)
-        v, omega = self._guard(*ref.command(robot, self._k, self.limits), robot, path, now)
+        v, omega = self.guard(*ref.command(robot, self._k, self.limits), robot, path, now)
         kappa = abs(ref.curvature[self._k])
         mode = "straight" if kappa == 0.0 else ("rotate" if kappa > SPIN_CURVATURE else "curve")
         chain = ref.chain

@@ -1,0 +1,41 @@
+"""The frame every planner shares, written once: search while nothing is chased, the forecast as a path, the
+planner's own law, the clearance guard behind it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from services.common.forecast import CHASED_STATUSES, ObjectPath, TargetForecast
+from services.common.geometry import RobotGeometry, RobotLimits
+from services.planner.types import PlanCommand, RobotSnapshot
+
+from .clearance import guard
+from .search_turn import SearchTurn
+
+
+class PlannerFrame:
+    """Base of every planner: subclasses set ``horizon`` (s of forecast they look at) and implement ``chase``."""
+
+    horizon: float = 20.0
+
+    def __init__(self, limits: RobotLimits, geometry: RobotGeometry):
+        self.limits, self.geometry = limits, geometry
+        self._search = SearchTurn(limits, geometry)
+
+    def plan(self, now: float, dt: float, robot: RobotSnapshot, target: TargetForecast | None) -> PlanCommand:
+        if target is None or target.status not in CHASED_STATUSES:
+            self.target_lost()
+            return self._search.command(robot, dt)
+        self._search.saw(target)
+        return self.chase(now, dt, robot, ObjectPath.from_forecast(target, now + self.horizon).after(now))
+
+    def guard(self, v: float, omega: float, robot: RobotSnapshot, path: ObjectPath, now: float,
+              stop_after: float = np.inf) -> tuple[float, float]:  # fmt: skip
+        """The wish, or a safer one if it would carry the base into the object (clearance.guard)."""
+        return guard(v, omega, robot, self.limits, self.geometry, lambda t: path.at(now + t)[0], stop_after)
+
+    def target_lost(self) -> None:
+        """Forget what was kept between calls: there is nothing to chase."""
+
+    def chase(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> PlanCommand:
+        raise NotImplementedError
