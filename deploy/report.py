@@ -1,4 +1,4 @@
-"""The run folder's report.json (keys of DESIGN.md) and trajectory plot, from the recording."""
+"""The run folder's report.json (keys of docs/architecture.md) and trajectory plot, from the recording."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Every message of the dataflow, as typed msgspec Structs (the wire contract).
 
-Conventions (DESIGN.md): SI units, radians, world frame x east / y north / z up (REP 103), angles from +x.
+Conventions (docs/architecture.md): SI units, radians, world frame x east / y north / z up (REP 103), angles from +x.
 Every message carries ``tick`` (control period index), ``stamp`` (sim seconds of the data it describes, e.g. the
 camera exposure), ``source`` (the publishing service) and ``schema`` (the wire schema version). On the wire each
 struct is a MessagePack map keyed by field name, so any MessagePack client can read it.

@@ -25,7 +25,7 @@ from services.planner.types import Planner, RobotSnapshot, TargetForecast
 DT = 0.05
 SUBSTEPS = 4
 FORECAST_HORIZON, FORECAST_SPACING = 12.0, 0.1  # s
-PAPER_LIMITS = RobotLimits.of(RobotGeometry(), v_max=0.20, a_max=0.15)  # paper section 5, DESIGN.md defaults
+PAPER_LIMITS = RobotLimits.of(RobotGeometry(), v_max=0.20, a_max=0.15)  # paper section 5, docs/architecture.md defaults
 
 
 @dataclass(frozen=True)

@@ -151,7 +151,7 @@ def min_base_gap(truth: list[Truth], geometry: RobotGeometry) -> float | None:
 
 
 def lower_bound_s(scenario, truth: list[Truth]) -> float | None:
-    """The oracle lower bound on the capture time (DESIGN.md) on this run's true object path.
+    """The oracle lower bound on the capture time (docs/architecture.md) on this run's true object path.
 
     The heading term is switched off (``heading_allowance = pi``): the robot as built catches with a 3R arm
     whose wrist turns the open fingers against the object's motion at any base heading (a tail chase included),

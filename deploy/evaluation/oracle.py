@@ -1,4 +1,4 @@
-"""The oracle lower bound on the capture time (DESIGN.md, "Oracle lower bound").
+"""The oracle lower bound on the capture time (docs/architecture.md, "Judging a capture").
 
 With wheel speed limit v_w = v_max, wheel acceleration a_w = a_max, half-track b and the robot's start speed
 v0, the wheel distance any controller can cover by time T is

@@ -1,4 +1,4 @@
-"""The scenario file: format of DESIGN.md, validated before anything starts.
+"""The scenario file: format of docs/architecture.md, validated before anything starts.
 
 Two layers. :class:`ScenarioFile` mirrors the TOML (degrees, milliseconds: the human edge) and is decoded by
 msgspec, which names the key of any wrong type or out-of-range value. :func:`load_scenario` then checks what a

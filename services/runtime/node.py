@@ -7,7 +7,7 @@ declares a liveliness token once everything else is declared (so a token that is
 Zenoh callbacks only queue raw bytes; decoding, fault injection and stepping all happen on the node's main thread,
 in arrival order, so a service's algorithm never sees concurrency.
 
-Pacing (DESIGN.md "Clock"):
+Pacing (docs/architecture.md, "Clocks"):
 
 - lockstep: :meth:`Node.wait_tick` joins the inputs on ``tick``. It waits until every subscribed topic's raw
   message for tick k has arrived, then delivers what the fault gates release at tick k (in sim time). Upstream

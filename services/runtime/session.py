@@ -1,6 +1,6 @@
 """Opening a zenoh session from typed settings.
 
-Multicast scouting is off unless asked for (DESIGN.md): on a single host the launcher's router is the rendezvous
+Multicast scouting is off unless asked for (docs/architecture.md): on a single host the launcher's router is the rendezvous
 and every service connects to it; across hosts the endpoints are given as flags.
 """
 

@@ -1,4 +1,4 @@
-"""The graph file declares the dataflow of DESIGN.md once."""
+"""The graph file declares the dataflow of docs/architecture.md once."""
 
 import pytest
 

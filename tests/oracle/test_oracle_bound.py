@@ -1,4 +1,4 @@
-"""The oracle lower bound (DESIGN.md) on cases with a closed-form answer, and its admissibility."""
+"""The oracle lower bound (docs/architecture.md) on cases with a closed-form answer, and its admissibility."""
 
 import math
 

@@ -17,17 +17,12 @@ The law (a lead pursuit that ends in a speed match):
 ``d`` is the axle-to-object distance, ``v_along`` the object's speed along the robot's heading: far away the robot
 drives flat out and cuts the object's corners (the lead). From ``d_tips = grasp_offset + finger_length`` on, where
 the object's near face meets the finger tips, the lead is zero and the heading points at the object itself: a lead
-there aims the gripper's axis beside a turning object, and 6 deg off at 0.55 m puts a finger tip against the
-object's face, where it holds the robot back and the object never enters (gen-8 of the bench, stalled 14 s). Close,
-the robot closes the last gap ``e`` with the approach's braking law on top of the object's speed, so the object
-ends TAIL_DEPTH inside the gripper's stretched reach, where the arm takes it without the stretched singularity.
-Facing more than ALIGN off the aim point the robot turns before driving. A known weakness: behind an object that
-circles at about 10 deg/s and 0.14 m/s, the robot can end with the outside of a finger pressed against the
-object's flank, 9 cm off the gripper's axis (gen-4 of the rendered bench, 55 s at the same relative place). The
-object, which nothing pushes, then holds the robot: it no longer follows its commands. Tried and not in: feeding
-the line of sight's turn rate forward everywhere freed gen-4 but lost gen-22 and gen-23 (the object ended pressed
-against the base's front corner); fed forward only near the tips it did not free gen-4; holding an object out of
-line off the tips made the model-camera bench slower (median time ratio 2.66 against 2.46 on seeds 1-40).
+there aims the gripper's axis beside a turning object and puts a finger tip against its face, where it holds the
+robot back and the object never enters. Close, the robot closes the last gap ``e`` with the approach's braking law
+on top of the object's speed, so the object ends TAIL_DEPTH inside the gripper's stretched reach, where the arm
+takes it without the stretched singularity. Facing more than ALIGN off the aim point the robot turns before
+driving. Its known limit (a finger against a circling object's flank) and what was tried against it:
+docs/planner.md, "Tail chase".
 
 When to chase the tail rather than drive to a right-angle capture pose is decided on time (:func:`tail_time`):
 the earliest T at which a robot driving straight at v_max, after turning to face the object, could put the
