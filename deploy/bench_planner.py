@@ -1,8 +1,8 @@
 """Closed-loop success rates and time ratios of the planners on seeded random feasible scenarios.
 
-    .venv/bin/python -m services.planner.eval_closed_loop [--n 100] [--planners paper,pursuit,pn,intercept]
+    .venv/bin/python -m deploy.bench_planner [--n 100] [--planners paper,pursuit,pn,intercept]
 
-Each episode runs in the small simulator of sim_loop.py (commands applied exactly; the forecast perfect, or with
+Each episode runs in the small simulator of deploy/evaluation/closed_loop.py (commands applied exactly; the forecast perfect, or with
 ``--forecast model`` the true state extrapolated so that changes of leg come unforeseen); the time
 ratio is the capture time over the oracle lower bound of sim/oracle.py for the same scenario.
 """
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> None:
     tasks = [(name, seed, args.forecast) for name in names for seed in range(args.n)]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = list(pool.map(episode, *zip(*tasks)))
-    print(f"{args.n} seeded feasible scenarios per planner (sim_loop.random_scenario), forecast: {args.forecast}")
+    print(f"{args.n} seeded feasible scenarios per planner (closed_loop.random_scenario), forecast: {args.forecast}")
     print(summary(rows))
 
 

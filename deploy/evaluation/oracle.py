@@ -19,7 +19,7 @@ Admissibility choices (the bound must stay below any real capture time, time_rat
 - Both right-angle headings count (the nearer wins), whatever side the planner would pick.
 - ARM_HEADING_ALLOWANCE = 45 deg: the wrist (|q3| <= 150 deg) turns the open fingers to face the oncoming
   object, and the elbow swings the grasp point sideways, for base headings up to 45 deg off the right angle;
-  the planners' own capture test (services/planner/sim_loop.py) asks for 20 deg, so the term is admissible
+  the planners' own capture test (deploy/evaluation/closed_loop.py) asks for 20 deg, so the term is admissible
   with room. For a controller that may catch at any base heading, pass heading_allowance=pi (the term vanishes).
 - A still object (slower than forecast.STILL_SPEED) will not run into the gripper, so it is its own
   capture point; 5 cm ahead of it would let the bound exceed a capture with the grasp point on the object.

@@ -1,4 +1,4 @@
-"""Closed-loop capture in the small simulator (sim_loop.py): perfect forecast, commands applied exactly."""
+"""Closed-loop capture in the small simulator (deploy/evaluation/closed_loop.py): perfect forecast, commands applied exactly."""
 
 import math
 
@@ -43,6 +43,6 @@ def test_escaping_object_is_not_caught_and_nothing_breaks():
 
 @pytest.mark.parametrize("name", ["paper", "pursuit", "pn"])
 def test_other_planners_run_clean(name):
-    # their rates are measured by eval_closed_loop.py; here: within the limits, base kept out of the object
+    # their rates are measured by deploy/bench_planner.py; here: within the limits, base kept out of the object
     ep = _run(name, Scenario((0, 0, 0), (1.0, 0.8, -2.0), (Leg(100.0, 0.08, 0.05),), time_limit=30.0))
     assert ep.worst_violation <= 1e-9 and ep.min_gap > 0.0
