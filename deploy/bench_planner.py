@@ -2,9 +2,9 @@
 
     .venv/bin/python -m deploy.bench_planner [--n 100] [--planners paper,pursuit,pn,intercept]
 
-Each episode runs in the small simulator of deploy/evaluation/closed_loop.py (commands applied exactly; the forecast perfect, or with
-``--forecast model`` the true state extrapolated so that changes of leg come unforeseen); the time
-ratio is the capture time over the oracle lower bound of sim/oracle.py for the same scenario.
+Each episode runs in the small simulator of deploy/evaluation/closed_loop.py (commands applied exactly; the
+forecast perfect, or with ``--forecast model`` the true state extrapolated so that changes of leg come unforeseen);
+the time ratio is the capture time over the oracle lower bound of deploy/evaluation/oracle.py for the same scenario.
 """
 
 from __future__ import annotations

@@ -5,8 +5,8 @@ client. It records every message, waits for every liveliness token, watches for 
 ``failure`` event and for children that die, then asks each service for its counters, stops the children by
 their PIDs (SIGTERM, then SIGKILL after a grace period) and writes the report.
 
-Exit status (docs/architecture.md): 0 the episode ran to its end (captured or not), 1 the system failed (a service died, a
-tick timed out, start-up timed out), 2 bad input (handled before this module runs).
+Exit status: 0 the episode ran to its end (captured or not), 1 the system failed (a service died, a tick timed
+out, start-up timed out), 2 bad input (handled before this module runs).
 """
 
 from __future__ import annotations

@@ -6,8 +6,8 @@ Pure: it is told the message's stamp and its arrival, and answers when to releas
 - Drop: each message is dropped with probability ``drop``; a kept one is duplicated with probability
   ``duplicate`` (the copy gets its own jitter draw).
 - Lockstep acts in sim time: a message stamped s and held d is released at the first tick k with
-  k * tick_s >= s + d (docs/architecture.md), so the run stays deterministic. Realtime acts in wall time: it is released at
-  arrival + d.
+  k * tick_s >= s + d (docs/architecture.md, "Faults"), so the run stays deterministic. Realtime acts in wall
+  time: it is released at arrival + d.
 
 The draws come from one generator per (scenario seed, receiver, topic), consumed in arrival order, which in
 lockstep is the tick order: the same seed gives the same drops and delays, message for message.

@@ -1,7 +1,7 @@
 """Opening a zenoh session from typed settings.
 
-Multicast scouting is off unless asked for (docs/architecture.md): on a single host the launcher's router is the rendezvous
-and every service connects to it; across hosts the endpoints are given as flags.
+Multicast scouting is off unless asked for (docs/architecture.md, "Dataflow"): on a single host the launcher's
+router is the rendezvous and every service connects to it; across hosts the endpoints are given as flags.
 """
 
 from __future__ import annotations

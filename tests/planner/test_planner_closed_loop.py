@@ -1,4 +1,5 @@
-"""Closed-loop capture in the small simulator (deploy/evaluation/closed_loop.py): perfect forecast, commands applied exactly."""
+"""Closed-loop capture in the small simulator (deploy/evaluation/closed_loop.py): perfect forecast, commands
+applied exactly."""
 
 import math
 
