@@ -2,7 +2,8 @@
 
 Links (receiver-side, docs/architecture.md, "Faults"): ``detection`` = estimator/detection, ``estimate`` =
 planner/estimate and capture/estimate, ``wheel_cmd`` = world/wheel_cmd. Every setting runs the same seeded
-scenarios in lockstep, with the estimator's delay handling on and off, so each curve is paired across settings. Output folder:
+scenarios in lockstep, with the estimator's delay handling on and off, so each curve is paired across settings.
+Output folder:
 
     scenarios/<setting>/...   the scenario files of every setting
     episodes/...              each episode's run folder
