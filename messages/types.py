@@ -67,7 +67,10 @@ class RobotState(Message, kw_only=True):
     """What the robot's own drivers report: odometry pose (axle midpoint), speeds, joint readings.
 
     ``cmd_exposure_stamp`` is the camera exposure behind the wheel command now applied and ``cmd_received_stamp``
-    the sim time it reached the world: their difference is the exposure-to-actuation latency.
+    the sim time it reached the world: their difference is the exposure-to-actuation latency. ``cmd_stamp`` is
+    that command's own stamp (when its sender sent it): ``cmd_received_stamp - cmd_stamp`` is the command link's
+    latency, from which the planner predicts where the robot will be when its next command takes effect. The
+    ``arm_cmd_*`` pair says the same of the arm command now applied.
     """
 
     x: float
@@ -83,6 +86,9 @@ class RobotState(Message, kw_only=True):
     gripper: float  # opening between the fingers, m
     cmd_exposure_stamp: float | None = None
     cmd_received_stamp: float | None = None
+    cmd_stamp: float | None = None
+    arm_cmd_stamp: float | None = None
+    arm_cmd_received_stamp: float | None = None
     clipped: int = 0  # wheel commands clipped to the limits so far
     beam: bool = False  # the gripper's beam-break sensor: something is between the fingers
 

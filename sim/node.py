@@ -92,9 +92,10 @@ def _apply(world: World, inbox: Inbox) -> None:
     """Apply the newest released command of each kind; without one the previous command stays."""
     if wheel := inbox.get("wheel_cmd"):
         cmd = wheel[-1]
-        world.command_wheels(cmd.left, cmd.right, exposure_stamp=cmd.exposure_stamp, received_stamp=world.now)
+        world.command_wheels(cmd.left, cmd.right, exposure_stamp=cmd.exposure_stamp, received_stamp=world.now,
+                             stamp=cmd.stamp)  # fmt: skip
     if arm := inbox.get("arm_cmd"):
-        world.command_arm(list(arm[-1].joints), arm[-1].gripper)
+        world.command_arm(list(arm[-1].joints), arm[-1].gripper, stamp=arm[-1].stamp, received_stamp=world.now)
     if pan_tilt := inbox.get("pan_tilt_cmd"):
         world.command_pan_tilt(pan_tilt[-1].pan, pan_tilt[-1].tilt)
 

@@ -105,6 +105,7 @@ class _Command:
     right: float = 0.0
     exposure_stamp: float | None = None
     received_stamp: float | None = None
+    stamp: float | None = None  # the command's own stamp (when it was sent)
 
 
 class World:
@@ -134,6 +135,7 @@ class World:
         self._limiter = WheelLimiter(scenario.v_max, scenario.a_max, self._tick_s)
         self._cmd = _Command()
         self._applied_cmd = _Command()
+        self._arm_stamps: tuple[float | None, float | None] = (None, None)
         self._act = Actuators(g, [0.0, HOME_TILT, 0.0, 0.0, 0.0, g.gripper_open / 2.0, g.gripper_open / 2.0])
         self._act_ids = [self._j[k] for k in Actuators.KEYS]
         for j, q in zip(self._act_ids, self._act.setpoint):
@@ -220,26 +222,30 @@ class World:
         right: float,
         exposure_stamp: float | None = None,
         received_stamp: float | None = None,
+        stamp: float | None = None,
     ) -> None:
         """Wheel rim speeds (m/s, paper's u_l, u_r) for the next tick; clipped to the limits when applied."""
-        self._cmd = _Command(float(left), float(right), exposure_stamp, received_stamp)
+        self._cmd = _Command(float(left), float(right), exposure_stamp, received_stamp, stamp)
 
     def command_pan_tilt(self, pan: float, tilt: float) -> None:
         """Pan/tilt joint targets (rad), clamped to the joint limits and followed at ``pan_tilt_speed``."""
         self._act.set(0, [float(pan), float(tilt)])
 
-    def command_arm(self, joints: list[float], gripper: float) -> None:
+    def command_arm(self, joints: list[float], gripper: float, stamp: float | None = None,
+                    received_stamp: float | None = None) -> None:  # fmt: skip
         """Arm joint targets (rad, the first 3 used) and the finger opening (m), clamped to the limits and
-        followed at the arm's bounded joint and finger speeds."""
+        followed at the arm's bounded joint and finger speeds. ``stamp``/``received_stamp``: when the command was
+        sent and when it reached the world (reported in RobotState)."""
         self._act.set(2, [float(q) for q in list(joints)[:3]])
         self._act.set(5, [float(gripper) / 2.0] * 2)
+        self._arm_stamps = (stamp, received_stamp)
 
     # ------------------------------------------------------------ stepping -----------------------------------
 
     def step(self) -> None:
         """Advance one control tick: clip and hold the wheel command, run the physics substeps, check capture."""
         left, right = self._limiter.apply(self._cmd.left, self._cmd.right)
-        self._applied_cmd = _Command(left, right, self._cmd.exposure_stamp, self._cmd.received_stamp)
+        self._applied_cmd = _Command(left, right, self._cmd.exposure_stamp, self._cmd.received_stamp, self._cmd.stamp)
         self._drive_wheels(left, right)
         t0 = self._object_time
         for i in range(1, self._substeps + 1):
@@ -370,7 +376,8 @@ class World:
             **common, x=x, y=y, heading=h, v=v, omega=w,
             wheel_left=joints["wheel_left"], wheel_right=joints["wheel_right"], pan=joints["pan"],
             tilt=joints["tilt"], arm=[joints["arm1"], joints["arm2"], joints["arm3"]], gripper=joints["gripper"],
-            cmd_exposure_stamp=cmd.exposure_stamp, cmd_received_stamp=cmd.received_stamp,
+            cmd_exposure_stamp=cmd.exposure_stamp, cmd_received_stamp=cmd.received_stamp, cmd_stamp=cmd.stamp,
+            arm_cmd_stamp=self._arm_stamps[0], arm_cmd_received_stamp=self._arm_stamps[1],
             clipped=self._limiter.clipped, beam=self._between_fingers(),
         )  # fmt: skip
 

@@ -20,7 +20,10 @@ from services.capture.grasp import graspable
 from services.common.config import ObjectLeg as Leg  # the scenario's own leg: duration s, speed m/s, turn rate rad/s
 from services.common.geometry import RobotGeometry, RobotLimits
 from services.common.planar import advance_arc, unit, world_to_base
-from services.planner.types import Planner, RobotSnapshot, TargetForecast
+from services.common.wheels import limit
+from services.planner.stages.command import command
+from services.planner.stages.in_flight import LatencyCompensated
+from services.planner.types import PlanCommand, Planner, RobotSnapshot, TargetForecast
 
 DT = 0.05
 SUBSTEPS = 4
@@ -121,19 +124,32 @@ def limit_violation(cmd, robot: RobotSnapshot, limits: RobotLimits, dt: float) -
 
 def run_episode(
     planner: Planner, scenario: Scenario, geometry: RobotGeometry, limits: RobotLimits = PAPER_LIMITS,
-    dt: float = DT, record: bool = False, forecast: str = "legs",
+    dt: float = DT, record: bool = False, forecast: str = "legs", command_delay: float = 0.0,
+    compensation: bool = True,
 ) -> Episode:  # fmt: skip
-    """Run one episode to capture or the time limit (``forecast``: a key of FORECASTS)."""
+    """Run one episode to capture or the time limit (``forecast``: a key of FORECASTS).
+
+    ``command_delay`` s: each wheel command reaches the robot that much later (whole ticks), and is then applied
+    through the wheel limiter as the world applies it; the planner compensates for it (``compensation``) as in
+    the real system (services/planner/stages/in_flight.py), learning the delay from what the robot reports.
+    """
     predict = FORECASTS[forecast]
     arm = CaptureController(geometry)
     ep = Episode()
     x, y, h = scenario.robot_pose
     v = omega = 0.0
     fractions = np.arange(1, SUBSTEPS + 1) / SUBSTEPS
+    lag = round(command_delay / dt)
+    driver = LatencyCompensated(planner, limits, dt, compensation)
+    sent: list[PlanCommand] = []
+    applied: tuple[float | None, float | None] = (None, None)  # stamp of the command applied, and since when
     for k in range(round(scenario.time_limit / dt)):
         now = k * dt
         robot = RobotSnapshot(x=x, y=y, heading=h, v=v, omega=omega)
-        cmd = planner.plan(now, dt, robot, predict(scenario, now))
+        cmd = driver.plan(now, dt, robot, now, predict(scenario, now), *applied)
+        if lag:
+            sent.append(cmd)
+            cmd, applied = _delayed(sent, k - lag, robot, limits, dt, applied, now)
         ep.worst_violation = max(ep.worst_violation, limit_violation(cmd, robot, limits, dt))
         if record:
             ep.robot_path.append((now, x, y, h, cmd.v, cmd.omega, cmd.mode))
@@ -150,6 +166,16 @@ def run_episode(
             break
         x, y, h, v, omega = float(px[-1]), float(py[-1]), float(ph[-1]), cmd.v, cmd.omega
     return ep
+
+
+def _delayed(sent, index, robot, limits, dt, applied, now):
+    """The command the robot applies now: the one sent ``index`` ticks in (or the last one applied), through the
+    limiter from the robot's wheel speeds, as (PlanCommand, (its stamp, since when))."""
+    if index < 0:
+        return command("search", robot.v, robot.omega, robot, limits, dt), applied
+    cmd = sent[index]
+    v, w = limit(cmd.v, cmd.omega, robot.v, robot.omega, limits, dt)
+    return command(cmd.mode, v, w, robot, limits, dt), (index * dt, now)
 
 
 def random_scenario(seed: int, max_speed: float = 0.16, max_turn_deg: float = 20.0) -> Scenario:

@@ -92,6 +92,11 @@ class EstimatorSection(_Section):
 
 class PlannerSection(_Section):
     name: ChoiceName = "intercept"
+    command_compensation: bool = True  # plan for the moment the wheel command takes effect (docs/latency.md)
+
+
+class CaptureSection(_Section):
+    command_compensation: bool = True  # time the arm for the moment its command takes effect (docs/latency.md)
 
 
 class FaultSection(_Section):
@@ -112,6 +117,7 @@ class ScenarioFile(_Section):
     perception: PerceptionSection = msgspec.field(default_factory=PerceptionSection)
     estimator: EstimatorSection = msgspec.field(default_factory=EstimatorSection)
     planner: PlannerSection = msgspec.field(default_factory=PlannerSection)
+    capture: CaptureSection = msgspec.field(default_factory=CaptureSection)
     faults: dict[str, FaultSection] = msgspec.field(default_factory=dict)
 
 
@@ -149,6 +155,7 @@ class Scenario:
     perception: PerceptionSection
     estimator: EstimatorSection
     planner: PlannerSection
+    capture: CaptureSection
     faults: dict[str, Fault] = field(default_factory=dict)
     source: ScenarioFile | None = None  # the validated file form, for dump_scenario
 
@@ -267,6 +274,7 @@ def _checked(sf: ScenarioFile, where: str) -> Scenario:
         perception=sf.perception,
         estimator=sf.estimator,
         planner=sf.planner,
+        capture=sf.capture,
         faults={k: Fault(f.delay_ms / 1000.0, f.jitter_ms / 1000.0, f.drop, f.duplicate) for k, f in sf.faults.items()},
         source=sf,
     )

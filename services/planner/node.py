@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from messages import Plan, WheelCmd
 from services.common.forecast import TargetForecast
+from services.planner.stages.in_flight import LatencyCompensated
 from services.runtime.node import Inbox, Latest, RunContext, run_service
 
 from .registry import make_planner
@@ -20,7 +21,8 @@ class PlannerStep:
         self.source = ctx.service
         self.name = sc.planner.name
         self.dt = sc.clock.tick_s
-        self.planner = make_planner(self.name, sc.limits, sc.geometry)
+        planner = make_planner(self.name, sc.limits, sc.geometry)
+        self.planner = LatencyCompensated(planner, sc.limits, sc.clock.tick_s, sc.planner.command_compensation)
         self.latest = Latest()
 
     def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
@@ -42,7 +44,8 @@ class PlannerStep:
                 "wheel_cmd": WheelCmd(tick=tick, stamp=now, source=self.source, left=0.0, right=0.0),
                 "plan": stop,
             }
-        cmd = self.planner.plan(now, self.dt, snapshot(rs), TargetForecast.from_estimate(est))
+        target = TargetForecast.from_estimate(est)
+        cmd = self.planner.plan(now, self.dt, snapshot(rs), rs.stamp, target, rs.cmd_stamp, rs.cmd_received_stamp)
         exposure = est.exposure_stamp if est is not None else None
         return {
             "wheel_cmd": WheelCmd(
