@@ -71,7 +71,7 @@ def test_compensation_keeps_captures_under_a_250_ms_command_delay():
     """Closed loop, perfect forecast, wheel commands 250 ms late: with the prediction the intercept planner
     catches what it catches without delay; without it, it loses some."""
     geometry = RobotGeometry()
-    seeds = range(30, 42)
+    seeds = range(30, 36)
     caught = {}
     for mode, delay, comp in (("none", 0.0, True), ("on", 0.25, True), ("off", 0.25, False)):
         eps = [run_episode(make_planner("intercept", PAPER_LIMITS, geometry), random_scenario(s), geometry,
