@@ -184,6 +184,7 @@ class Estimate(Message, kw_only=True):
     state = [x, y, heading, speed, turn_rate] (paper eq. 9-13); ``cov`` is 5x5 row-major; both are empty when
     there is no track (status none or lost).
     ``exposure_stamp`` is the exposure of the newest detection applied (carried on for latency accounting).
+    ``counters``: the estimator's running totals (gated_out, filter_errors, refused, ...), for the report.
     """
 
     status: Literal["none", "tentative", "tracking", "coasting", "lost"]
@@ -195,6 +196,7 @@ class Estimate(Message, kw_only=True):
     path_t: list[float] = []
     path_x: list[float] = []
     path_y: list[float] = []
+    counters: dict[str, int] = {}
 
     _finite: ClassVar[tuple[str, ...]] = ("state", "cov", "nis", "path_t", "path_x", "path_y")
 

@@ -37,6 +37,7 @@ from filterpy.kalman import KalmanFilter, MerweScaledSigmaPoints, UnscentedKalma
 
 from services.common.planar import wrap
 
+from .covariance import guarded
 from .models import (
     CV_DIM,
     HEADING,
@@ -100,13 +101,13 @@ class _FilterpyKF:
         kf = self._kf
         kf.x, kf.P = x, P
         kf.predict(F=F, Q=Q)
-        return kf.x, symmetric(kf.P)
+        return guarded(kf.x, symmetric(kf.P))
 
     def correct(self, x, P, z, R):
         kf = self._kf
         kf.x, kf.P = x, P
         kf.update(z, R=R, H=self._H)
-        return kf.x, symmetric(kf.P)
+        return guarded(kf.x, symmetric(kf.P))
 
 
 class _LeanKF:
@@ -121,11 +122,11 @@ class _LeanKF:
         self._I = np.eye(dim)
 
     def predict(self, x, P, F, Q):
-        return np.dot(F, x), self.predict_cov(P, F, Q)
+        return guarded(np.dot(F, x), self.predict_cov(P, F, Q))
 
     @staticmethod
     def predict_cov(P, F, Q):
-        """eq. 18: P = F P F^T + Q (filterpy: alpha^2 F P F^T + Q with alpha = 1)."""
+        """eq. 18: P = F P F^T + Q (filterpy: alpha^2 F P F^T + Q with alpha = 1), before the guard."""
         return symmetric(np.dot(np.dot(F, P), F.T) + Q)
 
     def correct(self, x, P, z, R):
@@ -136,7 +137,7 @@ class _LeanKF:
         I_KH = self._I.copy()
         I_KH[:, :MEAS_DIM] -= K  # I - K H
         P = np.dot(np.dot(I_KH, P), I_KH.T) + np.dot(np.dot(K, R), K.T)  # eq. 22, Joseph form
-        return x, symmetric(P)
+        return guarded(x, symmetric(P))
 
 
 def _linear_kf(dim: int, use_filterpy: bool):
@@ -161,7 +162,7 @@ class _CtrvFilter:
 
     def initial(self, x_cv: np.ndarray, P_cv: np.ndarray, turn_rate_var: float):
         """State from a position/velocity estimate: turn rate 0 with variance ``turn_rate_var``."""
-        return polar_state(x_cv, P_cv, 0.0, turn_rate_var)
+        return guarded(*polar_state(x_cv, P_cv, 0.0, turn_rate_var))
 
     def output(self, x: np.ndarray, P: np.ndarray):
         """The paper's five states and covariance (heading still continuous)."""
@@ -193,10 +194,10 @@ class CtrvEKF(_CtrvFilter):
             # filterpy's predict bypassed (see _LeanKF: same products, without its per-call overhead); mean,
             # Jacobian and noise from one evaluation of their shared terms
             x_new, Phi, Q = ctrv_step(x, dt, self.q_speed, self.q_turn_rate)
-            return x_new, self._kf.predict_cov(P, Phi, Q)
+            return guarded(x_new, self._kf.predict_cov(P, Phi, Q))
         # filterpy's predict also forms Phi x, the linearised mean; the exact mean replaces it
         _, P = self._kf.predict(x, P, ctrv_jacobian(x, dt), self.Q(x, dt))
-        return ctrv_predict(x, dt), P
+        return guarded(ctrv_predict(x, dt), P)
 
     def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
         """eq. 20-22 with H = [I 0] (Joseph-form covariance)."""
@@ -245,13 +246,21 @@ class CtrvUKF(_CtrvFilter):
     """Unscented Kalman filter on the same CTRV model, scaled sigma points (alpha=1, beta=2, kappa=0).
 
     alpha=1, kappa=0 puts the 2n+1 points at +-sqrt(n) sigma with a zero central mean weight: no negative
-    weights, so the predicted covariance stays PSD without repair.
+    weights, so the predicted covariance is PSD in exact arithmetic (``covariance.guarded`` repairs rounding).
+
+    The correction is the linear one of ``_LeanKF`` (eq. 20-22, Joseph form). The measurement h(x) = H x is
+    linear, and symmetric sigma points reproduce a linear map's moments exactly: the unscented z mean is H x,
+    its covariance H P H^T + R and the cross covariance P H^T, so the unscented correction *is* the linear one.
+    filterpy's UKF update computes it as P - K S K^T, which loses definiteness when P is ill-conditioned (it
+    did at 10 Hz, 3 cm noise, after a track started at near-zero speed: smallest eigenvalue -3e-3, and every
+    later step raised LinAlgError); the Joseph form is a sum of PSD terms, and it is cheaper.
     """
 
     name = "ukf"
 
     def __init__(self, q_speed: float, q_turn_rate: float):
         super().__init__(q_speed, q_turn_rate)
+        self._linear = _LeanKF(STATE_DIM)
         self._points = _VectorisedSigmaPoints(STATE_DIM, alpha=1.0, beta=2.0, kappa=0.0)
         self._kf = _VectorisedUKF(
             dim_x=STATE_DIM,
@@ -269,15 +278,11 @@ class CtrvUKF(_CtrvFilter):
         kf.x, kf.P = x, P
         kf.Q = self.Q(x, dt)
         kf.predict(dt=dt, UT=_unscented_transform)
-        return kf.x, symmetric(kf.P)
+        return guarded(kf.x, symmetric(kf.P))
 
     def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
-        kf = self._kf
-        kf.x, kf.P = x, P
-        # the estimate may come from a snapshot, not from this object's last predict: redraw its sigma points
-        kf.sigmas_f = self._points.sigma_points(x, P)
-        kf.update(z, R=R, UT=_unscented_transform)
-        return kf.x, symmetric(kf.P)
+        """eq. 20-22: the unscented correction of a linear measurement, computed in closed form (see above)."""
+        return self._linear.correct(x, P, z, R)
 
 
 class CvKF:
@@ -315,7 +320,7 @@ class CvKF:
         self._kf = _linear_kf(CV_DIM, use_filterpy)
 
     def initial(self, x_cv: np.ndarray, P_cv: np.ndarray, turn_rate_var: float):
-        return x_cv, P_cv
+        return guarded(x_cv, symmetric(P_cv))
 
     def predict(self, x: np.ndarray, P: np.ndarray, dt: float):
         return self._kf.predict(x, P, cv_transition(dt), cv_process_noise(dt, self.q_accel))

@@ -37,6 +37,7 @@ STATE_DIM = 5
 CV_DIM = 4
 # Below this |w dt / 2| the derivative of sinc is taken from its series: the closed form cancels badly there.
 _SMALL_HALF_TURN = 1e-4
+HEADING_VAR_MAX = math.pi**2 / 3.0  # rad^2, the variance of a heading uniform on the circle
 
 
 def _ops(dt):
@@ -258,5 +259,11 @@ def polar_state(x_cv, P_cv, turn_rate: float, turn_rate_var: float):
     J[HEADING, 2:] = (-vy / safe**2, vx / safe**2)
     J[SPEED, 2:] = (vx / safe, vy / safe)
     P = J @ P_cv @ J.T
+    if P[HEADING, HEADING] > HEADING_VAR_MAX:
+        # near standstill the linearised heading variance (~ var v / speed^2) is meaningless and wrecks P's
+        # conditioning: scale its row and column down to a uniform heading's (a congruence D P D: P stays PSD)
+        s = math.sqrt(HEADING_VAR_MAX / P[HEADING, HEADING])
+        P[HEADING, :] *= s
+        P[:, HEADING] *= s
     P[TURN_RATE, TURN_RATE] = turn_rate_var
-    return np.array([px, py, math.atan2(vy, vx), speed, turn_rate]), P
+    return np.array([px, py, math.atan2(vy, vx), speed, turn_rate]), 0.5 * (P + P.T)  # J P J^T rounds asymmetric

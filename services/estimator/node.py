@@ -3,10 +3,15 @@
 Each detection is given to the tracker with its exposure ``stamp`` and its ``arrival`` (the step's time), so the
 tracker can tell a late measurement from a fresh one (and, with delay compensation off, misuse it as fresh).
 Without a track (status none, or lost) the state, covariance and path are empty lists.
+
+Never a dead process: the tracker itself catches the numerical errors of its filters (counted as
+``filter_errors``, the track re-initiated); anything else it raises (a bug) is caught here, counted as
+``node_errors``, logged once, and the tracker started afresh. Every Estimate carries the running counters.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import numpy as np
@@ -26,11 +31,21 @@ class EstimatorStep:
         self.tracker = ObjectTracker(TrackerConfig(filter=sc.filter, delay_compensation=sc.delay_compensation))
         self.exposure: float | None = None
         self.refused = 0
+        self.node_errors = 0
+        self._past: dict[str, int] = {}  # counters of trackers replaced after a node error
+        self._logged_filter_error = False
 
     def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
         for det in inbox.get("detection", []):
-            self._apply(det, now)
-        return {"estimate": self._estimate(tick, now)}
+            try:
+                self._apply(det, now)
+            except Exception as exc:  # a bug must not kill the process: counted, logged, restarted
+                self._restart(exc)
+        try:
+            return {"estimate": self._estimate(tick, now)}
+        except Exception as exc:
+            self._restart(exc)
+            return {"estimate": self._empty(tick, now, "lost")}
 
     def _apply(self, det, now: float) -> None:
         self.exposure = det.stamp if self.exposure is None else max(self.exposure, det.stamp)
@@ -43,12 +58,31 @@ class EstimatorStep:
             self.refused += 1
             if self.refused == 1:
                 log.warning("refused a detection from %s (counted, logged once): %s", det.source, exc)
+        if self.tracker.counters.filter_errors and not self._logged_filter_error:
+            self._logged_filter_error = True
+            log.warning("estimator error, track re-initiated (counted, logged once): %s", self.tracker.last_error)
+
+    def _restart(self, exc: Exception) -> None:
+        self.node_errors += 1
+        if self.node_errors == 1:
+            log.exception("estimator failed, tracker restarted (counted, logged once): %s", exc)
+        for name, value in dataclasses.asdict(self.tracker.counters).items():
+            self._past[name] = self._past.get(name, 0) + value
+        self.tracker = ObjectTracker(self.tracker.config)
+
+    def counters(self) -> dict[str, int]:
+        now = dataclasses.asdict(self.tracker.counters)
+        out = {name: value + self._past.get(name, 0) for name, value in now.items()}
+        return {**out, "refused": self.refused, "node_errors": self.node_errors}
+
+    def _empty(self, tick: int, now: float, status: str) -> Estimate:
+        return Estimate(tick=tick, stamp=now, source=self.source, status=status, state=[], cov=[],
+                        exposure_stamp=self.exposure, counters=self.counters())  # fmt: skip
 
     def _estimate(self, tick: int, now: float) -> Estimate:
         e = self.tracker.estimate(now)
         if not np.all(np.isfinite(e.state)):  # no track: NaN never travels, an empty state says "nothing"
-            return Estimate(tick=tick, stamp=now, source=self.source, status=e.status, state=[], cov=[],
-                            exposure_stamp=self.exposure)  # fmt: skip
+            return self._empty(tick, now, e.status)
         return Estimate(
             tick=tick,
             stamp=now,
@@ -62,6 +96,7 @@ class EstimatorStep:
             path_t=[float(t) for t in e.path_t],
             path_x=[float(p[0]) for p in e.path_xy],
             path_y=[float(p[1]) for p in e.path_xy],
+            counters=self.counters(),
         )
 
 

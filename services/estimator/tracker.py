@@ -6,6 +6,12 @@ a ``ReplayHistory`` so that one older than the newest is inserted where it belon
 ``delay_compensation=False`` a measurement is instead taken as fresh: applied at the newest time the tracker
 knows (its arrival, when given, else the newest event), which is the naive behaviour benchmarks compare with.
 
+Errors: no call raises once its input is valid. A filter step or an initiation that fails on degenerate
+numbers (``covariance.ESTIMATOR_ERRORS``: a covariance beyond repair, an overflow, a singular fit) is caught,
+counted in ``counters.filter_errors`` and the track re-initiated: its history is dropped and the event that
+failed is applied to a fresh, lost track (a measurement starts a new tentative one). ``estimate`` does the same
+when its prediction fails or is not finite.
+
 Pure algorithm: no clock reads, no I/O. Times are seconds on one clock (the sim clock).
 """
 
@@ -18,10 +24,11 @@ import numpy as np
 from services.common.planar import wrap
 
 from .config import TrackerConfig
+from .covariance import ESTIMATOR_ERRORS, FilterError
 from .filters import MEAS_DIM, CtrvEKF, CtrvUKF, CvKF, position_std
 from .history import ReplayHistory
 from .models import HEADING, STATE_DIM
-from .track import LOST, TENTATIVE, Measurement, Miss, Track, TrackLogic, UpdateResult
+from .track import LOST, NONE, TENTATIVE, Measurement, Miss, Track, TrackLogic, UpdateResult
 from .validation import check_measurement, check_stamp
 
 __all__ = ["ObjectTracker", "TrackCounters", "TrackEstimate", "TrackerConfig", "UpdateResult"]
@@ -53,6 +60,7 @@ class TrackCounters:
     late_inserted: int = 0  # measurements older than the newest event, inserted and replayed
     misses: int = 0  # frames reported without a detection
     too_old: int = 0  # late measurements beyond history_s, dropped
+    filter_errors: int = 0  # estimator errors caught (the track was re-initiated each time)
 
 
 #: The filters by name (``[estimator] filter``, ``--filter``): the one list of them.
@@ -75,8 +83,9 @@ class ObjectTracker:
     def __init__(self, config: TrackerConfig | None = None):
         self.config = config or TrackerConfig()
         self._filter = make_filter(self.config)
-        logic = TrackLogic(self.config, self._filter)
-        self._history = ReplayHistory(Track(), self.config.history_s, logic.apply)
+        self._logic = TrackLogic(self.config, self._filter)
+        self._history = ReplayHistory(Track(), self.config.history_s, self._logic.apply)
+        self.last_error: str | None = None  # the most recent estimator error caught, for the log
         n = round(self.config.horizon_s / self.config.path_dt)
         self._path_dts = np.arange(n + 1) * self.config.path_dt
         self.counters = TrackCounters()
@@ -99,7 +108,7 @@ class ObjectTracker:
         if placed is None:
             self.counters.too_old += 1
             return UpdateResult(False, None, "too_old")
-        result, _ = self._history.add(placed, Measurement(placed, z, R))
+        result = self._add(placed, Measurement(placed, z, R))
         self.counters.accepted += result.accepted
         self.counters.gated_out += result.reason == "gated_out"
         return result
@@ -111,7 +120,35 @@ class ObjectTracker:
         self.counters.misses += 1
         placed = self._place(stamp, arrival)
         if placed is not None:
-            self._history.add(placed, Miss(placed))
+            self._add(placed, Miss(placed))
+
+    def _add(self, stamp: float, event: Measurement | Miss) -> UpdateResult | None:
+        """Apply ``event`` through the history; on an estimator error re-initiate and apply it to the new track.
+
+        A measurement's outcome is then "reinitiated" (or "filter_error" if even the fresh track fails on it).
+        """
+        try:
+            return self._history.add(stamp, event)[0]
+        except ESTIMATOR_ERRORS as exc:
+            self._reinitiate(exc)
+        try:
+            outcome, _ = self._history.add(stamp, event)
+        except ESTIMATOR_ERRORS as exc:
+            self._reinitiate(exc)
+            outcome = None
+        if not isinstance(event, Measurement):
+            return None
+        if outcome is None:
+            return UpdateResult(False, None, "filter_error")
+        return UpdateResult(outcome.accepted, None, "reinitiated")
+
+    def _reinitiate(self, exc: Exception) -> None:
+        """Count the error and drop the track and its history: the next event starts afresh."""
+        self.counters.filter_errors += 1
+        self.last_error = f"{type(exc).__name__}: {exc}"
+        ever = self._history.latest.ever_tracked
+        track = Track(status=LOST if ever else NONE, ever_tracked=ever)
+        self._history = ReplayHistory(track, self.config.history_s, self._logic.apply)
 
     def _place(self, stamp: float, arrival: float | None) -> float | None:
         """The stamp an event is applied at, or None when it is too old to insert."""
@@ -130,9 +167,16 @@ class ObjectTracker:
         filter does not predict backwards.
         """
         now = check_stamp("now", now)
+        try:
+            return self._predicted_estimate(now)
+        except ESTIMATOR_ERRORS as exc:
+            self._reinitiate(exc)
+            return self._empty_estimate(self._history.latest, now)
+
+    def _predicted_estimate(self, now: float) -> TrackEstimate:
         track = self._history.latest
         if track.status == TENTATIVE:
-            return self._tentative_estimate(track, now)
+            return _finite(self._tentative_estimate(track, now))
         if track.x is None:
             return self._empty_estimate(track, now)
         now = max(now, track.t)
@@ -141,7 +185,7 @@ class ObjectTracker:
         xy, std = self._filter.path(x, P, self._path_dts)
         # the filter has not seen the evidence yet, but a prediction this uncertain is no longer a track
         status = LOST if position_std(P) > self.config.max_pos_std else track.status
-        return self._estimate(track, status, now, _wrapped(state), cov.copy(), xy, std)
+        return _finite(self._estimate(track, status, now, _wrapped(state), cov.copy(), xy, std))
 
     def _tentative_estimate(self, track: Track, now: float) -> TrackEstimate:
         """Before initialisation: the last point, standing still, uncertain by how far it could have moved."""
@@ -172,6 +216,14 @@ class ObjectTracker:
             path_xy=xy,
             path_std=std,
         )
+
+
+def _finite(e: TrackEstimate) -> TrackEstimate:
+    """``e`` if every number in it is finite (an overflow on extreme input gives inf), else ``FilterError``."""
+    total = float(np.sum(e.state)) + float(np.sum(e.cov)) + float(np.sum(e.path_xy)) + float(np.sum(e.path_std))
+    if not np.isfinite(total):
+        raise FilterError("estimate is not finite")
+    return e
 
 
 def _optional_stamp(name: str, value) -> float | None:
