@@ -85,9 +85,37 @@ class PerceptionSection(_Section):
     pixel_sigma_px: PosFloat = 0.5  # pixel noise assumed when propagating to the ground plane
 
 
+_Pos = Annotated[float, msgspec.Meta(gt=0, le=1e300)]  # the upper bound refuses inf (a bound refuses NaN)
+_NonNeg = Annotated[float, msgspec.Meta(ge=0, le=1e300)]
+
+
 class EstimatorSection(_Section):
+    """The tracker's settings (``services.estimator.config.TrackerConfig``, whose docstrings give the meaning and
+    the tuning), in its own units (SI, radians). A key left out, or None, takes the tracker's default: the
+    defaults have one home, there. Each key is checked here as the tracker checks it, so a bad value fails at
+    load time with its key named (``tests/foundation/test_scenario.py`` holds the two checks together)."""
+
     filter: ChoiceName = "ekf"
     delay_compensation: bool = True
+    q_speed: _Pos | None = None  # m^2/s^3
+    q_turn_rate: _Pos | None = None  # rad^2/s^3
+    q_accel: _Pos | None = None  # m^2/s^3 (the CV filter)
+    init_turn_rate_std: _Pos | None = None  # rad/s
+    gate_probability: Annotated[float, msgspec.Meta(gt=0, lt=1)] | None = None
+    gate_inflation: Annotated[float, msgspec.Meta(ge=1, le=1e300)] | None = None
+    init_strategy: Literal["least_squares", "two_point"] | None = None
+    init_min_points: Annotated[int, msgspec.Meta(ge=2)] | None = None
+    init_min_span_s: _NonNeg | None = None
+    max_speed: _Pos | None = None  # m/s
+    max_misses: Annotated[int, msgspec.Meta(ge=0)] | None = None
+    max_pos_std: _Pos | None = None  # m
+    history_s: _NonNeg | None = None
+    horizon_s: Annotated[float, msgspec.Meta(ge=10.0, le=1e300)] | None = None  # the planner needs >= 10 s
+    path_dt: _Pos | None = None  # s
+
+    def tracker_settings(self) -> dict:
+        """The keys that are set, as keyword arguments of ``TrackerConfig``."""
+        return {f: v for f in self.__struct_fields__ if (v := getattr(self, f)) is not None}
 
 
 class PlannerSection(_Section):
@@ -258,6 +286,10 @@ def _checked(sf: ScenarioFile, where: str) -> Scenario:
     for name, values in (("robot.pose", sf.robot.pose), ("object.pose", sf.object.pose)):
         if not all(math.isfinite(x) for x in values):
             fail(name, "must be finite numbers")
+    est = sf.estimator
+    horizon, path_dt = est.horizon_s or 12.0, est.path_dt or 0.1  # TrackerConfig's defaults
+    if path_dt > horizon:
+        fail("estimator.path_dt", f"must not exceed horizon_s ({horizon} s), got {path_dt}")
     geometry = RobotGeometry(wheel_base=sf.robot.wheel_base, object_size=sf.object.size_m)
     return Scenario(
         name=sf.name,

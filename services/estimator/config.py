@@ -55,6 +55,12 @@ class TrackerConfig:
         if self.path_dt > self.horizon_s:
             raise ValueError(f"path_dt ({self.path_dt}) must not exceed horizon_s ({self.horizon_s})")
 
+    @classmethod
+    def from_scenario(cls, section) -> TrackerConfig:
+        """From the scenario's ``[estimator]`` section (``services.common.config.EstimatorSection``): the keys it
+        sets, every other setting at its default here."""
+        return cls(**section.tracker_settings())
+
     @property
     def gate_threshold(self) -> float:
         """NIS gate: the chi-square quantile at ``gate_probability`` for 2 dof, closed form -2 ln(1 - p)."""

@@ -28,7 +28,7 @@ class EstimatorStep:
     def __init__(self, ctx: RunContext):
         sc = ctx.scenario.estimator
         self.source = ctx.service
-        self.tracker = ObjectTracker(TrackerConfig(filter=sc.filter, delay_compensation=sc.delay_compensation))
+        self.tracker = ObjectTracker(TrackerConfig.from_scenario(sc))
         self.exposure: float | None = None
         self.refused = 0
         self.node_errors = 0

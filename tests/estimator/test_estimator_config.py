@@ -59,3 +59,26 @@ def test_defaults_are_valid_and_frozen():
 def test_gate_threshold_is_the_chi_square_quantile():
     for p in (0.9, 0.99, 0.999):
         assert TrackerConfig(gate_probability=p).gate_threshold == pytest.approx(chi2.ppf(p, 2), rel=1e-12)
+
+
+@pytest.mark.parametrize(("field", "value"), BAD, ids=[f"{f}={v!r}" for f, v in BAD])
+def test_the_scenario_refuses_what_the_tracker_refuses_and_names_the_key(field, value):
+    """Every setting is reachable from the scenario's [estimator] section, checked at load time."""
+    from services.common.config import ScenarioError, load_scenario, with_overrides
+
+    with pytest.raises(ScenarioError) as err:
+        with_overrides(load_scenario(), **{f"estimator.{field}": value})
+    assert err.value.key == f"estimator.{field}"
+
+
+def test_every_tracker_setting_comes_from_the_scenario_with_the_tracker_defaults_otherwise():
+    from services.common.config import load_scenario, with_overrides
+
+    fields = {f.name for f in dataclasses.fields(TrackerConfig)}
+    section = load_scenario().estimator
+    assert fields == set(section.__struct_fields__)
+    assert TrackerConfig.from_scenario(section) == TrackerConfig()
+    changed = {"q_speed": 2e-4, "q_turn_rate": 1e-2, "gate_probability": 0.99, "init_min_points": 4, "max_misses": 7}
+    s = with_overrides(load_scenario(), **{f"estimator.{k}": v for k, v in changed.items()})
+    cfg = TrackerConfig.from_scenario(s.estimator)
+    assert {k: getattr(cfg, k) for k in changed} == changed
