@@ -133,9 +133,10 @@ def test_the_node_survives_a_tracker_that_raises_and_reports_its_counters():
     from types import SimpleNamespace
 
     from messages import Detection
+    from services.common.config import EstimatorSection
     from services.estimator.node import EstimatorStep
 
-    sc = SimpleNamespace(estimator=SimpleNamespace(filter="ekf", delay_compensation=True))
+    sc = SimpleNamespace(estimator=EstimatorSection())
     step = EstimatorStep(SimpleNamespace(scenario=sc, service="estimator"))
 
     def frame(k, x):
