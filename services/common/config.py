@@ -103,6 +103,9 @@ class EstimatorSection(_Section):
     init_turn_rate_std: _Pos | None = None  # rad/s
     gate_probability: Annotated[float, msgspec.Meta(gt=0, lt=1)] | None = None
     gate_inflation: Annotated[float, msgspec.Meta(ge=1, le=1e300)] | None = None
+    adaptive_r: bool | None = None
+    adaptive_r_memory: Annotated[int, msgspec.Meta(ge=1)] | None = None
+    adaptive_r_max: Annotated[float, msgspec.Meta(ge=1, le=1e300)] | None = None
     init_strategy: Literal["least_squares", "two_point"] | None = None
     init_min_points: Annotated[int, msgspec.Meta(ge=2)] | None = None
     init_min_span_s: _NonNeg | None = None

@@ -23,6 +23,9 @@ class TrackerConfig:
     init_turn_rate_std: float = 0.2  # rad/s, prior on the turn rate at initialisation
     gate_probability: float = 0.999  # chi-square gate on the NIS, 2 dof
     gate_inflation: float = 3.0  # P is scaled by this after each gated-out measurement (1 disables)
+    adaptive_r: bool = True  # scale R by the noise the innovations show (adaptive.py, eq. A1-A3)
+    adaptive_r_memory: int = 20  # updates averaged by the scale's moving average (N of eq. A3)
+    adaptive_r_max: float = 100.0  # largest scale applied to R
     init_strategy: str = "least_squares"  # or "two_point" (first and last tentative point)
     init_min_points: int = 3  # tentative measurements needed before the track starts
     init_min_span_s: float = 0.4  # and the time they must span (a short baseline gives a poor heading)
@@ -45,8 +48,12 @@ class TrackerConfig:
             raise ValueError(f"gate_inflation must be a finite number >= 1, got {self.gate_inflation!r}")
         _integer(self, "init_min_points", minimum=2)
         _integer(self, "max_misses", minimum=0)
-        if not isinstance(self.delay_compensation, bool):
-            raise ValueError(f"delay_compensation must be a bool, got {self.delay_compensation!r}")
+        for name in ("delay_compensation", "adaptive_r"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
+        _integer(self, "adaptive_r_memory", minimum=1)
+        if not (_is_real(self.adaptive_r_max) and self.adaptive_r_max >= 1.0):
+            raise ValueError(f"adaptive_r_max must be a finite number >= 1, got {self.adaptive_r_max!r}")
         p = self.gate_probability
         if not (_is_real(p) and 0.0 < p < 1.0):
             raise ValueError(f"gate_probability must be in (0, 1), got {p!r}")

@@ -15,6 +15,9 @@
 - tracking: each measurement is predicted to its stamp (eq. 17-18), gated on its NIS (eq. 20's innovation
   covariance S = H P H^T + R, chi-square in 2 dof) and corrected (eq. 20-22). A gated-out measurement widens P
   by ``gate_inflation``, so that after a sudden manoeuvre the filter lets the measurements back in.
+- adaptive R (``adaptive_r``): each measurement's R is scaled by lambda, estimated from the accepted
+  innovations (``adaptive``, eq. A1-A3), before the gate and the correction; the running mean travels in the
+  track (``r_scale_mean``), so replays reproduce it.
 - coasting: misses (frames without a detection, and gated-out detections) only predict. More than
   ``max_misses`` in a row, or a position std above ``max_pos_std``, and the track is lost: its filter state is
   dropped and the next measurement starts a new tentative track.
@@ -29,6 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import adaptive
 from .config import TrackerConfig
 from .filters import MEAS_DIM, position_std
 from .initiation import Point, fit_position_velocity, span
@@ -62,6 +66,7 @@ class Track(NamedTuple):
     nis: float | None = None  # NIS of the last accepted measurement
     last_measurement_stamp: float | None = None
     ever_tracked: bool = False
+    r_scale_mean: float = 1.0  # running mean of the measurement-noise scale (adaptive.smoothed)
 
 
 def nis(y: np.ndarray, S: np.ndarray) -> float:
@@ -102,15 +107,31 @@ class TrackLogic:
             track = self._predict(track, m.stamp)
         if track.status in (NONE, LOST):
             return self._start(track, m), UpdateResult(True, None, "tentative")
-        value = innovation_nis(m.z, m.R, track.x, track.P)
+        cfg = self.config
+        scale = self.r_scale(track)
+        R = m.R * scale if scale != 1.0 else m.R
+        value = innovation_nis(m.z, R, track.x, track.P)
         if value > self.gate:
             # an outlier, or the model no longer fits (a sudden change of speed or turn rate): widening P lets
             # a run of consistent "outliers" back in after a few frames instead of losing the track
             track = track._replace(P=track.P * self.config.gate_inflation)
             return self._missed(track), UpdateResult(False, value, "gated_out")
-        x, P = self.filter.correct(track.x, track.P, m.z, m.R)
-        track = track._replace(status=TRACKING, x=x, P=P, misses_in_row=0, nis=value, last_measurement_stamp=m.stamp)
+        x, P = self.filter.correct(track.x, track.P, m.z, R)
+        mean = track.r_scale_mean
+        if cfg.adaptive_r:
+            y0, y1 = m.z.item(0) - track.x.item(0), m.z.item(1) - track.x.item(1)
+            mean = adaptive.smoothed(mean, adaptive.scale_sample(y0, y1, m.R, track.P), cfg.adaptive_r_memory)
+        track = track._replace(
+            status=TRACKING, x=x, P=P, misses_in_row=0, nis=value, last_measurement_stamp=m.stamp, r_scale_mean=mean
+        )
         return track, UpdateResult(True, value, "updated")
+
+    def r_scale(self, track: Track) -> float:
+        """The scale applied to the stated R (eq. A4; 1 without ``adaptive_r``)."""
+        cfg = self.config
+        if not cfg.adaptive_r:
+            return 1.0
+        return adaptive.used_scale(track.r_scale_mean, cfg.adaptive_r_memory, cfg.adaptive_r_max)
 
     def _miss(self, track: Track, stamp: float) -> Track:
         if track.status in (TRACKING, COASTING):

@@ -51,6 +51,7 @@ class TrackEstimate:
     path_t: np.ndarray  # (N,) absolute times, stamp .. stamp + horizon_s
     path_xy: np.ndarray  # (N, 2) predicted positions (CTRV mean; straight line for the CV filter)
     path_std: np.ndarray  # (N,) largest position std along the path (linearised from stamp)
+    r_scale: float = 1.0  # the scale applied to the stated measurement covariance (adaptive R, eq. A4)
 
 
 @dataclass
@@ -215,6 +216,7 @@ class ObjectTracker:
             path_t=stamp + self._path_dts,
             path_xy=xy,
             path_std=std,
+            r_scale=self._logic.r_scale(track),
         )
 
 

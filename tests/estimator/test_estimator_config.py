@@ -29,6 +29,9 @@ BAD = [
     ("path_dt", 0.0),
     ("path_dt", 20.0),
     ("q_speed", "1e-4"),
+    ("adaptive_r", 1),
+    ("adaptive_r_memory", 0),
+    ("adaptive_r_max", 0.5),
 ]
 
 
