@@ -14,11 +14,28 @@ class TrackerConfig:
     """Settings of ``ObjectTracker``; defaults tuned on ``deploy/bench_estimator.py`` (16 cm/s, 1 cm noise).
 
     Noise densities are those of the random variations xi_v, xi_w of eq. 12-13 (see ``models``).
+
+    Process noise of the turn-rate filters, tuned on the bench's object class (16 cm/s, legs of constant turn
+    rate uniform in +-12 deg/s lasting 3-8 s) by ``deploy/tune_estimator.py --filter ekf`` on seeds 1000-1009
+    (10 runs x 60 s in each of 10 Hz 1 cm, 10 Hz 3 cm, 20 Hz 1 cm), which the bench's figures (seeds 0 on) do
+    not use. Score: position and 1 s prediction RMSE relative to the old defaults (1e-4, 4e-3), averaged:
+
+        q_speed | q_turn_rate   4e-3     8e-3     1.6e-2   3.2e-2
+        1e-4                    1.000    0.989    1.008    1.056
+        3e-5                    0.964    0.953    0.973    1.022
+        3e-4                    1.048    1.038    1.056    1.102
+
+    (3e-5, 8e-3): 10 Hz 1 cm 0.632 / 2.217 cm (was 0.667 / 2.316), 10 Hz 3 cm 1.568 / 3.964 (1.641 / 4.126),
+    20 Hz 1 cm 0.491 / 1.925 (0.521 / 2.014); NEES 3.7-3.8 (was 5.0), inside [2.5, 8]. The turn rate wants
+    twice the old noise: the legs change it by up to 24 deg/s at once, which a random walk of 4e-3 follows
+    slowly. The bench's object holds its speed, so a smaller q_speed always scores better there; 3e-5 is kept,
+    not lower, because the scenarios' legs do change speed: after a step from 16 to 21 cm/s the speed estimate is
+    within 1 cm/s for good after a median 1.9 s at 3e-5 and 2.6 s at 1e-5 (10 runs, 10 Hz, 1 cm).
     """
 
     filter: str = "ekf"
-    q_speed: float = 1e-4  # m^2/s^3, speed random walk (xi_v)
-    q_turn_rate: float = 4e-3  # rad^2/s^3, turn-rate random walk (xi_w)
+    q_speed: float = 3e-5  # m^2/s^3, speed random walk (xi_v); was 1e-4 (see above)
+    q_turn_rate: float = 8e-3  # rad^2/s^3, turn-rate random walk (xi_w); was 4e-3
     q_accel: float = 3e-4  # m^2/s^3, white acceleration of the CV baseline (was 5e-4: see filters.CvKF)
     init_turn_rate_std: float = 0.2  # rad/s, prior on the turn rate at initialisation
     gate_probability: float = 0.999  # chi-square gate on the NIS, 2 dof
