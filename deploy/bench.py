@@ -42,6 +42,10 @@ def planner_summary(results: list[dict]) -> dict:
         "estimator_pred1s_rmse_median_m": quantile(
             [(r.get("estimator") or {}).get("pred1s_rmse_m") for r in results], 0.5
         ),
+        "estimator_nees_median": quantile([(r.get("estimator") or {}).get("nees_mean") for r in results], 0.5),
+        "estimator_nees_in_2.5_8": _share_in([(r.get("estimator") or {}).get("nees_mean") for r in results], 2.5, 8.0),
+        "estimator_gated_out_total": _counter_total(results, "gated_out"),
+        "estimator_errors_total": _counter_total(results, "filter_errors") + _counter_total(results, "node_errors"),
         "perception_found_rate_mean": mean([(r.get("perception") or {}).get("found_rate") for r in results]),
         "first_found_median_s": quantile([(r.get("perception") or {}).get("first_found_s") for r in results], 0.5),
         "wall_s_mean": mean([r.get("wall_s") for r in results]),
@@ -49,6 +53,16 @@ def planner_summary(results: list[dict]) -> dict:
         "infeasible_captured": sum(bool(r.get("captured")) for r in infeasible),
         "failures": [r.get("episode_dir") for r in results if r.get("exit_status") != 0],
     }
+
+
+def _share_in(values, lo: float, hi: float) -> float | None:
+    """Fraction of the known values inside [lo, hi] (issue 15's NEES criterion: >= 90 % in [2.5, 8])."""
+    known = [v for v in values if v is not None]
+    return sum(lo <= v <= hi for v in known) / len(known) if known else None
+
+
+def _counter_total(results: list[dict], name: str) -> int:
+    return sum(((r.get("estimator") or {}).get("counters") or {}).get(name, 0) for r in results)
 
 
 def summarise(results: list[dict], planners: list[str]) -> dict:

@@ -8,7 +8,9 @@ lockstep run with the same seed gives the same figures.
   stamp of the first found detection (what the search cost: the oracle bound knows the object from t = 0).
 - estimator (over estimates whose status is tracking or coasting): ``pos_rmse_m`` position error at the
   estimate's stamp; ``pred1s_rmse_m`` error of the predicted path 1 s ahead (interpolated) against the truth 1 s
-  later; ``nees_mean`` mean of e^T P^-1 e over the 5-state [x, y, heading, speed, turn_rate] (heading wrapped).
+  later; ``nees_mean`` mean of e^T P^-1 e over the 5-state [x, y, heading, speed, turn_rate] (heading wrapped);
+  ``counters`` the estimator's own totals at its last estimate (``gated_out``: measurements the NIS gate
+  refused; ``filter_errors``, ``node_errors``: errors caught, each re-initiating the track; ``refused``: bad input).
 - latency: exposure of the camera frame behind the applied wheel command to the sim time the world applied it,
   one sample per distinct command, in ms.
 """
@@ -92,6 +94,7 @@ def estimator_metrics(estimates: list[Estimate], truth: dict[int, Truth], tick_s
         "pred1s_rmse_m": _rms(pred),
         "nees_mean": float(np.mean(nees)) if nees else None,
         "tracked_ticks": len(pos),
+        "counters": dict(max(estimates, key=lambda e: e.tick).counters) if estimates else {},
     }
 
 
