@@ -16,7 +16,12 @@ keeps changing); its ground position is measured with 1 cm noise per axis at 10 
 and again with every measurement arriving 200 ms after its stamp, delay compensation on and off (off: the
 tracker takes it as fresh, at its arrival). Metrics skip the first 2 s after the track starts.
 
-    .venv/bin/python deploy/bench_estimator.py [--runs N] [--duration S] [--json]
+``--peers`` prints instead one table of the project's filters beside Stone Soup's constant-turn EKF and UKF and
+constant-velocity KF (``deploy/bench_peers.py``, the optional ``peers`` extra; skipped, saying so, without it)
+on the same measurements, in three variants: 10 Hz with 1 cm noise, 10 Hz with 3 cm, 20 Hz with 1 cm.
+``--seed0`` moves the seeds (tuning used seeds 1000 on; the published figures use 0 on).
+
+    .venv/bin/python deploy/bench_estimator.py [--runs N] [--duration S] [--json] [--peers] [--seed0 K]
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import chi2
 
+from deploy import bench_peers
 from deploy.evaluation import synthetic_tracks as synthetic
 from services.estimator import ObjectTracker, TrackerConfig
 
@@ -41,6 +47,7 @@ GRID_DT = 0.01  # s, truth grid (camera ticks and the 1 s look-ahead fall on it)
 WARMUP_S = 2.0
 AHEAD_S = 1.0
 R = SIGMA**2 * np.eye(2)
+VARIANTS = ((10.0, 0.01), (10.0, 0.03), (20.0, 0.01))  # (rate Hz, sigma m) of the peer table
 
 
 @dataclass
@@ -64,11 +71,11 @@ class Errors:
         }
 
 
-def measured_run(seed: int, duration: float, rate_hz: float):
+def measured_run(seed: int, duration: float, rate_hz: float, sigma: float = SIGMA):
     """Truth on the grid, and the camera ticks (grid indices) with their measurements."""
     rng, truth = truth_run(seed, duration)
     ticks = np.arange(0, round(duration / GRID_DT), round(1.0 / rate_hz / GRID_DT))
-    return truth, ticks, synthetic.measure(rng, truth[ticks], SIGMA)
+    return truth, ticks, synthetic.measure(rng, truth[ticks], sigma)
 
 
 def truth_run(seed: int, duration: float):
@@ -78,13 +85,18 @@ def truth_run(seed: int, duration: float):
     return rng, synthetic.leg_truth(pose0, legs, duration + AHEAD_S + 1.0, GRID_DT)
 
 
-def run_once(cfg: TrackerConfig, rate_hz: float, delay_s: float, seed: int, duration: float) -> Errors:
-    truth, ticks, z = measured_run(seed, duration, rate_hz)
+def run_once(
+    cfg: TrackerConfig, rate_hz: float, delay_s: float, seed: int, duration: float, sigma=SIGMA, peer=None
+) -> Errors:
+    """One run; ``peer`` (a ``bench_peers`` name) runs that filter instead of the project's ``cfg.filter``."""
+    truth, ticks, z = measured_run(seed, duration, rate_hz, sigma)
+    R = sigma**2 * np.eye(2)
     lag = round(delay_s / GRID_DT)
     ahead = round(AHEAD_S / GRID_DT)
     k_ahead = round(AHEAD_S / cfg.path_dt)
-    dof = 4 if cfg.filter == "cv" else 5
-    tracker, out, started = ObjectTracker(cfg), Errors(), None
+    dof = 4 if (peer or cfg.filter) in ("cv", "ss-cv") else 5
+    tracker = bench_peers.PeerTracker(peer, cfg, k_ahead + 1) if peer else ObjectTracker(cfg)
+    out, started = Errors(), None
     for now_i in ticks:
         now = now_i * GRID_DT
         for j in np.flatnonzero(ticks == now_i - lag):  # the measurement that arrives at this tick
@@ -104,12 +116,12 @@ def run_once(cfg: TrackerConfig, rate_hz: float, delay_s: float, seed: int, dura
     return out
 
 
-def update_cost_us(cfg: TrackerConfig, rate_hz: float, batches: int = 9) -> float:
+def update_cost_us(cfg: TrackerConfig, rate_hz: float, batches: int = 9, peer=None) -> float:
     """Mean cost of an in-order ``update`` over one 20 s run, best of several batches."""
     _, ticks, z = measured_run(0, 20.0, rate_hz)
     best = float("inf")
     for _ in range(batches):
-        tracker = ObjectTracker(cfg)
+        tracker = bench_peers.PeerTracker(peer, cfg, 2) if peer else ObjectTracker(cfg)
         t0 = time.perf_counter()
         for i, zk in zip(ticks, z):
             tracker.update(i * GRID_DT, zk, R)
@@ -122,11 +134,13 @@ def reference_us() -> float:
     return min(timeit.repeat("sum(range(1000))", number=2000, repeat=5)) / 2000 * 1e6
 
 
-def bench(cfg: TrackerConfig, rate_hz: float, delay_s: float, runs: int, duration: float) -> dict:
+def bench(
+    cfg: TrackerConfig, rate_hz: float, delay_s: float, runs: int, duration: float, sigma=SIGMA, peer=None, seed0=0
+) -> dict:
     total = Errors()
-    for seed in range(runs):
-        total.extend(run_once(cfg, rate_hz, delay_s, seed, duration))
-    dof = 4 if cfg.filter == "cv" else 5
+    for seed in range(seed0, seed0 + runs):
+        total.extend(run_once(cfg, rate_hz, delay_s, seed, duration, sigma, peer))
+    dof = 4 if (peer or cfg.filter) in ("cv", "ss-cv") else 5
     band = chi2.ppf([0.025, 0.975], runs * dof) / runs
     return {**total.summary(), "nees_band": [float(b) for b in band], "nees_dof": dof}
 
@@ -137,10 +151,14 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--filters", default="ekf,ukf,cv")
     ap.add_argument("--json", action="store_true", help="print the results as JSON")
+    ap.add_argument("--peers", action="store_true", help="the peer table (Stone Soup beside the project's filters)")
+    ap.add_argument("--seed0", type=int, default=0, help="first seed (tuning used 1000 on)")
     args = ap.parse_args(argv)
     reference = reference_us()
     if not args.json:
         print(f"reference: sum(range(1000)) takes {reference:.1f} us here (~10 us on a current desktop core)")
+    if args.peers:
+        return peer_table(args, reference)
     results = []
     for filt in args.filters.split(","):
         for rate in (10.0, 20.0):
@@ -154,6 +172,34 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps({"reference_us": reference, "results": results}, indent=1))
     return 0
+
+
+def peer_table(args, reference: float) -> int:
+    """pos RMSE, 1 s RMSE, NEES and us/update of every filter, project's and peers', in the three VARIANTS."""
+    peers = list(bench_peers.PEERS) if bench_peers.available() else []
+    if not peers:
+        print(f"peers skipped: {bench_peers.why_unavailable()}", file=sys.stderr if args.json else sys.stdout)
+    rows = []
+    for rate, sigma in VARIANTS:
+        for name in [*args.filters.split(","), *peers]:
+            peer = name if name in bench_peers.PEERS else None
+            cfg = TrackerConfig() if peer else TrackerConfig(filter=name)
+            cost = update_cost_us(cfg, rate, batches=3, peer=peer)
+            r = bench(cfg, rate, 0.0, args.runs, args.duration, sigma, peer, args.seed0)
+            rows.append({"filter": name, "rate_hz": rate, "sigma_m": sigma, **r, "us_per_update": cost})
+            if not args.json:
+                print(_peer_line(rows[-1]), flush=True)
+    if args.json:
+        print(json.dumps({"reference_us": reference, "peers_skipped": not peers, "results": rows}, indent=1))
+    return 0
+
+
+def _peer_line(r: dict) -> str:
+    return (
+        f"{r['rate_hz']:4.0f} Hz {r['sigma_m'] * 100:3.0f} cm  {r['filter']:10s} pos {r['pos_rmse_m'] * 100:6.3f} cm  "
+        f"1 s {r['pred1s_rmse_m'] * 100:6.3f} cm  NEES {r['nees_mean']:6.2f} (dof {r['nees_dof']})  "
+        f"{r['us_per_update']:6.0f} us/update"
+    )
 
 
 def _line(r: dict) -> str:

@@ -24,11 +24,16 @@ from deploy import bench_estimator as bench
 from deploy import bench_peers
 from services.estimator import TrackerConfig
 
-GRIDS = {  # (q_speed or q_accel, q_turn_rate)
-    "ekf": (itertools.product((1e-4, 3e-5, 3e-4), (4e-3, 8e-3, 1.6e-2, 3.2e-2))),
-    "ukf": (itertools.product((1e-4, 3e-5, 3e-4), (4e-3, 8e-3, 1.6e-2, 3.2e-2))),
-    "cv": (itertools.product((3e-4, 1e-4, 1e-3), (0.0,))),
-    "ss-ct-ukf": (itertools.product((3e-4, 1e-4, 1e-3), (1e-2, 3e-3, 3e-2))),
+# (q_speed or q_accel, q_turn_rate); the first entry is the reference of the score. The turn-rate filters, the
+# project's and the peer's, are searched on the same grid: the bench's object holds its speed, so both prefer the
+# smallest speed (acceleration) noise, and the grid's floor, 3e-6, is the same for both.
+_SPEEDS = (1e-4, 3e-5, 1e-5, 3e-6)
+_TURNS = (4e-3, 8e-3, 1.2e-2, 1.6e-2)
+GRIDS = {
+    "ekf": [(1e-4, 4e-3), *itertools.product(_SPEEDS, _TURNS)],
+    "ukf": [(1e-4, 4e-3), *itertools.product(_SPEEDS, _TURNS)],
+    "cv": [(3e-4, 0.0), (1e-4, 0.0), (1e-3, 0.0)],
+    "ss-ct-ukf": [(1e-4, 4e-3), *itertools.product(_SPEEDS, _TURNS)],
 }
 
 
@@ -57,7 +62,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed0", type=int, default=1000)
     args = ap.parse_args(argv)
     ref, best = None, None
-    for q in GRIDS[args.filter]:
+    for q in dict.fromkeys(GRIDS[args.filter]):  # the reference once
         res = evaluate(args.filter, q, args.runs, args.duration, args.seed0)
         ref = ref or res
         score = sum(
@@ -66,7 +71,7 @@ def main(argv=None) -> int:
         cells = "  ".join(
             f"{r['pos_rmse_m'] * 100:.3f}/{r['pred1s_rmse_m'] * 100:.3f} cm NEES {r['nees_mean']:.2f}" for r in res
         )
-        print(f"q = ({q[0]:.0e}, {q[1]:.0e})  score {score:.4f}  {cells}", flush=True)
+        print(f"q = ({q[0]:.1e}, {q[1]:.1e})  score {score:.4f}  {cells}", flush=True)
         best = min(best or (score, q), (score, q))
     print(
         f"best for {args.filter}: q = {best[1]} (score {best[0]:.4f}; seeds {args.seed0}..{args.seed0 + args.runs - 1})"
