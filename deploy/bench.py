@@ -47,6 +47,9 @@ def planner_summary(results: list[dict]) -> dict:
         "estimator_gated_out_total": _counter_total(results, "gated_out"),
         "estimator_errors_total": _counter_total(results, "filter_errors") + _counter_total(results, "node_errors"),
         "perception_found_rate_mean": mean([(r.get("perception") or {}).get("found_rate") for r in results]),
+        "perception_found_rate_in_view_median": quantile(
+            [(r.get("perception") or {}).get("found_rate_in_view") for r in results], 0.5
+        ),
         "first_found_median_s": quantile([(r.get("perception") or {}).get("first_found_s") for r in results], 0.5),
         "wall_s_mean": mean([r.get("wall_s") for r in results]),
         "infeasible": len(infeasible),

@@ -5,7 +5,11 @@ lockstep run with the same seed gives the same figures.
 
 - perception: ``found_rate`` = found detections / frames; ``ground_rmse_m`` = RMS distance between a found
   detection's ground point and the object's true position at that frame's exposure tick; ``first_found_s`` the
-  stamp of the first found detection (what the search cost: the oracle bound knows the object from t = 0).
+  stamp of the first found detection (what the search cost: the oracle bound knows the object from t = 0);
+  ``in_view_frames`` the frames whose truth shows the object in the image (``Truth.object_pixel``: some of its
+  pixels in the render's segmentation mask, so not wholly hidden by the arm; its centre projected inside the
+  image in model mode) and ``found_rate_in_view`` the found rate over those frames: a miss there is
+  perception's, a miss elsewhere the camera's pointing. A partly occluded object counts as in view.
 - estimator (over estimates whose status is tracking or coasting): ``pos_rmse_m`` position error at the
   estimate's stamp; ``pred1s_rmse_m`` error of the predicted path 1 s ahead (interpolated) against the truth 1 s
   later; ``nees_mean`` mean of e^T P^-1 e over the 5-state [x, y, heading, speed, turn_rate] (heading wrapped);
@@ -44,11 +48,16 @@ def path_length(truth: list[Truth]) -> float:
 
 def perception_metrics(detections, truth: dict[int, Truth]) -> dict:
     if not detections:
-        return {"found_rate": None, "ground_rmse_m": None, "frames": 0, "first_found_s": None}
+        return {"found_rate": None, "ground_rmse_m": None, "frames": 0, "first_found_s": None,
+                "in_view_frames": 0, "found_rate_in_view": None}  # fmt: skip
     found = [d for d in detections if d.found and d.x is not None]
     errors = [math.hypot(d.x - truth[d.tick].object_x, d.y - truth[d.tick].object_y) for d in found if d.tick in truth]
+    in_view = [d for d in detections if d.tick in truth and truth[d.tick].object_pixel is not None]
+    found_in_view = sum(d.found and d.x is not None for d in in_view)
     return {
         "found_rate": len(found) / len(detections),
+        "in_view_frames": len(in_view),
+        "found_rate_in_view": found_in_view / len(in_view) if in_view else None,
         "ground_rmse_m": _rms(errors),
         "frames": len(detections),
         "first_found_s": min((d.stamp for d in found), default=None),

@@ -19,3 +19,20 @@ def test_the_report_takes_the_counters_of_the_last_estimate():
     ]
     assert ev.estimator_metrics(ests, {}, 0.05)["counters"] == {"gated_out": 3, "filter_errors": 0}
     assert ev.estimator_metrics([], {}, 0.05)["counters"] == {}
+
+
+def test_found_rate_over_the_frames_with_the_object_in_view():
+    from messages import Detection, Truth
+
+    def truth(k, pixel):
+        return Truth(tick=k, stamp=0.05 * k, source="world", object_x=0.0, object_y=0.0, object_heading=0.0,
+                     object_speed=0.1, object_turn_rate=0.0, robot_x=0.0, robot_y=0.0, robot_heading=0.0,
+                     robot_v=0.0, robot_omega=0.0, wheel_left=0.0, wheel_right=0.0, captured=False,
+                     object_pixel=pixel)  # fmt: skip
+
+    # frames 0-5 show the object, 6-9 do not; found in 0-4 only
+    by_tick = {k: truth(k, [80.0, 60.0] if k < 6 else None) for k in range(10)}
+    dets = [Detection(tick=k, stamp=0.05 * k, source="p", found=k < 5, detector="blocks",
+                      x=0.0 if k < 5 else None, y=0.0 if k < 5 else None) for k in range(10)]  # fmt: skip
+    m = ev.perception_metrics(dets, by_tick)
+    assert m["found_rate"] == 0.5 and m["in_view_frames"] == 6 and m["found_rate_in_view"] == 5 / 6
