@@ -38,6 +38,7 @@ from scipy.stats import chi2
 
 from deploy import bench_peers
 from deploy.evaluation import synthetic_tracks as synthetic
+from deploy.generator import GeneratorRanges
 from services.estimator import ObjectTracker, TrackerConfig
 
 SPEED = 0.16  # m/s
@@ -71,25 +72,43 @@ class Errors:
         }
 
 
-def measured_run(seed: int, duration: float, rate_hz: float, sigma: float = SIGMA):
+def measured_run(seed: int, duration: float, rate_hz: float, sigma: float = SIGMA, objects: str = "paper"):
     """Truth on the grid, and the camera ticks (grid indices) with their measurements."""
-    rng, truth = truth_run(seed, duration)
+    rng, truth = truth_run(seed, duration, objects)
     ticks = np.arange(0, round(duration / GRID_DT), round(1.0 / rate_hz / GRID_DT))
     return truth, ticks, synthetic.measure(rng, truth[ticks], sigma)
 
 
-def truth_run(seed: int, duration: float):
+def truth_run(seed: int, duration: float, objects: str = "paper"):
+    """``objects`` "paper": the bench's object (16 cm/s, +-12 deg/s); "generator": the closed-loop episodes' class
+    (``deploy.generator.GeneratorRanges``: speed and turn rate change at every leg)."""
     rng = np.random.default_rng(seed)
-    legs = synthetic.random_legs(rng, duration + AHEAD_S + 1.0, SPEED, MAX_TURN_RATE)
+    if objects == "generator":
+        legs = generator_legs(rng, duration + AHEAD_S + 1.0)
+    else:
+        legs = synthetic.random_legs(rng, duration + AHEAD_S + 1.0, SPEED, MAX_TURN_RATE)
     pose0 = [rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-np.pi, np.pi)]
     return rng, synthetic.leg_truth(pose0, legs, duration + AHEAD_S + 1.0, GRID_DT)
 
 
+def generator_legs(rng, duration: float) -> list:
+    """Legs of the closed-loop generator's ranges (speed m/s, turn rate rad/s), covering ``duration``."""
+    g = GeneratorRanges()
+    legs, total = [], 0.0
+    while total < duration:
+        length = float(rng.uniform(*g.leg_duration))
+        turn = np.radians(rng.uniform(-g.turn_rate_deg, g.turn_rate_deg))
+        legs.append((length, float(rng.uniform(*g.speed)), float(turn)))
+        total += length
+    return legs
+
+
 def run_once(
-    cfg: TrackerConfig, rate_hz: float, delay_s: float, seed: int, duration: float, sigma=SIGMA, peer=None
-) -> Errors:
+    cfg: TrackerConfig, rate_hz: float, delay_s: float, seed: int, duration: float, sigma=SIGMA, peer=None,
+    objects="paper",
+) -> Errors:  # fmt: skip
     """One run; ``peer`` (a ``bench_peers`` name) runs that filter instead of the project's ``cfg.filter``."""
-    truth, ticks, z = measured_run(seed, duration, rate_hz, sigma)
+    truth, ticks, z = measured_run(seed, duration, rate_hz, sigma, objects)
     R = sigma**2 * np.eye(2)
     lag = round(delay_s / GRID_DT)
     ahead = round(AHEAD_S / GRID_DT)
@@ -135,11 +154,12 @@ def reference_us() -> float:
 
 
 def bench(
-    cfg: TrackerConfig, rate_hz: float, delay_s: float, runs: int, duration: float, sigma=SIGMA, peer=None, seed0=0
-) -> dict:
+    cfg: TrackerConfig, rate_hz: float, delay_s: float, runs: int, duration: float, sigma=SIGMA, peer=None, seed0=0,
+    objects="paper",
+) -> dict:  # fmt: skip
     total = Errors()
     for seed in range(seed0, seed0 + runs):
-        total.extend(run_once(cfg, rate_hz, delay_s, seed, duration, sigma, peer))
+        total.extend(run_once(cfg, rate_hz, delay_s, seed, duration, sigma, peer, objects))
     dof = 4 if (peer or cfg.filter) in ("cv", "ss-cv") else 5
     band = chi2.ppf([0.025, 0.975], runs * dof) / runs
     return {**total.summary(), "nees_band": [float(b) for b in band], "nees_dof": dof}

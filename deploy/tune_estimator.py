@@ -37,7 +37,7 @@ GRIDS = {
 }
 
 
-def evaluate(name: str, q: tuple[float, float], runs: int, duration: float, seed0: int) -> list[dict]:
+def evaluate(name, q, runs: int, duration: float, seed0: int, objects: str = "paper") -> list[dict]:
     out = []
     for rate, sigma in bench.VARIANTS:
         if name in bench_peers.PEERS:
@@ -50,7 +50,7 @@ def evaluate(name: str, q: tuple[float, float], runs: int, duration: float, seed
                 if name == "cv"
                 else TrackerConfig(filter=name, q_speed=q[0], q_turn_rate=q[1])
             )
-        out.append(bench.bench(cfg, rate, 0.0, runs, duration, sigma, peer, seed0))
+        out.append(bench.bench(cfg, rate, 0.0, runs, duration, sigma, peer, seed0, objects))
     return out
 
 
@@ -60,10 +60,11 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--seed0", type=int, default=1000)
+    ap.add_argument("--objects", default="paper", choices=["paper", "generator"], help="object class (see bench)")
     args = ap.parse_args(argv)
     ref, best = None, None
     for q in dict.fromkeys(GRIDS[args.filter]):  # the reference once
-        res = evaluate(args.filter, q, args.runs, args.duration, args.seed0)
+        res = evaluate(args.filter, q, args.runs, args.duration, args.seed0, args.objects)
         ref = ref or res
         score = sum(
             r["pos_rmse_m"] / f["pos_rmse_m"] + r["pred1s_rmse_m"] / f["pred1s_rmse_m"] for r, f in zip(res, ref)

@@ -65,7 +65,15 @@ def measure(rng, truth: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def state_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """estimate - truth with the heading difference on the circle."""
+    """estimate - truth with the heading difference on the circle.
+
+    A random-walk truth may reach a negative speed: (h, -v) is the motion (h + pi, v), the branch the filters
+    report (``filters._CtrvFilter.output``), so the truth is compared on that branch too.
+    """
+    truth = np.array(truth, dtype=float)
+    back = truth[..., SPEED] < 0.0
+    truth[..., HEADING] += np.pi * back
+    truth[..., SPEED] = np.abs(truth[..., SPEED])
     e = np.asarray(estimate, dtype=float) - truth
     e[..., HEADING] = wrap(e[..., HEADING])
     return e

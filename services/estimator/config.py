@@ -11,31 +11,38 @@ MIN_HORIZON_S = 10.0  # the planner needs at least this much predicted path
 
 @dataclass(frozen=True)
 class TrackerConfig:
-    """Settings of ``ObjectTracker``; defaults tuned on ``deploy/bench_estimator.py`` (16 cm/s, 1 cm noise).
+    """Settings of ``ObjectTracker``; process noise tuned offline on the closed-loop episodes' object class.
 
     Noise densities are those of the random variations xi_v, xi_w of eq. 12-13 (see ``models``).
 
-    Process noise of the turn-rate filters, tuned on the bench's object class (16 cm/s, legs of constant turn
-    rate uniform in +-12 deg/s lasting 3-8 s) by ``deploy/tune_estimator.py --filter ekf`` on seeds 1000-1009
-    (10 runs x 60 s in each of 10 Hz 1 cm, 10 Hz 3 cm, 20 Hz 1 cm), which the bench's figures (seeds 0 on) do
-    not use. Score: position and 1 s prediction RMSE relative to the old defaults (1e-4, 4e-3), averaged:
+    Process noise of the turn-rate filters, tuned by ``deploy/tune_estimator.py`` on seeds the published figures
+    do not use. Score: position and 1 s prediction RMSE, each relative to the old defaults (1e-4, 4e-3), averaged
+    over 10 Hz 1 cm, 10 Hz 3 cm and 20 Hz 1 cm (10 runs x 60 s each). Two object classes, two answers:
 
-        q_speed | q_turn_rate   4e-3     8e-3     1.6e-2   3.2e-2
-        1e-4                    1.000    0.989    1.008    1.056
-        3e-5                    0.964    0.953    0.973    1.022
-        3e-4                    1.048    1.038    1.056    1.102
+    - the closed-loop episodes' class (``--objects generator``, seeds 2000-2009: ``deploy.generator`` ranges,
+      speed 4-16 cm/s and turn rate +-20 deg/s changing at every 3-10 s leg), the defaults:
 
-    (3e-5, 8e-3): 10 Hz 1 cm 0.632 / 2.217 cm (was 0.667 / 2.316), 10 Hz 3 cm 1.568 / 3.964 (1.641 / 4.126),
-    20 Hz 1 cm 0.491 / 1.925 (0.521 / 2.014); NEES 3.7-3.8 (was 5.0), inside [2.5, 8]. The turn rate wants
-    twice the old noise: the legs change it by up to 24 deg/s at once, which a random walk of 4e-3 follows
-    slowly. The bench's object holds its speed, so a smaller q_speed always scores better there; 3e-5 is kept,
-    not lower, because the scenarios' legs do change speed: after a step from 16 to 21 cm/s the speed estimate is
-    within 1 cm/s for good after a median 1.9 s at 3e-5 and 2.6 s at 1e-5 (10 runs, 10 Hz, 1 cm).
+          q_speed | q_turn_rate   4e-3     8e-3     1.6e-2
+          1e-4                    1.000    0.972    0.969
+          3e-4                    0.949    0.926    0.924     <- (3e-4, 1.6e-2): 0.733 / 2.790 cm at 10 Hz 1 cm
+          1e-3                    0.969    0.947    0.946        (was 0.823 / 3.009), NEES 4.9 (was 10.9)
+
+    - the paper's object of the offline bench (``--objects paper``, seeds 1000-1009: 16 cm/s held, legs of
+      constant turn rate in +-12 deg/s), on which the peer table runs: the speed never changes, so the smallest
+      speed noise of the grid wins, (3e-6, 8e-3) (score 0.912; 0.589 / 2.166 cm, was 0.667 / 2.317), and the
+      bench runs the project's filters with it (``deploy/bench_estimator.py``: ``PAPER_TUNED``) beside the
+      peer tuned the same way. That setting is wrong for the episodes: on the generator's class (20 Hz, 1 cm,
+      seeds 2000-2009) it gives 3.31 / 5.51 cm and NEES 120 against 0.62 / 2.66 cm and 10 for (1e-4, 4e-3):
+      the speed steps are followed far too slowly.
+
+    The NEES of the 10 Hz 3 cm generator runs above (434-870) came from two runs of ten whose tracks settled on
+    the negative-speed branch (heading pi off, positions right); the output now takes the non-negative branch
+    (``filters._CtrvFilter.output``), and those runs give 4.4 and 5.4.
     """
 
     filter: str = "ekf"
-    q_speed: float = 3e-5  # m^2/s^3, speed random walk (xi_v); was 1e-4 (see above)
-    q_turn_rate: float = 8e-3  # rad^2/s^3, turn-rate random walk (xi_w); was 4e-3
+    q_speed: float = 3e-4  # m^2/s^3, speed random walk (xi_v); was 1e-4 (see above)
+    q_turn_rate: float = 1.6e-2  # rad^2/s^3, turn-rate random walk (xi_w); was 4e-3
     q_accel: float = 3e-4  # m^2/s^3, white acceleration of the CV baseline (was 5e-4: see filters.CvKF)
     init_turn_rate_std: float = 0.2  # rad/s, prior on the turn rate at initialisation
     gate_probability: float = 0.999  # chi-square gate on the NIS, 2 dof

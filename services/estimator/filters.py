@@ -41,6 +41,7 @@ from .covariance import guarded
 from .models import (
     CV_DIM,
     HEADING,
+    SPEED,
     STATE_DIM,
     ctrv_jacobian,
     ctrv_predict,
@@ -165,7 +166,23 @@ class _CtrvFilter:
         return guarded(*polar_state(x_cv, P_cv, 0.0, turn_rate_var))
 
     def output(self, x: np.ndarray, P: np.ndarray):
-        """The paper's five states and covariance (heading still continuous)."""
+        """The paper's five states and covariance (heading still continuous), with the speed made non-negative.
+
+        A position-only measurement cannot tell (heading, speed) from (heading + pi, -speed): both give the same
+        velocity v (cos h, sin h), and the same turning (eq. 9-11). A track started on a slow or noisy baseline
+        can settle on the negative branch and stay there, its positions right and its heading pi off (NEES in
+        the thousands against the truth). The output takes the non-negative one, an exact change of variables
+
+            h' = h + pi,  v' = -v,  P' = T P T^T,  T = diag(1, 1, 1, -1, 1)                        (O1)
+        """
+        if x.item(SPEED) >= 0.0:
+            return x, P
+        x = x.copy()
+        x[HEADING] += math.pi
+        x[SPEED] = -x[SPEED]
+        P = P.copy()
+        P[SPEED, :] *= -1.0
+        P[:, SPEED] *= -1.0
         return x, P
 
     def path(self, x: np.ndarray, P: np.ndarray, dts: np.ndarray):

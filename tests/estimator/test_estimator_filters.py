@@ -144,3 +144,28 @@ def test_lean_path_matches_filterpy(lean, reference):
             np.testing.assert_allclose(xa, xb, rtol=1e-12, atol=1e-12)
             np.testing.assert_allclose(Pa, Pb, rtol=1e-12, atol=1e-12 * np.abs(Pb).max())
             np.testing.assert_array_equal(Pa, Pa.T)
+
+
+def test_output_takes_the_non_negative_speed_branch_of_the_same_motion():
+    """(O1): (h, -v) and (h + pi, v) are one motion; the output reports the second, covariance transformed."""
+    f = CtrvEKF(Q_SPEED, Q_TURN)
+    x = np.array([0.1, 0.2, 0.3, -0.12, 0.05])
+    A = np.random.default_rng(2).normal(size=(5, 5)) * 0.01
+    P = A @ A.T
+    y, Py = f.output(x, P)
+    assert y[3] == pytest.approx(0.12) and y[2] == pytest.approx(0.3 + np.pi)
+    np.testing.assert_allclose(
+        ctrv_predict(y, 1.7), ctrv_predict(x, 1.7) + np.array([0, 0, np.pi, 0.24, 0]), atol=1e-15
+    )
+    T = np.diag([1.0, 1.0, 1.0, -1.0, 1.0])
+    np.testing.assert_allclose(Py, T @ P @ T.T, rtol=0, atol=0)
+    assert f.output(y, Py)[0] is y  # already non-negative: untouched
+
+
+def test_a_track_on_the_negative_speed_branch_is_reported_consistently():
+    """Generator-class run (10 Hz, 3 cm; bench seed 2000) whose track settles at negative speed: NEES was ~2000."""
+    from deploy import bench_estimator
+    from services.estimator import TrackerConfig
+
+    e = bench_estimator.run_once(TrackerConfig(), 10.0, 0.0, 2000, 60.0, 0.03, None, "generator")
+    assert np.mean(e.nees) < 10.0
