@@ -49,6 +49,11 @@ WARMUP_S = 2.0
 AHEAD_S = 1.0
 R = SIGMA**2 * np.eye(2)
 VARIANTS = ((10.0, 0.01), (10.0, 0.03), (20.0, 0.01))  # (rate Hz, sigma m) of the peer table
+# The project's turn-rate filters tuned for this object (16 cm/s held) as the peers are, by deploy/tune_estimator.py
+# on seeds 1000-1009 (the defaults are tuned for the closed-loop episodes, whose objects change speed: see
+# TrackerConfig). The peer table runs both, "ekf" (defaults) and "ekf-paper" (these).
+PAPER_TUNED = {"q_speed": 3e-6, "q_turn_rate": 8e-3}
+PEER_TABLE_FILTERS = "ekf,ukf,cv,ekf-paper,ukf-paper"
 
 
 @dataclass
@@ -173,6 +178,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print the results as JSON")
     ap.add_argument("--peers", action="store_true", help="the peer table (Stone Soup beside the project's filters)")
     ap.add_argument("--seed0", type=int, default=0, help="first seed (tuning used 1000 on)")
+    ap.add_argument("--variants", help="peer table variants as rate:sigma,... (default 10:0.01,10:0.03,20:0.01)")
     args = ap.parse_args(argv)
     reference = reference_us()
     if not args.json:
@@ -200,10 +206,13 @@ def peer_table(args, reference: float) -> int:
     if not peers:
         print(f"peers skipped: {bench_peers.why_unavailable()}", file=sys.stderr if args.json else sys.stdout)
     rows = []
-    for rate, sigma in VARIANTS:
-        for name in [*args.filters.split(","), *peers]:
+    variants = [tuple(map(float, v.split(":"))) for v in args.variants.split(",")] if args.variants else VARIANTS
+    names = args.filters if args.filters != "ekf,ukf,cv" else PEER_TABLE_FILTERS
+    for rate, sigma in variants:
+        for name in [*names.split(","), *peers]:
             peer = name if name in bench_peers.PEERS else None
-            cfg = TrackerConfig() if peer else TrackerConfig(filter=name)
+            base, _, tuned = name.partition("-")
+            cfg = TrackerConfig() if peer else TrackerConfig(filter=base, **(PAPER_TUNED if tuned else {}))
             cost = update_cost_us(cfg, rate, batches=3, peer=peer)
             r = bench(cfg, rate, 0.0, args.runs, args.duration, sigma, peer, args.seed0)
             rows.append({"filter": name, "rate_hz": rate, "sigma_m": sigma, **r, "us_per_update": cost})
