@@ -51,7 +51,8 @@ EPOCH = datetime.datetime(2000, 1, 1)
 
 # (q_accel m^2/s^3, q_turn rad^2/s^3) of the peers, tuned like the project's filters: the constant-turn model by
 # ``deploy/tune_estimator.py --filter ss-ct-ukf --runs 6`` (seeds 1000-1005, 60 s, the grid of the project's
-# filters): (1e-5, 1.2e-2) scored best (0.951 against its (1e-4, 4e-3)); the EKF peer shares the model. The CV peer is the project's CV model and takes its tuned q_accel (filters.CvKF).
+# filters): (1e-5, 1.2e-2) scored best (0.951 against its (1e-4, 4e-3)); the EKF peer shares the model. The CV
+# peer is the project's CV model and takes its tuned q_accel (filters.CvKF).
 PEER_Q = {"ss-ct-ekf": (1e-5, 1.2e-2), "ss-ct-ukf": (1e-5, 1.2e-2), "ss-cv": (3e-4, 0.0)}
 
 
