@@ -19,7 +19,18 @@ tracker takes it as fresh, at its arrival). Metrics skip the first 2 s after the
 ``--peers`` prints instead one table of the project's filters beside Stone Soup's constant-turn EKF and UKF and
 constant-velocity KF (``deploy/bench_peers.py``, the optional ``peers`` extra; skipped, saying so, without it)
 on the same measurements, in three variants: 10 Hz with 1 cm noise, 10 Hz with 3 cm, 20 Hz with 1 cm.
-``--seed0`` moves the seeds (tuning used seeds 1000 on; the published figures use 0 on).
+``--seed0`` moves the seeds (tuning used seeds 1000 on; the published figures use 0 on). Measured with
+``--peers --runs 30 --duration 60`` (seeds 0-29; pos / 1 s RMSE in cm, mean NEES):
+
+    variant       ekf (defaults)        ekf-paper             ss-ct-ukf             ss-ct-ekf
+    10 Hz 1 cm    0.711 / 2.406  3.15   0.591 / 2.094  3.77   0.620 / 2.158  3.32   0.625 / 2.174  3.33
+    10 Hz 3 cm    1.766 / 4.299  3.20   1.513 / 3.815  4.28   1.597 / 3.942  4.12   1.686 / 4.136  4.58
+    20 Hz 1 cm    0.558 / 2.107  3.12   0.462 / 1.830  3.74   0.481 / 1.878  3.22   4.204 / 5.172  321
+
+``ekf-paper`` (the project's EKF tuned for this object, ``PAPER_TUNED``) beats Stone Soup's CT-UKF tuned the
+same way by 3-5 % in every cell; us/update on a quiet machine (reference 12-14 us): 48 / 58 at 10 / 20 Hz against
+707 / 728 (15x, 13x). The defaults, tuned for the closed-loop episodes' speed-changing objects, do not beat it on
+this constant-speed object. Stone Soup's CT-EKF diverged at 20 Hz on some runs.
 
     .venv/bin/python deploy/bench_estimator.py [--runs N] [--duration S] [--json] [--peers] [--seed0 K]
 """
