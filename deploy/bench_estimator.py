@@ -30,7 +30,7 @@ on the same measurements, in three variants: 10 Hz with 1 cm noise, 10 Hz with 3
 ``ekf-paper`` (the project's EKF tuned for this object, ``PAPER_TUNED``) beats Stone Soup's CT-UKF tuned the
 same way by 3-5 % in every cell; us/update on a quiet machine (reference 12-14 us): 48 / 58 at 10 / 20 Hz against
 707 / 728 (15x, 13x). The defaults, tuned for the closed-loop episodes' speed-changing objects, do not beat it on
-this constant-speed object. Stone Soup's CT-EKF diverged at 20 Hz on some runs.
+this constant-speed object. Stone Soup's CT-EKF was far off at 20 Hz (4.2 cm, NEES 321; not investigated).
 
     .venv/bin/python deploy/bench_estimator.py [--runs N] [--duration S] [--json] [--peers] [--seed0 K]
 """
