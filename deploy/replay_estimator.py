@@ -1,0 +1,80 @@
+"""Replay recorded episodes' detections through the tracker, with settings changed, against the recorded truth.
+
+The estimator's input in an episode is only its detections, so feeding the recorded ones (in tick order, each at
+its exposure stamp, misses as misses) to an ``ObjectTracker`` gives the estimates the episode would have had with
+other settings, without the loop's feedback (the camera still points where the recorded run's estimates sent it).
+With the episode's own settings it reproduces the report's estimator figures exactly. Per episode: mean 5-D NEES,
+position RMSE, the mean per-state e_i^2 / P_ii, and the detections' own NIS against their stated covariance
+(mean and median, 2 for a calibrated perception) and the lag-10 autocorrelation of their x error (0 for white
+measurement noise, as the filters assume).
+
+    .venv/bin/python deploy/replay_estimator.py runs/bench/episodes/intercept/gen-0000{1,2} [--set q_speed=1e-4 ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from deploy.evaluation import synthetic_tracks as synthetic
+from deploy.recorder import Recording
+from services.estimator import ObjectTracker, TrackerConfig
+
+
+def replay(episode: Path, cfg: TrackerConfig) -> dict:
+    rec = Recording(episode / "recording.msgpack", skip=("camera",))
+    truth = {t.tick: t for t in rec["truth"]}
+    tracker, nees, pos, parts, meas, err_x = ObjectTracker(cfg), [], [], [], [], []
+    for d in sorted(rec["detection"], key=lambda d: d.tick):
+        t = truth.get(d.tick)
+        if d.found and d.x is not None:
+            R = np.asarray(d.cov, dtype=float).reshape(2, 2)
+            tracker.update(d.stamp, [d.x, d.y], R)
+            if t is not None:
+                r = np.array([d.x - t.object_x, d.y - t.object_y])
+                meas.append(float(r @ np.linalg.solve(R, r)))
+                err_x.append(r[0])
+        else:
+            tracker.miss(d.stamp)
+        e = tracker.estimate(d.stamp)
+        if t is None or e.status not in ("tracking", "coasting"):
+            continue
+        truth_state = np.array([t.object_x, t.object_y, t.object_heading, t.object_speed, t.object_turn_rate])
+        err = synthetic.state_error(e.state, truth_state)
+        nees.append(synthetic.nees(e.state, e.cov, truth_state))
+        parts.append(err**2 / np.diag(e.cov))
+        pos.append(float(np.hypot(err[0], err[1])))
+    lag = 10
+    autocorr = float(np.corrcoef(err_x[:-lag], err_x[lag:])[0, 1]) if len(err_x) > 3 * lag else None
+    return {
+        "nees_mean": float(np.mean(nees)) if nees else None,
+        "pos_rmse_m": float(np.sqrt(np.mean(np.square(pos)))) if pos else None,
+        "nees_per_state": np.mean(parts, axis=0).round(2).tolist() if parts else None,
+        "measurement_nis_mean": float(np.mean(meas)) if meas else None,
+        "measurement_nis_median": float(np.median(meas)) if meas else None,
+        "measurement_error_autocorr_lag10": autocorr,
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("episodes", nargs="+", type=Path, help="episode folders (with recording.msgpack)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a TrackerConfig setting")
+    args = ap.parse_args(argv)
+    settings = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        settings[key] = ast.literal_eval(value)
+    cfg = TrackerConfig(**settings)
+    for ep in args.episodes:
+        r = replay(ep, cfg)
+        print(f"{ep.name}: " + "  ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
