@@ -15,35 +15,15 @@ class TrackerConfig:
 
     Noise densities are those of the random variations xi_v, xi_w of eq. 12-13 (see ``models``).
 
-    Process noise of the turn-rate filters, tuned by ``deploy/tune_estimator.py`` on seeds the published figures
-    do not use. Score: position and 1 s prediction RMSE, each relative to the old defaults (1e-4, 4e-3), averaged
-    over 10 Hz 1 cm, 10 Hz 3 cm and 20 Hz 1 cm (10 runs x 60 s each). Two object classes, two answers:
-
-    - the closed-loop episodes' class (``--objects generator``, seeds 2000-2009: ``deploy.generator`` ranges,
-      speed 4-16 cm/s and turn rate +-20 deg/s changing at every 3-10 s leg), the defaults:
-
-          q_speed | q_turn_rate   4e-3     8e-3     1.6e-2
-          1e-4                    1.000    0.972    0.969
-          3e-4                    0.949    0.926    0.924     <- (3e-4, 1.6e-2): 0.733 / 2.790 cm at 10 Hz 1 cm
-          1e-3                    0.969    0.947    0.946        (was 0.823 / 3.009), NEES 4.9 (was 10.9)
-
-    - the paper's object of the offline bench (``--objects paper``, seeds 1000-1009: 16 cm/s held, legs of
-      constant turn rate in +-12 deg/s), on which the peer table runs: the speed never changes, so the smallest
-      speed noise of the grid wins, (3e-6, 8e-3) (score 0.912; 0.589 / 2.166 cm, was 0.667 / 2.317), and the
-      bench runs the project's filters with it (``deploy/bench_estimator.py``: ``PAPER_TUNED``) beside the
-      peer tuned the same way. That setting is wrong for the episodes: on the generator's class (20 Hz, 1 cm,
-      seeds 2000-2009) it gives 3.31 / 5.51 cm and NEES 120 against 0.62 / 2.66 cm and 10 for (1e-4, 4e-3):
-      the speed steps are followed far too slowly.
-
-    The NEES of the 10 Hz 3 cm generator runs above (434-870) came from two runs of ten whose tracks settled on
-    the negative-speed branch (heading pi off, positions right); the output now takes the non-negative branch
-    (``filters._CtrvFilter.output``), and those runs give 4.4 and 5.4.
+    Process noise of the turn-rate filters is tuned on the bench's object class (``deploy/tune_estimator.py``, on
+    seeds the published figures do not use); the tables and why the paper's object wants other values:
+    docs/estimator.md, "Tuning".
     """
 
     filter: str = "ekf"
-    q_speed: float = 3e-4  # m^2/s^3, speed random walk (xi_v); was 1e-4 (see above)
-    q_turn_rate: float = 1.6e-2  # rad^2/s^3, turn-rate random walk (xi_w); was 4e-3
-    q_accel: float = 3e-4  # m^2/s^3, white acceleration of the CV baseline (was 5e-4: see filters.CvKF)
+    q_speed: float = 3e-4  # m^2/s^3, speed random walk (xi_v)
+    q_turn_rate: float = 1.6e-2  # rad^2/s^3, turn-rate random walk (xi_w)
+    q_accel: float = 3e-4  # m^2/s^3, white acceleration of the CV baseline (filters.CvKF)
     init_turn_rate_std: float = 0.2  # rad/s, prior on the turn rate at initialisation
     gate_probability: float = 0.999  # chi-square gate on the NIS, 2 dof
     gate_inflation: float = 3.0  # P is scaled by this after each gated-out measurement (1 disables)

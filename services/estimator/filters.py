@@ -305,23 +305,9 @@ class CtrvUKF(_CtrvFilter):
 class CvKF:
     """Linear Kalman filter on the constant-velocity model [x, y, vx, vy] (the baseline).
 
-    Process noise: white acceleration of density ``q_accel`` per axis (``cv_process_noise``). The default
-    (``TrackerConfig.q_accel``) is 3e-4 m^2/s^3; it was 5e-4, which left the baseline over-cautious in
-    ``deploy/bench_estimator.py``: mean NEES 2.43 / 2.34 at 10 / 20 Hz, below the 95 % band [2.44, 5.93] (dof 4:
-    position, heading, speed). Split by component (10 runs of 60 s, 10 Hz), 5e-4 gave position 1.72 (of 2),
-    heading 0.63 (of 1), speed 0.28 (of 1):
-
-    - speed stays at 0.27-0.28 for every q_accel from 1e-4 to 2e-3, and the EKF's is 0.27 too: the benchmark's
-      object keeps its speed, so the along-track noise of any random-walk model only inflates the speed
-      variance, by a ratio q does not change. Not the CV filter's to fix;
-    - heading (the cross-track velocity) and position follow q_accel. The object's accelerations are its turns,
-      v w = 1.9 cm/s^2 rms (16 cm/s, w uniform in +-12 deg/s); white noise of density q spreads the velocity by
-      sqrt(q tau) over the filter's memory tau (time constant 0.5-0.6 s here) where the turns move it by
-      a_rms tau, so q ~ a_rms^2 tau ~ 2e-4 to 4e-4: 5e-4 was above that. 3e-4 makes the heading consistent
-      (NEES 0.95; 2e-4 gives 1.41, over-confident) and the position 1.86.
-
-    With 3e-4: mean NEES 2.76 / 2.61 at 10 / 20 Hz, inside the band (the remaining gap to 4 is the speed
-    term); position RMSE 0.73 / 0.57 cm (was 0.74 / 0.58), 1 s prediction 2.73 / 2.45 cm (was 2.71 / 2.44).
+    Process noise: white acceleration of density ``q_accel`` per axis (``cv_process_noise``); the object's
+    accelerations are its turns, v w, and white noise of density q spreads the velocity by sqrt(q tau) over the
+    filter's memory tau where the turns move it by a_rms tau, so q ~ a_rms^2 tau (docs/estimator.md, "CV baseline").
 
     Turn rate is not estimated: the five-state output reports 0 with the prior variance ``turn_rate_var``
     (the benchmark's CV NEES leaves it out: dof 4).
