@@ -7,8 +7,9 @@ v0, the wheel distance any controller can cover by time T is
 
 and since |v| + b |omega| = max(|v_r|, |v_l|), the axle's travel plus b times its turning never exceeds it.
 Capturing at T needs the axle within r (the farthest the open gripper reaches, geometry.reach_max) of the
-capture point c(T), 5 cm ahead of the object on its true path, and the heading turned to within
-``heading_allowance`` of a right angle to the object's motion. So no controller captures before
+capture point c(T), 5 cm ahead of the object on its true path, and, only for a capture test that asks for it,
+the heading turned to within ``heading_allowance`` of a right angle to the object's motion. So no controller
+captures before
 
     T_LB = inf { T : max(0, |c(T) - p0| - r) + b dpsi(T) <= S(T) },
 
@@ -17,10 +18,13 @@ dpsi(T) = max(0, min over both right-angle headings |psi(T) - theta0| - heading_
 Admissibility choices (the bound must stay below any real capture time, time_ratio >= 1):
 - v0 is the faster wheel's speed at the start (the robot's speed when it starts without turning).
 - Both right-angle headings count (the nearer wins), whatever side the planner would pick.
-- ARM_HEADING_ALLOWANCE = 45 deg: the wrist (|q3| <= 150 deg) turns the open fingers to face the oncoming
-  object, and the elbow swings the grasp point sideways, for base headings up to 45 deg off the right angle;
-  the planners' own capture test (deploy/evaluation/closed_loop.py) asks for 20 deg, so the term is admissible
-  with room. For a controller that may catch at any base heading, pass heading_allowance=pi (the term vanishes).
+- ARM_HEADING_ALLOWANCE = pi: no heading term. The capture service's test (services/capture/grasp.py,
+  ``graspable``) asks the fingers to point against the object's motion *relative to the robot*, and that
+  relative motion includes the robot's own velocity and turning; tail captures (object moving away, e.g.
+  robot (0, 0, 0) at rest, object at (0.9, 0) moving along +x at 0.08 m/s: captured at 4.75 s), head-on
+  captures and crossings are all graspable, so no end heading is excluded and no turn may be charged
+  (the former 45 deg allowance gave 5.64 s on that case, above a real capture). ``heading_allowance < pi`` is
+  kept for a capture test that does demand a right-angle base heading within that allowance.
 - A still object (slower than forecast.STILL_SPEED) will not run into the gripper, so it is its own
   capture point; 5 cm ahead of it would let the bound exceed a capture with the grasp point on the object.
 - Between truth samples the crossing is interpolated linearly; S is convex, so its chord lies above it and
@@ -35,7 +39,7 @@ from services.common.geometry import RobotGeometry, RobotLimits
 from services.common.planar import wrap
 from services.planner.stages.capture_pose import capture_point, right_angle_headings
 
-ARM_HEADING_ALLOWANCE = np.radians(45.0)
+ARM_HEADING_ALLOWANCE = np.pi  # no heading term: every end heading admits a graspable state (module doc)
 
 
 def wheel_distance(t, v0: float, limits: RobotLimits):

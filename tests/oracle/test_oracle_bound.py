@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from deploy.evaluation.closed_loop import DT, PAPER_LIMITS, Leg, Scenario, random_scenario, run_episode
-from deploy.evaluation.oracle import ARM_HEADING_ALLOWANCE, lower_bound, wheel_distance
+from deploy.evaluation.oracle import lower_bound, wheel_distance
 from services.common.geometry import RobotGeometry
 from services.planner import make_planner
 
@@ -44,9 +44,12 @@ def test_still_object_behind_the_robot():
     # square to it too (heading 180 deg is a right angle to +90 deg): the same time as ahead
     bound = lower_bound(*_still(-1.5, 0.0, math.pi / 2), (0, 0, 0), 0.0, PAPER_LIMITS, GEOMETRY)
     assert bound == pytest.approx(_time_for(1.5 - R), abs=1e-3)
-    # facing along the robot's heading: a quarter turn, of which the arm takes ARM_HEADING_ALLOWANCE
+    # facing along the robot's heading: no turn is charged (the arm accepts any base heading)
     bound = lower_bound(*_still(-1.5, 0.0, 0.0), (0, 0, 0), 0.0, PAPER_LIMITS, GEOMETRY)
-    assert bound == pytest.approx(_time_for(1.5 - R + B * (math.pi / 2 - ARM_HEADING_ALLOWANCE)), abs=1e-3)
+    assert bound == pytest.approx(_time_for(1.5 - R), abs=1e-3)
+    # a capture test that asks for a right-angle heading within 45 deg charges the rest of the quarter turn
+    bound = lower_bound(*_still(-1.5, 0.0, 0.0), (0, 0, 0), 0.0, PAPER_LIMITS, GEOMETRY, math.radians(45.0))
+    assert bound == pytest.approx(_time_for(1.5 - R + B * math.radians(45.0)), abs=1e-3)
 
 
 def test_within_reach_and_square_is_zero():
@@ -58,8 +61,8 @@ def test_object_moving_straight_away(speed, v0):
     d = 1.0
     xy = np.column_stack([d + speed * T, np.zeros_like(T)])
     bound = lower_bound(T, xy, np.zeros_like(T), (0, 0, 0), v0, PAPER_LIMITS, GEOMETRY)
-    # need(T) = d + 5 cm + speed T - r + b (90 deg - allowance) = S(T) in the cruise phase
-    fixed = d + 0.05 - R + B * (math.pi / 2 - ARM_HEADING_ALLOWANCE)
+    # need(T) = d + 5 cm + speed T - r = S(T) in the cruise phase (a tail capture: no turn charged)
+    fixed = d + 0.05 - R
     expected = (fixed + (V - v0) ** 2 / (2 * A)) / (V - speed)
     assert expected > (V - v0) / A  # the closed form assumes the cruise phase
     assert bound == pytest.approx(expected, abs=1e-3)
@@ -94,3 +97,16 @@ def test_bound_is_admissible_for_a_straight_run_at_full_speed():
     xy, heading, _, _ = scenario.object_state(t)
     bound = lower_bound(t, xy, heading, scenario.robot_pose, 0.0, PAPER_LIMITS, GEOMETRY)
     assert ep.captured and 1.0 <= ep.capture_time / bound < 2.5
+
+
+def test_hand_case_tail_capture_is_not_faster_than_the_bound():
+    # issue 13: robot (0, 0, 0) at rest, object at (0.9, 0) moving straight away at 0.08 m/s; the intercept
+    # planner catches it from behind at 4.75 s, which the former 45 deg heading term put below its 5.64 s bound
+    scenario = Scenario((0, 0, 0), (0.9, 0.0, 0.0), (Leg(100.0, 0.08, 0.0),), time_limit=20.0)
+    ep = run_episode(make_planner("intercept", PAPER_LIMITS, GEOMETRY), scenario, GEOMETRY)
+    t = np.arange(0.0, 20.0, DT)
+    xy, heading, _, _ = scenario.object_state(t)
+    bound = lower_bound(t, xy, heading, scenario.robot_pose, 0.0, PAPER_LIMITS, GEOMETRY)
+    # need(T) = 0.9 + 0.05 + 0.08 T - r = S(T) = V T - V^2 / (2 A) in the cruise phase
+    assert bound == pytest.approx((0.95 - R + V**2 / (2 * A)) / (V - 0.08), abs=1e-3)
+    assert ep.captured and bound <= ep.capture_time
