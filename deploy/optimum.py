@@ -103,13 +103,13 @@ class Optimum:
 # ------------------------------------------------------------------ symbolic model -----------------------------
 
 
-def object_path_sym(T, scenario: Scenario):
-    """Symbolic o(T), o'(T) of the scenario's legs (the last leg goes on forever)."""
+def object_path_sym(t, scenario: Scenario):
+    """Symbolic o(t), o'(t) of the scenario's legs (the last leg goes on forever)."""
     t0, s0 = scenario._leg_starts()
     legs = scenario.legs
     pos = vel = None
     for k in reversed(range(len(legs))):
-        leg, (x, y, h), tau = legs[k], s0[k], T - t0[k]
+        leg, (x, y, h), tau = legs[k], s0[k], t - t0[k]
         if abs(leg.turn_rate) < 1e-9:
             pk = ca.vertcat(x + leg.speed * tau * math.cos(h), y + leg.speed * tau * math.sin(h))
             hk = h
@@ -120,8 +120,8 @@ def object_path_sym(T, scenario: Scenario):
         if pos is None:
             pos, vel = pk, vk
         else:
-            nxt = t0[k + 1]
-            pos, vel = ca.if_else(T < nxt, pk, pos), ca.if_else(T < nxt, vk, vel)
+            before = t < t0[k + 1]
+            pos, vel = ca.if_else(before, pk, pos), ca.if_else(before, vk, vel)
     return pos, vel
 
 
@@ -180,11 +180,8 @@ def _rk4(f, X, a, h, substeps: int = RK4_SUBSTEPS):
 
 
 def build_nlp(scenario: Scenario, limits: RobotLimits, controller: CaptureController, n: int = N_INTERVALS,
-              t_min: float = 0.0, at_rest: bool = False, dt: float = DT):  # fmt: skip
-    """The multiple-shooting NLP: decision vector w = (T, X_0..X_n, a_0..a_{n-1}, q), and its bounds.
-
-    ``at_rest``: the stricter stop-and-grasp variant, u_l(T) = u_r(T) = 0.
-    """
+              t_min: float = 0.0, dt: float = DT):  # fmt: skip
+    """The multiple-shooting NLP: decision vector w = (T, X_0..X_n, a_0..a_{n-1}, q), and its bounds."""
     T = ca.SX.sym("T")
     Xs = [ca.SX.sym(f"X{j}", 5) for j in range(n + 1)]
     As = [ca.SX.sym(f"a{j}", 2) for j in range(n)]
@@ -195,8 +192,6 @@ def build_nlp(scenario: Scenario, limits: RobotLimits, controller: CaptureContro
     r, u = relative_state(Xs[-1], o, o_dot, limits.half_track)
     g_eq, g_ineq = symbolic_graspable(r, u, q, controller, TIGHTEN)
     eq.append(g_eq)
-    if at_rest:
-        eq.append(Xs[-1][3:5])
     w = ca.vertcat(T, *Xs, *As, q)
     g = ca.vertcat(*eq, g_ineq)
     n_eq = sum(e.numel() for e in eq)
@@ -278,7 +273,7 @@ def replay(scenario: Scenario, t, wheels, limits: RobotLimits, geometry: RobotGe
 
 
 def optimum(scenario: Scenario, limits: RobotLimits, geometry: RobotGeometry, run: dict | None = None,
-            n: int = N_INTERVALS, close_time: float = 0.0, at_rest: bool = False, dt: float = DT) -> Optimum:  # fmt: skip
+            n: int = N_INTERVALS, close_time: float = 0.0, dt: float = DT) -> Optimum:  # fmt: skip
     """The earliest replay-verified capture over the starts (module doc).
 
     ``run``: the episode's own trajectory, ``{"t": (K,), "pose": (K, 3), "wheels": (K, 2)}`` (the wheel speeds
@@ -289,15 +284,14 @@ def optimum(scenario: Scenario, limits: RobotLimits, geometry: RobotGeometry, ru
     tt = np.arange(0.0, scenario.time_limit + dt / 2, dt)
     xy, heading, _, _ = scenario.object_state(tt)
     lb = lower_bound(tt, xy, heading, scenario.robot_pose, 0.0, limits, geometry) or dt
-    solver, bounds = build_nlp(scenario, limits, controller, n, t_min=lb, at_rest=at_rest, dt=dt)
+    solver, bounds = build_nlp(scenario, limits, controller, n, t_min=lb, dt=dt)
     starts = [straight_start(f"straight x{f:g}", scenario, min(f * lb, scenario.time_limit), n) for f in (1.2, 1.6)]
     candidates: list[tuple[str, np.ndarray, np.ndarray]] = []  # name, node times, wheel speeds
     rows = []
     if run is not None and len(run["t"]) > 1:
         starts.insert(0, start_from_path("run", run["t"], run["pose"], run["wheels"], n, limits.half_track))
-        if not at_rest:  # the run itself ends moving; it is no candidate for the stop-and-grasp variant
-            tk = np.asarray(run["t"], float)
-            candidates.append(("run (replayed)", tk - tk[0] + dt / 2, np.asarray(run["wheels"], float)))
+        tk = np.asarray(run["t"], float)
+        candidates.append(("run (replayed)", tk - tk[0] + dt / 2, np.asarray(run["wheels"], float)))
     for s in starts:
         sol = solver(x0=_pack(s), **bounds)
         status = solver.stats()["return_status"]
@@ -308,10 +302,11 @@ def optimum(scenario: Scenario, limits: RobotLimits, geometry: RobotGeometry, ru
     best = None
     for name, t_nodes, wheels in candidates:
         ep = replay(scenario, t_nodes, wheels, limits, geometry, dt)
-        ok = ep.captured and (not at_rest or _stopped(ep, limits, t_nodes[-1]))
-        t_cap = ep.capture_time if ok else None
+        t_cap = ep.capture_time if ep.captured else None
         row = next((r for r in rows if r["name"] == name), None)
-        (row if row is not None else rows.append({"name": name}) or rows[-1])["replay_s"] = t_cap
+        if row is None:
+            rows.append(row := {"name": name})
+        row["replay_s"] = t_cap
         if t_cap is not None and (best is None or t_cap < best[0]):
             best = (t_cap, name, np.array([p[:3] for p in ep.robot_path]))
     return Optimum(
@@ -322,9 +317,3 @@ def optimum(scenario: Scenario, limits: RobotLimits, geometry: RobotGeometry, ru
         starts=rows,
         wall_s=time.perf_counter() - wall,
     )
-
-
-def _stopped(ep, limits: RobotLimits, t_end: float) -> bool:
-    """At-rest variant: the replay captured at the schedule's end with the wheels (nearly) stopped."""
-    v, omega = ep.robot_path[-1][4:6]
-    return ep.capture_time >= t_end - DT and abs(v) + abs(omega) * limits.half_track <= limits.a_max * DT
