@@ -6,8 +6,10 @@ runs every scenario, so differences are paired. Output folder:
     scenarios/        the generated scenario files
     episodes/<planner>/<scenario>/   each episode's ordinary run folder (report.json, logs, trajectory.png)
     summary.json      per planner: success rate with a 95 % Wilson interval (feasible scenarios), median and p90
-                      time_ratio, capture time, path length, estimator errors, wall time, failures
-    bench.png         success per planner and the time-ratio and capture-time distributions
+                      time_ratio (over the oracle bound) and optimality_ratio (over the computed optimum),
+                      capture time, path length, estimator errors, wall time, failures, and the count of
+                      captures with lower_bound_s <= optimum_s <= capture_time_s
+    bench.png         success per planner and the time-ratio, optimality-ratio and capture-time distributions
 """
 
 from __future__ import annotations
@@ -36,6 +38,10 @@ def planner_summary(results: list[dict]) -> dict:
         "success_ci95": list(ci) if ci else None,
         "time_ratio_median": quantile(ratios, 0.5),
         "time_ratio_p90": quantile(ratios, 0.9),
+        "optimality_ratio_median": quantile([r.get("optimality_ratio") for r in caught], 0.5),
+        "optimality_ratio_p90": quantile([r.get("optimality_ratio") for r in caught], 0.9),
+        "optimum_ordered": sum(_ordered(r) for r in caught),
+        "optimum_wall_s_mean": mean([(r.get("optimum") or {}).get("wall_s") for r in results]),
         "capture_time_median_s": quantile([r.get("capture_time_s") for r in caught], 0.5),
         "path_length_median_m": quantile([r.get("path_length_m") for r in caught], 0.5),
         "estimator_pos_rmse_median_m": quantile([(r.get("estimator") or {}).get("pos_rmse_m") for r in results], 0.5),
@@ -51,20 +57,28 @@ def planner_summary(results: list[dict]) -> dict:
     }
 
 
+def _ordered(r: dict) -> bool:
+    """lower_bound_s <= optimum_s <= capture_time_s on a captured episode with all three figures."""
+    lb, opt, t = r.get("lower_bound_s"), r.get("optimum_s"), r.get("capture_time_s")
+    return None not in (lb, opt, t) and lb <= opt <= t
+
+
 def summarise(results: list[dict], planners: list[str]) -> dict:
     return {p: planner_summary([r for r in results if r["label"].get("planner") == p]) for p in planners}
 
 
 def print_table(summary: dict, out=sys.stdout) -> None:
     head = f"{'planner':<10} {'caught':>9} {'rate':>6} {'95% CI':>15} {'ratio p50':>9} {'ratio p90':>9} "
-    head += f"{'t p50 s':>8} {'fail':>4}"
+    head += f"{'opt p50':>8} {'opt p90':>8} {'lb<=opt<=t':>10} {'t p50 s':>8} {'fail':>4}"
     print(head, file=out)
     for name, s in summary.items():
         rate = f"{s['success_rate']:.3f}" if s["success_rate"] is not None else "-"
         ci = f"[{s['success_ci95'][0]:.3f}, {s['success_ci95'][1]:.3f}]" if s["success_ci95"] else "-"
         print(
             f"{name:<10} {s['captured']:>4}/{s['feasible']:<4} {rate:>6} {ci:>15} {_f(s['time_ratio_median']):>9} "
-            f"{_f(s['time_ratio_p90']):>9} {_f(s['capture_time_median_s'], 1):>8} {len(s['failures']):>4}",
+            f"{_f(s['time_ratio_p90']):>9} {_f(s['optimality_ratio_median']):>8} {_f(s['optimality_ratio_p90']):>8} "
+            f"{s['optimum_ordered']:>5}/{s['captured']:<4} {_f(s['capture_time_median_s'], 1):>8} "
+            f"{len(s['failures']):>4}",
             file=out,
         )
 
@@ -80,7 +94,7 @@ def plot_bench(results: list[dict], summary: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     names = list(summary)
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4), dpi=100)
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4), dpi=100)
     rates = [summary[n]["success_rate"] or 0.0 for n in names]
     cis = [summary[n]["success_ci95"] or [r, r] for n, r in zip(names, rates, strict=True)]
     # clamped: at 10/10 the Wilson upper end is 1 - 1e-16, and matplotlib refuses a negative bar
@@ -94,13 +108,21 @@ def plot_bench(results: list[dict], summary: dict, path: Path) -> None:
                     tick_labels=names)  # fmt: skip
     axes[1].axhline(1.0, color="grey", lw=0.8)
     axes[1].set_title("time ratio (capture time / oracle bound)")
+    axes[2].boxplot([[r["optimality_ratio"] for r in by[n] if r.get("optimality_ratio")] or [float("nan")]
+                     for n in names], tick_labels=names)  # fmt: skip
+    axes[2].axhline(1.0, color="grey", lw=0.8)
+    axes[2].set_title("optimality ratio (capture time / optimum)")
     for n in names:
-        axes[2].hist([r["capture_time_s"] for r in by[n]], bins=20, alpha=0.5, label=n)
-    axes[2].set_title("capture time [s]")
-    axes[2].legend()
+        axes[3].hist([r["capture_time_s"] for r in by[n]], bins=20, alpha=0.5, label=n)
+    axes[3].set_title("capture time [s]")
+    axes[3].legend()
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def _optimum_flag(args) -> tuple[str, ...]:
+    return ("--no-optimum",) if getattr(args, "no_optimum", False) else ()
 
 
 def bench(args) -> int:
@@ -117,7 +139,7 @@ def bench(args) -> int:
         )  # fmt: skip
         scenarios = write_scenarios(out / "scenarios", range(args.seed, args.seed + args.episodes), ranges)
     episodes = [
-        Episode(s, out / "episodes" / p / s.stem, ("--planner", p), {"planner": p})
+        Episode(s, out / "episodes" / p / s.stem, ("--planner", p, *_optimum_flag(args)), {"planner": p})
         for s in scenarios for p in planners
     ]  # fmt: skip
     results = run_all(episodes, jobs=args.jobs, progress=not args.quiet)

@@ -125,7 +125,7 @@ def cmd_run(args) -> int:
     opts = RunOptions(out=out, gui=args.gui, record_images=not args.no_images,
                       router_listen=tuple(args.router_listen), placement=placement)  # fmt: skip
     result = run_episode(scenario, graph, opts)
-    report = finish_run(scenario, result)
+    report = finish_run(scenario, result, optimum=not args.no_optimum)
     _print_summary(report, result)
     return result.status
 
@@ -137,6 +137,8 @@ def _print_summary(report: dict, result) -> None:
     verdict = f"captured at {ct:.2f} s" if report.get("captured") else "not captured"
     ratio = report.get("time_ratio")
     ratio_s = f", time ratio {ratio:.3f}" if ratio else ""
+    if report.get("optimality_ratio"):
+        ratio_s += f", optimality ratio {report['optimality_ratio']:.3f} (optimum {report['optimum_s']:.2f} s)"
     print(f"{report['scenario']} [{report['planner']}]: {verdict}{ratio_s}; {report.get('end_reason', '')}")
     if report.get("why_not_captured"):
         print(f"why: {report['why_not_captured']}")
@@ -198,6 +200,7 @@ def _add_batch_flags(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--jobs", type=int, help="episodes in parallel (default: one per two cores)")
     p.add_argument("--out", default=default_out)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-optimum", action="store_true", help="skip each episode's computed optimum (~1 s each)")
 
 
 def _floats(text: str) -> list[float]:
@@ -216,6 +219,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="output folder (default runs/<scenario>-<time>)")
     run.add_argument("--gui", action="store_true", help="open the PyBullet window")
     run.add_argument("--no-images", action="store_true", help="record camera frames without their images")
+    run.add_argument("--no-optimum", action="store_true", help="skip the computed optimum (~1 s) in the report")
     run.add_argument(
         "--router-listen",
         action="append",

@@ -1,7 +1,8 @@
 """The trajectory plot of a run in the style of the paper's Fig. 5/6 (degrees-free: metres on both axes).
 
 Robot path, object path, the first prediction of the object's path (the paper's F') and the corrected one used
-when the robot committed to the capture (F), the planner's intercept points, and the capture point.
+when the robot committed to the capture (F), the planner's intercept points, the capture point, and the computed
+minimum-time path (deploy/optimum.py) beside the robot's when the report has one.
 """
 
 from __future__ import annotations
@@ -33,11 +34,15 @@ def _frame_paths(ax, truth, margin: float = 0.5) -> None:
     ax.set_ylim(min(y0, cy - span / 2), max(y1, cy + span / 2))
 
 
-def plot_trajectory(rec: Recording, scenario, report: dict, path: Path) -> Path:
+def plot_trajectory(rec: Recording, scenario, report: dict, path: Path, optimal_path=None) -> Path:
+    """``optimal_path``: the optimum's replayed robot poses (K, >= 3: t, x, y, ...), drawn beside the robot's."""
     truth = sorted(rec["truth"], key=lambda t: t.tick)
     fig, ax = plt.subplots(figsize=(6.4, 7.2), dpi=110)
     ax.plot([t.robot_x for t in truth], [t.robot_y for t in truth], "-", color="tab:blue", label="robot path")
     ax.plot([t.object_x for t in truth], [t.object_y for t in truth], "-", color="tab:orange", label="object path")
+    if optimal_path is not None and len(optimal_path):
+        ax.plot(optimal_path[:, 1], optimal_path[:, 2], "-.", color="tab:cyan",
+                label=f"optimal path ({report['optimum_s']:.1f} s)")  # fmt: skip
     tracked = _tracked(rec["estimate"])
     if tracked:
         first = tracked[0]

@@ -18,21 +18,31 @@ log = logging.getLogger("capture.report")
 WALL_CLOCK_KEYS = ("wall_s", "realtime_factor", "episode_wall_s", "run_id", "latency_wall_ms", "load_average")
 
 
-def finish_run(scenario: Scenario, result: RunResult) -> dict:
-    """Build and write report.json (and the trajectory plot) for a finished run."""
+def finish_run(scenario: Scenario, result: RunResult, optimum: bool = True) -> dict:
+    """Build and write report.json (and the trajectory plot) for a finished run.
+
+    ``optimum``: compute the minimum-time optimum (deploy/optimum.py, ~1 s); off for quick runs.
+    """
     rec = Recording(result.out / "recording.msgpack")
-    report = build_report(scenario, rec, result)
+    opt = None
+    if optimum:
+        try:
+            opt = ev.optimum_of_run(scenario, rec["truth"])
+        except Exception as exc:  # the optimum must never cost the report
+            log.warning("optimum failed: %s", exc)
+    report = build_report(scenario, rec, result, opt)
     write_json(result.out / "report.json", report)
     try:
         from .plot import plot_trajectory
 
-        plot_trajectory(rec, scenario, report, result.out / "trajectory.png")
+        optimal_path = opt.path if opt is not None and opt.time_s is not None else None
+        plot_trajectory(rec, scenario, report, result.out / "trajectory.png", optimal_path)
     except Exception as exc:  # a plot must never cost the report
         log.warning("trajectory plot failed: %s", exc)
     return report
 
 
-def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
+def build_report(scenario: Scenario, rec: Recording, result: RunResult, opt=None) -> dict:
     truth = rec["truth"]
     by_tick = ev.truth_by_tick(truth)
     events = rec["event"]
@@ -41,6 +51,7 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
     capture_time = capture.stamp if capture is not None else None
     bound = ev.lower_bound_s(scenario, truth)
     sim_s = max((t.stamp for t in truth), default=0.0)
+    optimum_s = opt.time_s if opt is not None else None
     return {
         "scenario": scenario.name,
         "seed": scenario.seed,
@@ -54,6 +65,9 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
         "capture_point": [capture.x, capture.y] if capture is not None else None,
         "lower_bound_s": bound,
         "time_ratio": capture_time / bound if capture_time is not None and bound else None,
+        "optimum_s": optimum_s,
+        "optimality_ratio": capture_time / optimum_s if capture_time is not None and optimum_s else None,
+        "optimum": _optimum_detail(opt),
         "path_length_m": ev.path_length(truth),
         "ticks": len(truth),
         "sim_s": sim_s,
@@ -71,6 +85,13 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
         "messages": _message_totals(result),
         "run_id": result.run_id,
     }
+
+
+def _optimum_detail(opt) -> dict | None:
+    """How the optimum was found: the winning start, the modelled closing time, every start, its cost."""
+    if opt is None:
+        return None
+    return {"start": opt.start, "close_time_s": opt.close_time, "starts": opt.starts, "wall_s": opt.wall_s}
 
 
 def _why_not(scenario: Scenario, truth, bound, result: RunResult, end) -> str:

@@ -8,8 +8,8 @@ Output folder:
     scenarios/<setting>/...   the scenario files of every setting
     episodes/...              each episode's run folder
     stress.json               one row per (link, parameter, value, delay handling): capture rate + 95 % CI,
-                              median and p90 time ratio
-    stress.png                capture rate and median time ratio against each swept parameter
+                              median and p90 time ratio and optimality ratio (capture time / computed optimum)
+    stress.png                capture rate, median time ratio and median optimality ratio against each parameter
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import tomllib
 from pathlib import Path
 
 from .batch import Episode, run_all
-from .bench import planner_summary
+from .bench import _f, _optimum_flag, planner_summary
 from .generator import GeneratorRanges, write_scenarios
 from .toml_out import to_toml
 
@@ -29,6 +29,8 @@ LINKS = {
     "wheel_cmd": ("world/wheel_cmd",),
 }
 PARAMETERS = {"delay_ms": "delay_ms", "jitter_ms": "jitter_ms", "drop": "drop"}
+ROW_KEYS = ("episodes", "captured", "success_rate", "success_ci95", "time_ratio_median", "time_ratio_p90",
+            "optimality_ratio_median", "optimality_ratio_p90", "optimum_ordered", "failures")  # fmt: skip
 
 
 def variant(base: Path, folder: Path, link: str, parameter: str, value: float, compensation: bool) -> Path:
@@ -64,14 +66,14 @@ def stress(args) -> int:
             label = {"link": link, "parameter": parameter, "value": value, "delay_compensation": comp}
             for base in bases:
                 path = variant(base, out / "scenarios" / tag, link, parameter, value, comp)
-                episodes.append(Episode(path, out / "episodes" / tag / base.stem, ("--planner", args.planner), label))
+                flags = ("--planner", args.planner, *_optimum_flag(args))
+                episodes.append(Episode(path, out / "episodes" / tag / base.stem, flags, label))
     results = run_all(episodes, jobs=args.jobs, progress=not args.quiet)
     rows = []
     for key in dict.fromkeys(tuple(sorted(r["label"].items())) for r in results):
         group = [r for r in results if tuple(sorted(r["label"].items())) == key]
         s = planner_summary(group)
-        rows.append(dict(key) | {k: s[k] for k in ("episodes", "captured", "success_rate", "success_ci95",
-                                                     "time_ratio_median", "time_ratio_p90", "failures")})  # fmt: skip
+        rows.append(dict(key) | {k: s[k] for k in ROW_KEYS})
     (out / "stress.json").write_text(json.dumps({"planner": args.planner, "rows": rows}, indent=2) + "\n")
     _print(rows)
     plot_stress(rows, out / "stress.png")
@@ -80,12 +82,14 @@ def stress(args) -> int:
 
 
 def _print(rows: list[dict]) -> None:
-    print(f"{'link':<10} {'parameter':<10} {'value':>7} {'comp':>5} {'rate':>6} {'ratio p50':>9}")
+    print(f"{'link':<10} {'parameter':<10} {'value':>7} {'comp':>5} {'rate':>6} {'ratio p50':>9} {'opt p50':>8} "
+          f"{'opt p90':>8}")  # fmt: skip
     for r in rows:
         rate = "-" if r["success_rate"] is None else f"{r['success_rate']:.2f}"
-        ratio = "-" if r["time_ratio_median"] is None else f"{r['time_ratio_median']:.3f}"
+        ratio = _f(r["time_ratio_median"])
         comp = "on" if r["delay_compensation"] else "off"
-        print(f"{r['link']:<10} {r['parameter']:<10} {r['value']:>7g} {comp:>5} {rate:>6} {ratio:>9}")
+        print(f"{r['link']:<10} {r['parameter']:<10} {r['value']:>7g} {comp:>5} {rate:>6} {ratio:>9} "
+              f"{_f(r['optimality_ratio_median']):>8} {_f(r['optimality_ratio_p90']):>8}")  # fmt: skip
 
 
 def plot_stress(rows: list[dict], path: Path) -> None:
@@ -97,7 +101,7 @@ def plot_stress(rows: list[dict], path: Path) -> None:
     panels = sorted({(r["link"], r["parameter"]) for r in rows})
     if not panels:
         return
-    fig, axes = plt.subplots(2, len(panels), figsize=(4.2 * len(panels), 6.5), dpi=100, squeeze=False)
+    fig, axes = plt.subplots(3, len(panels), figsize=(4.2 * len(panels), 9.5), dpi=100, squeeze=False)
     for col, (link, parameter) in enumerate(panels):
         for comp, style in ((True, "-o"), (False, "--s")):
             sel = sorted((r for r in rows if (r["link"], r["parameter"], r["delay_compensation"]) ==
@@ -106,11 +110,13 @@ def plot_stress(rows: list[dict], path: Path) -> None:
             label = f"delay handling {'on' if comp else 'off'}"
             axes[0][col].plot(xs, [r["success_rate"] or 0 for r in sel], style, label=label)
             axes[1][col].plot(xs, [r["time_ratio_median"] or float("nan") for r in sel], style, label=label)
+            axes[2][col].plot(xs, [r["optimality_ratio_median"] or float("nan") for r in sel], style, label=label)
         axes[0][col].set_title(f"{link}: {parameter}")
         axes[0][col].set_ylim(0, 1.05)
         axes[0][col].set_ylabel("capture rate")
         axes[1][col].set_ylabel("median time ratio")
-        axes[1][col].set_xlabel(parameter)
+        axes[2][col].set_ylabel("median optimality ratio")
+        axes[2][col].set_xlabel(parameter)
         axes[0][col].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path)

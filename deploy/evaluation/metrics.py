@@ -173,3 +173,33 @@ def lower_bound_s(scenario, truth: list[Truth]) -> float | None:
         scenario.geometry,
         heading_allowance=math.pi,
     )
+
+
+def optimum_of_run(scenario, truth: list[Truth]):
+    """The computed optimum (deploy/optimum.py) for this run: the earliest replay-verified minimum-time capture
+    from the run's true start, knowing the object's true legs, with the run's own path as one start.
+
+    Runs after the episode in the run's own process (so a bench's episodes stay parallel): about 1 s per
+    episode (0.5-2 s: three IPOPT solves of the N = 60 multiple-shooting problem and four replays).
+    """
+    from services.planner.sim_loop import Scenario as LoopScenario
+    from services.planner.types import RobotLimits
+
+    from .optimum import optimum
+
+    ordered = sorted(truth, key=lambda t: t.tick)
+    if len(ordered) < 2:
+        return None
+    start, t0 = ordered[0], ordered[0].stamp
+    loop = LoopScenario((start.robot_x, start.robot_y, start.robot_heading), scenario.object_pose,
+                        tuple(scenario.object_legs), time_limit=scenario.time_limit_s)  # fmt: skip
+    run = {
+        "t": np.array([t.stamp - t0 for t in ordered]),
+        "pose": np.array([[t.robot_x, t.robot_y, t.robot_heading] for t in ordered]),
+        "wheels": np.array([[t.wheel_left, t.wheel_right] for t in ordered]),
+    }
+    limits = RobotLimits(scenario.v_max, scenario.a_max, scenario.geometry.wheel_base)
+    result = optimum(loop, limits, scenario.geometry, run=run, dt=scenario.clock.tick_s)
+    if result.time_s is not None:
+        result.time_s += t0  # on the run's clock, like capture_time_s
+    return result
