@@ -4,7 +4,10 @@
 
 Each episode runs in the small simulator of deploy/evaluation/closed_loop.py (commands applied exactly; the
 forecast perfect, or with ``--forecast model`` the true state extrapolated so that changes of leg come unforeseen);
-the time ratio is the capture time over the oracle lower bound of deploy/evaluation/oracle.py for the same scenario.
+the time ratio is the capture time over the oracle lower bound of deploy/evaluation/oracle.py for the same scenario,
+the optimality ratio the capture time over the computed optimum of deploy/optimum.py (``--no-optimum`` skips it,
+~1 s each); ``lb<=opt<=t`` counts the captures on which the bound, the optimum and the capture time are in that
+order.
 """
 
 from __future__ import annotations
@@ -23,13 +26,15 @@ from services.common.geometry import RobotGeometry
 from services.planner.registry import PLANNERS, make_planner
 
 
-def episode(planner: str, seed: int, forecast: str = "legs") -> dict:
-    """One seeded episode: captured, capture time, oracle bound, time ratio, base gap, limit violation."""
+def episode(planner: str, seed: int, forecast: str = "legs", with_optimum: bool = True) -> dict:
+    """One seeded episode: captured, capture time, oracle bound, time ratio, optimum, base gap, violation."""
     geometry = RobotGeometry()
     scenario = random_scenario(seed)
     start = time.perf_counter()
-    ep = run_episode(make_planner(planner, PAPER_LIMITS, geometry), scenario, geometry, forecast=forecast)
+    ep = run_episode(make_planner(planner, PAPER_LIMITS, geometry), scenario, geometry, forecast=forecast,
+                     record=with_optimum)  # fmt: skip
     wall = time.perf_counter() - start
+    opt = _optimum(scenario, ep, geometry) if with_optimum else None
     t = np.arange(0.0, scenario.time_limit + DT / 2, DT)
     xy, heading, _, _ = scenario.object_state(t)
     bound = lower_bound(t, xy, heading, scenario.robot_pose, 0.0, PAPER_LIMITS, geometry)
@@ -37,11 +42,24 @@ def episode(planner: str, seed: int, forecast: str = "legs") -> dict:
     return {
         "planner": planner, "seed": seed, "captured": ep.captured, "capture_time": ep.capture_time, "bound": bound,
         "ratio": ratio, "min_gap": ep.min_gap, "violation": ep.worst_violation, "wall": wall,
+        "optimum": opt and opt.time_s, "opt_ratio": ep.capture_time / opt.time_s if ep.captured and opt and opt.time_s
+        else None, "opt_wall": opt and opt.wall_s,
     }  # fmt: skip
+
+
+def _optimum(scenario, ep, geometry):
+    """deploy/optimum.py on this scenario, with the episode's own path as a start and a replayed candidate."""
+    from deploy.optimum import optimum
+
+    p = np.array([row[:6] for row in ep.robot_path], dtype=float)
+    b = PAPER_LIMITS.half_track
+    run = {"t": p[:, 0], "pose": p[:, 1:4], "wheels": np.column_stack([p[:, 4] - p[:, 5] * b, p[:, 4] + p[:, 5] * b])}
+    return optimum(scenario, PAPER_LIMITS, geometry, run=run if ep.captured else None)
 
 
 def summary(rows: list[dict]) -> str:
     head = f"{'planner':10s} {'caught':>8s} {'rate':>6s} {'95% CI':>13s} {'ratio p50':>9s} {'p90':>6s} "
+    head += f"{'opt p50':>7s} {'p90':>5s} {'lb<=opt<=t':>10s} "
     head += f"{'t p50 s':>8s} {'min gap m':>9s} {'hits':>4s} {'max viol':>8s} {'wall s':>7s}"
     lines = [head]
     for name in dict.fromkeys(r["planner"] for r in rows):
@@ -52,12 +70,20 @@ def summary(rows: list[dict]) -> str:
         times = [r["capture_time"] for r in rs if r["captured"]]
         gaps = [r["min_gap"] for r in rs]
         p50, p90 = (np.median(ratios), np.percentile(ratios, 90)) if ratios else (np.nan, np.nan)
+        opt = [r["opt_ratio"] for r in rs if r.get("opt_ratio") is not None]
+        o50, o90 = (np.median(opt), np.percentile(opt, 90)) if opt else (np.nan, np.nan)
+        ordered = sum(r["captured"] and _ordered(r) for r in rs)
         lines.append(
             f"{name:10s} {k:>4d}/{n:<3d} {k / n:6.1%} [{lo:5.1%},{hi:5.1%}] {p50:9.2f} {p90:6.2f} "
+            f"{o50:7.2f} {o90:5.2f} {ordered:>6d}/{k:<3d} "
             f"{np.median(times) if times else np.nan:8.1f} {min(gaps):9.3f} {sum(g < 0 for g in gaps):4d} "
             f"{max(r['violation'] for r in rs):8.1e} {sum(r['wall'] for r in rs):7.1f}"
         )
     return "\n".join(lines)
+
+
+def _ordered(r: dict) -> bool:
+    return None not in (r["bound"], r.get("optimum")) and r["bound"] <= r["optimum"] <= r["capture_time"]
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -71,12 +97,13 @@ def main(argv: list[str] | None = None) -> None:
         help="legs: perfect (true future legs); model: true state extrapolated (legs change unforeseen)",
     )
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--no-optimum", action="store_true", help="skip the computed optimum (~1 s per episode)")
     args = ap.parse_args(argv)
     names = [p for p in args.planners.split(",") if p]
     for name in names:
         if name not in PLANNERS:
             raise SystemExit(f"unknown planner {name!r}; known: {', '.join(PLANNERS)}")
-    tasks = [(name, seed, args.forecast) for name in names for seed in range(args.n)]
+    tasks = [(name, seed, args.forecast, not args.no_optimum) for name in names for seed in range(args.n)]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = list(pool.map(episode, *zip(*tasks)))
     print(f"{args.n} seeded feasible scenarios per planner (closed_loop.random_scenario), forecast: {args.forecast}")
