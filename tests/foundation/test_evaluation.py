@@ -1,5 +1,6 @@
 """Metrics against truth, on hand-made messages with known answers."""
 
+import io
 import math
 
 import numpy as np
@@ -68,13 +69,15 @@ def test_wilson_interval_known_values():
 def _bench_result(seed, captured, ratio):
     return {"label": {"planner": "intercept"}, "scenario": f"gen-{seed:05d}", "captured": captured,
             "time_ratio": ratio if captured else None, "capture_time_s": 10.0 * ratio if captured else None,
+            "lower_bound_s": 10.0, "optimum_s": 10.0 * (1 + ratio) / 2,
+            "optimality_ratio": 2 * ratio / (1 + ratio) if captured else None,
             "exit_status": 0, "wall_s": 1.0}  # fmt: skip
 
 
 @pytest.mark.parametrize("caught", [10, 7, 0])
 def test_bench_summary_and_plot_at_every_rate(tmp_path, caught):
     """10/10 once crashed the plot: the Wilson upper end 1 - 1e-16 gave matplotlib a negative error bar."""
-    from deploy.bench import plot_bench, summarise
+    from deploy.bench import plot_bench, print_table, summarise
 
     results = [_bench_result(s, s < caught, 1.0 + s) for s in range(10)]
     summary = summarise(results, ["intercept"])
@@ -83,5 +86,12 @@ def test_bench_summary_and_plot_at_every_rate(tmp_path, caught):
     assert s["success_ci95"][0] <= s["success_rate"] <= s["success_ci95"][1] + 1e-12
     if caught:
         assert s["time_ratio_median"] == pytest.approx(float(np.median([1.0 + k for k in range(caught)])))
+        opt = [2 * (1.0 + k) / (2.0 + k) for k in range(caught)]
+        assert s["optimality_ratio_median"] == pytest.approx(float(np.median(opt)))
+        assert s["optimality_ratio_p90"] == pytest.approx(float(np.percentile(opt, 90)))
+    assert s["optimum_ordered"] == caught  # lower_bound <= optimum <= capture on every capture
+    table = io.StringIO()
+    print_table(summary, table)
+    assert "opt p50" in table.getvalue()
     plot_bench(results, summary, tmp_path / "bench.png")
     assert (tmp_path / "bench.png").stat().st_size > 1000
