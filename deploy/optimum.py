@@ -12,7 +12,7 @@ heading, wheel speeds), control ``a = (a_l, a_r)`` (wheel accelerations)::
     minimise T   subject to   |u_l|, |u_r| <= v_max,   |a_l|, |a_r| <= a_max,   X(0) = (pose0, 0, 0)
                               G(X(T), o(T), o'(T)) holds                        (the arm can catch at T)
 
-These are the limits ``services.planner.limits.limit`` applies per tick (wheel speeds in the box, each wheel's
+These are the limits ``services.common.wheels.limit`` applies per tick (wheel speeds in the box, each wheel's
 change <= a_max dt; |v| <= v_max follows). The limiter holds each tick's wheel speeds u_k over the tick, with
 |u_k - u_(k-1)| <= a_max dt from u_(-1) = 0: the same distance as the piecewise-linear u(t) through
 u((k + 1/2) dt) = u_k, which starts at |u(0)| <= a_max dt / 2. So the start is "at rest" in that sense, and the
@@ -20,9 +20,9 @@ replay asks tick k for u((k + 1/2) dt). ``o(t)`` is the object's true path: piec
 turn rate w_k from the leg starts (t_k, x_k, y_k, h_k), ``o(t) = (x_k, y_k) + (s_k / w_k)(sin(h_k + w_k tau) -
 sin h_k, cos h_k - cos(h_k + w_k tau))``, tau = t - t_k (the straight line when w_k = 0).
 
-Terminal condition G: :func:`services.capture.intercept.graspable` in symbolic form. With the object in the
+Terminal condition G: :func:`services.capture.grasp.graspable` in symbolic form. With the object in the
 base frame ``r = R(-theta)(o - p)`` and its velocity relative to the base ``u = R(-theta)(o' - v e_theta) -
-omega (-r_y, r_x)`` (as ``sim_loop.is_capture``), G holds when there are arm joints ``q`` with
+omega (-r_y, r_x)`` (as ``closed_loop.is_capture``), G holds when there are arm joints ``q`` with
 
     FK(q) = r,  |q_i| <= joint_limit,  |wrist(q) - mount| <= l1 + l2 - margin,
     elbow, wrist and grasp point x >= keep_out_x,   r_x >= object_min_x,   |u| >= min_rel_speed,
@@ -43,16 +43,17 @@ substeps per interval; CasADi builds it, IPOPT solves it from several starts: th
 given), and straight approaches timed at 1.2 and 1.6 times the oracle lower bound.
 
 Check: every start's solution is replayed open loop through the project's own closed-loop simulator
-(``sim_loop.run_episode``: the per-tick limiter ``limits.command``, the exact arc ``advance_arc``, and the capture
-test ``is_capture`` -> ``graspable`` at four substeps per tick). Only a replayed capture counts, and the
-earliest is ``time_s``. The run's own recorded commands are replayed as a candidate too, so for a run of the
-same simulator ``time_s <= capture_time`` by construction.
+(``deploy/evaluation/closed_loop.run_episode``: the per-tick wheel limiter ``services.common.wheels.limit``
+behind ``stages.command.command``, the exact arc ``advance_arc``, and the capture test ``is_capture`` ->
+``graspable`` at four substeps per tick). Only a replayed capture counts, and the earliest is ``time_s``. The
+run's own recorded commands are replayed as a candidate too, so for a run of the same simulator
+``time_s <= capture_time`` by construction.
 
 What it guarantees: ``time_s`` is a *feasible* capture time (an upper bound on the true minimum). That nothing
 earlier is feasible is not proven by IPOPT (a local solver); the proof of what is impossible is the oracle's
-lower bound (sim/oracle.py), which is sound and lies below ``time_s`` (tested over random scenarios); the gap
-between the two is the remaining uncertainty, and the multi-start spread (``starts``) shows how local the
-winner is.
+lower bound (deploy/evaluation/oracle.py), which is sound and lies below ``time_s`` (tested over random
+scenarios); the gap between the two is the remaining uncertainty, and the multi-start spread (``starts``)
+shows how local the winner is.
 """
 
 from __future__ import annotations
@@ -64,12 +65,12 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
+from deploy.evaluation.closed_loop import DT, Scenario, run_episode
+from deploy.evaluation.oracle import lower_bound
 from services.capture.controller import CaptureController
-from services.planner.limits import body_speeds, command
-from services.planner.sim_loop import DT, Scenario, run_episode
-from services.planner.types import RobotLimits
-from sim.oracle import lower_bound
-from sim.robot_geometry import RobotGeometry
+from services.common.geometry import RobotGeometry, RobotLimits
+from services.common.wheels import body_speeds
+from services.planner.stages.command import command
 
 N_INTERVALS = 60
 RK4_SUBSTEPS = 2
@@ -126,7 +127,7 @@ def object_path_sym(t, scenario: Scenario):
 
 
 def relative_state(X, o, o_dot, half_track: float):
-    """The object in the base frame r and its velocity relative to the base u (as sim_loop.is_capture)."""
+    """The object in the base frame r and its velocity relative to the base u (as closed_loop.is_capture)."""
     x, y, th, ul, ur = (X[i] for i in range(5))
     v, w = (ul + ur) / 2, (ur - ul) / (2 * half_track)
     c, s = ca.cos(th), ca.sin(th)
@@ -264,7 +265,7 @@ class WheelSchedule:
 
 def replay(scenario: Scenario, t, wheels, limits: RobotLimits, geometry: RobotGeometry, dt: float = DT,
            slack: float = 2.0):  # fmt: skip
-    """The schedule run open loop in sim_loop's simulator up to its end plus ``slack`` s: the Episode."""
+    """The schedule run open loop in closed_loop's simulator up to its end plus ``slack`` s: the Episode."""
     horizon = replace(scenario, time_limit=min(scenario.time_limit, float(t[-1]) + slack))
     return run_episode(WheelSchedule(t, wheels, limits), horizon, geometry, limits, dt=dt, record=True)
 

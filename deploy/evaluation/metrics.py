@@ -182,10 +182,8 @@ def optimum_of_run(scenario, truth: list[Truth]):
     Runs after the episode in the run's own process (so a bench's episodes stay parallel): about 1 s per
     episode (0.5-2 s: three IPOPT solves of the N = 60 multiple-shooting problem and four replays).
     """
-    from services.planner.sim_loop import Scenario as LoopScenario
-    from services.planner.types import RobotLimits
-
-    from .optimum import optimum
+    from deploy.evaluation.closed_loop import Scenario as LoopScenario
+    from deploy.optimum import optimum
 
     ordered = sorted(truth, key=lambda t: t.tick)
     if len(ordered) < 2:
@@ -198,8 +196,7 @@ def optimum_of_run(scenario, truth: list[Truth]):
         "pose": np.array([[t.robot_x, t.robot_y, t.robot_heading] for t in ordered]),
         "wheels": np.array([[t.wheel_left, t.wheel_right] for t in ordered]),
     }
-    limits = RobotLimits(scenario.v_max, scenario.a_max, scenario.geometry.wheel_base)
-    result = optimum(loop, limits, scenario.geometry, run=run, dt=scenario.clock.tick_s)
+    result = optimum(loop, scenario.limits, scenario.geometry, run=run, dt=scenario.clock.tick_s)
     if result.time_s is not None:
         result.time_s += t0  # on the run's clock, like capture_time_s
     return result

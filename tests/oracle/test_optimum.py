@@ -9,13 +9,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from deploy.evaluation.closed_loop import DT, PAPER_LIMITS, Leg, Scenario, random_scenario, run_episode
+from deploy.evaluation.oracle import lower_bound
 from deploy.optimum import optimum, symbolic_graspable
 from services.capture.controller import CaptureController
-from services.capture.intercept import graspable
+from services.capture.grasp import graspable
+from services.common.geometry import RobotGeometry
 from services.planner import make_planner
-from services.planner.sim_loop import DT, PAPER_LIMITS, Leg, Scenario, random_scenario, run_episode
-from sim.oracle import lower_bound
-from sim.robot_geometry import RobotGeometry
 
 GEOMETRY = RobotGeometry()
 B = PAPER_LIMITS.half_track
