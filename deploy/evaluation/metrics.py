@@ -179,8 +179,9 @@ def optimum_of_run(scenario, truth: list[Truth]):
     """The computed optimum (deploy/optimum.py) for this run: the earliest replay-verified minimum-time capture
     from the run's true start, knowing the object's true legs, with the run's own path as one start.
 
-    Runs after the episode in the run's own process (so a bench's episodes stay parallel): about 1 s per
-    episode (0.5-2 s: three IPOPT solves of the N = 60 multiple-shooting problem and four replays).
+    Runs after the episode in the run's own process (so a bench's episodes stay parallel): 1.2 s of CPU per
+    episode median, 2.5 s at most on 20 random scenarios (three IPOPT solves of the N = 60 multiple-shooting
+    problem and four replays); a 60 s uncaught run's own path makes the longest replays.
     """
     from deploy.evaluation.closed_loop import Scenario as LoopScenario
     from deploy.optimum import optimum
