@@ -270,11 +270,22 @@ def _parser() -> argparse.ArgumentParser:
         "--links",
         type=lambda t: t.split(","),
         default=["detection"],
-        help="comma-separated: detection, estimate, wheel_cmd",
+        help="comma-separated: detection, estimate, wheel_cmd, arm_cmd",
     )
     stress.add_argument("--delays", type=_floats, default=[0, 100, 200, 300, 500], help="delay_ms values")
     stress.add_argument("--jitters", type=_floats, default=[], help="jitter_ms values")
     stress.add_argument("--drops", type=_floats, default=[], help="drop probabilities")
+    stress.add_argument("--grid", action="store_true", help="every combination of the values, on all the links at once")
+    stress.add_argument(
+        "--settings", metavar="TOML", help='named combinations: [[setting]] name, [setting.faults."r/t"]'
+    )
+    stress.add_argument(
+        "--handling",
+        type=lambda t: t.split(","),
+        default=["all", "none"],
+        help="latency handling per setting: all (the whole chain), estimator, commands, none; comma-separated",
+    )
+    stress.add_argument("--clock-mode", choices=literal_choices("clock.mode"), default="lockstep")
     stress.set_defaults(func=cmd_stress)
     return parser
 

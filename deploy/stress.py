@@ -1,15 +1,18 @@
-"""`capture stress`: capture rate and time ratio against injected delay, jitter and drops, on chosen links.
+"""`capture stress`: capture rate, time ratio and optimality ratio against injected delay, jitter and drops.
 
-Links (receiver-side, docs/architecture.md, "Faults"): ``detection`` = estimator/detection, ``estimate`` =
-planner/estimate and capture/estimate, ``wheel_cmd`` = world/wheel_cmd. Every setting runs the same seeded
-scenarios in lockstep, with the estimator's delay handling on and off, so each curve is paired across settings.
-Output folder:
+Settings (deploy/stress_plan.py): one-parameter sweeps per link (``--links wheel_cmd --delays 100,250``), a grid over
+several links at once (``--grid``), or named combinations from a TOML file (``--settings FILE``), each under every
+latency handling asked for (``--handling all,none``: the whole chain on, or off; ``estimator`` or ``commands``
+alone shows what each part buys). The zero-fault baseline runs once; a handling that cannot change a setting's
+result shares its run with the one that can. Every run uses the same seeded scenarios, in lockstep unless
+``--clock-mode realtime`` (the faults then act in wall time). Output folder:
 
-    scenarios/<setting>/...   the scenario files of every setting
-    episodes/...              each episode's run folder
-    stress.json               one row per (link, parameter, value, delay handling): capture rate + 95 % CI,
-                              median and p90 time ratio and optimality ratio (capture time / computed optimum)
-    stress.png                capture rate, median time ratio and median optimality ratio against each parameter
+    scenarios/<run>/...   the scenario files of every run
+    episodes/<run>/...    each episode's run folder
+    stress.json           one row per (setting, handling): capture rate and its 95 % Wilson interval, median and
+                          p90 time ratio and optimality ratio, and the run that answered it
+    stress.png            per swept (link, parameter): capture rate with its interval and median optimality ratio
+                          against the value, one curve per handling; combined settings as bars
 """
 
 from __future__ import annotations
@@ -18,106 +21,139 @@ import json
 import tomllib
 from pathlib import Path
 
+from services.runtime.graph import load_graph
+
 from .batch import Episode, run_all
 from .bench import _f, _optimum_flag, planner_summary
 from .generator import GeneratorRanges, write_scenarios
+from .stress_plan import HANDLING, LINKS, Run, Setting, from_file, grid, plan, sweep
 from .toml_out import to_toml
 
-LINKS = {
-    "detection": ("estimator/detection",),
-    "estimate": ("planner/estimate", "capture/estimate"),
-    "wheel_cmd": ("world/wheel_cmd",),
-}
-PARAMETERS = {"delay_ms": "delay_ms", "jitter_ms": "jitter_ms", "drop": "drop"}
 ROW_KEYS = ("episodes", "captured", "success_rate", "success_ci95", "time_ratio_median", "time_ratio_p90",
             "optimality_ratio_median", "optimality_ratio_p90", "optimum_ordered", "failures")  # fmt: skip
 
 
-def variant(base: Path, folder: Path, link: str, parameter: str, value: float, compensation: bool) -> Path:
+def settings_of(args) -> list[Setting]:
+    """The settings the flags ask for (ValueError naming the flag on a bad one)."""
+    for link in args.links:
+        if link not in LINKS:
+            raise ValueError(f"--links: unknown link {link!r}; links are {', '.join(LINKS)}")
+    for handling in args.handling:
+        if handling not in HANDLING:
+            raise ValueError(f"--handling: unknown {handling!r}; choose from {', '.join(HANDLING)}")
+    values = {"delay_ms": args.delays, "jitter_ms": args.jitters, "drop": args.drops}
+    chosen = grid(args.links, values) if args.grid else sweep(args.links, values)
+    chosen += from_file(Path(args.settings)) if args.settings else []
+    graph = load_graph()
+    for setting in chosen:
+        for edge, _ in setting.faults:
+            if (reason := graph.check_fault_key(edge)) is not None:
+                raise ValueError(f"setting {setting.name!r}: faults.{edge}: {reason}")
+    return chosen
+
+
+def scenario_for(base: Path, folder: Path, run: Run) -> Path:
+    """The base scenario with the run's faults and handling switches."""
     data = tomllib.loads(base.read_text())
     faults = data.setdefault("faults", {})
-    for key in LINKS[link]:
-        faults.setdefault(key, {})[parameter] = float(value)
-    data.setdefault("estimator", {})["delay_compensation"] = compensation
+    for edge, params in run.faults:
+        faults.setdefault(edge, {}).update(dict(params))
+    for dotted, on in run.switches().items():
+        section, key = dotted.split(".")
+        data.setdefault(section, {})[key] = on
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / base.name
     path.write_text(to_toml(data))
     return path
 
 
-def settings(args) -> list[tuple[str, str, float]]:
-    rows = []
-    for link in args.links:
-        if link not in LINKS:
-            raise ValueError(f"--links: unknown link {link!r}; links are {', '.join(LINKS)}")
-        for parameter, values in (("delay_ms", args.delays), ("jitter_ms", args.jitters), ("drop", args.drops)):
-            rows += [(link, parameter, float(v)) for v in values or []]
-    return rows
-
-
 def stress(args) -> int:
     out = Path(args.out)
     ranges = GeneratorRanges(time_limit_s=args.time_limit, camera_mode=args.camera_mode)
     bases = write_scenarios(out / "scenarios" / "base", range(args.seed, args.seed + args.episodes), ranges)
-    episodes = []
-    for link, parameter, value in settings(args):
-        for comp in (True, False):
-            tag = f"{link}-{parameter}-{value:g}-{'comp' if comp else 'nocomp'}"
-            label = {"link": link, "parameter": parameter, "value": value, "delay_compensation": comp}
-            for base in bases:
-                path = variant(base, out / "scenarios" / tag, link, parameter, value, comp)
-                flags = ("--planner", args.planner, *_optimum_flag(args))
-                episodes.append(Episode(path, out / "episodes" / tag / base.stem, flags, label))
+    settings = settings_of(args)
+    runs, answer = plan(settings, args.handling)
+    flags = ("--planner", args.planner, "--clock-mode", args.clock_mode, *_optimum_flag(args))
+    episodes = [Episode(scenario_for(b, out / "scenarios" / r.tag, r), out / "episodes" / r.tag / b.stem, flags,
+                        {"run": r.tag}) for r in runs for b in bases]  # fmt: skip
+    print(f"stress: {len(settings)} settings x {len(args.handling)} handlings -> {len(runs)} runs "
+          f"({len(runs) - 1} + the baseline) x {len(bases)} episodes = {len(episodes)}")  # fmt: skip
     results = run_all(episodes, jobs=args.jobs, progress=not args.quiet)
-    rows = []
-    for key in dict.fromkeys(tuple(sorted(r["label"].items())) for r in results):
-        group = [r for r in results if tuple(sorted(r["label"].items())) == key]
-        s = planner_summary(group)
-        rows.append(dict(key) | {k: s[k] for k in ROW_KEYS})
-    (out / "stress.json").write_text(json.dumps({"planner": args.planner, "rows": rows}, indent=2) + "\n")
+    summary = {r.tag: planner_summary([x for x in results if x["label"]["run"] == r.tag]) for r in runs}
+    rows = [_row(s, h, answer[(s.name, h)], summary) for s in settings for h in args.handling]
+    rows.insert(0, _row(Setting("baseline", ()), "all", Run((), ()), summary))
+    report = {"planner": args.planner, "clock_mode": args.clock_mode, "episodes_run": len(episodes), "rows": rows}
+    (out / "stress.json").write_text(json.dumps(report, indent=2) + "\n")
     _print(rows)
     plot_stress(rows, out / "stress.png")
     print(f"stress: {out / 'stress.json'}")
     return 0
 
 
+def _row(setting: Setting, handling: str, run: Run, summary: dict) -> dict:
+    link, parameter, value = setting.curve or (None, None, None)
+    return {"setting": setting.name, "link": link, "parameter": parameter, "value": value, "handling": handling,
+            "run": run.tag} | {k: summary[run.tag][k] for k in ROW_KEYS}  # fmt: skip
+
+
 def _print(rows: list[dict]) -> None:
-    print(f"{'link':<10} {'parameter':<10} {'value':>7} {'comp':>5} {'rate':>6} {'ratio p50':>9} {'opt p50':>8} "
-          f"{'opt p90':>8}")  # fmt: skip
+    print(
+        f"{'setting':<34} {'handling':>9} {'caught':>7} {'95% CI':>15} {'ratio p50':>9} {'opt p50':>8} {'opt p90':>8}"
+    )
     for r in rows:
-        rate = "-" if r["success_rate"] is None else f"{r['success_rate']:.2f}"
-        ratio = _f(r["time_ratio_median"])
-        comp = "on" if r["delay_compensation"] else "off"
-        print(f"{r['link']:<10} {r['parameter']:<10} {r['value']:>7g} {comp:>5} {rate:>6} {ratio:>9} "
-              f"{_f(r['optimality_ratio_median']):>8} {_f(r['optimality_ratio_p90']):>8}")  # fmt: skip
+        ci = f"[{r['success_ci95'][0]:.2f}, {r['success_ci95'][1]:.2f}]" if r["success_ci95"] else "-"
+        print(f"{r['setting']:<34} {r['handling']:>9} {r['captured']:>3}/{r['episodes']:<3} {ci:>15} "
+              f"{_f(r['time_ratio_median']):>9} {_f(r['optimality_ratio_median']):>8} "
+              f"{_f(r['optimality_ratio_p90']):>8}")  # fmt: skip
 
 
 def plot_stress(rows: list[dict], path: Path) -> None:
+    """Panels only for what was swept: a column per (link, parameter) of a sweep, one for combined settings."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = sorted({(r["link"], r["parameter"]) for r in rows})
-    if not panels:
+    curves = sorted({(r["link"], r["parameter"]) for r in rows if r["link"] is not None})
+    combined = [r for r in rows if r["link"] is None and r["setting"] != "baseline"]
+    columns = len(curves) + bool(combined)
+    if not columns:
         return
-    fig, axes = plt.subplots(3, len(panels), figsize=(4.2 * len(panels), 9.5), dpi=100, squeeze=False)
-    for col, (link, parameter) in enumerate(panels):
-        for comp, style in ((True, "-o"), (False, "--s")):
-            sel = sorted((r for r in rows if (r["link"], r["parameter"], r["delay_compensation"]) ==
-                          (link, parameter, comp)), key=lambda r: r["value"])  # fmt: skip
-            xs = [r["value"] for r in sel]
-            label = f"delay handling {'on' if comp else 'off'}"
-            axes[0][col].plot(xs, [r["success_rate"] or 0 for r in sel], style, label=label)
-            axes[1][col].plot(xs, [r["time_ratio_median"] or float("nan") for r in sel], style, label=label)
-            axes[2][col].plot(xs, [r["optimality_ratio_median"] or float("nan") for r in sel], style, label=label)
+    fig, axes = plt.subplots(2, columns, figsize=(4.4 * columns, 6.8), dpi=100, squeeze=False)
+    baseline = rows[0]
+    for col, (link, parameter) in enumerate(curves):
+        for handling in dict.fromkeys(r["handling"] for r in rows[1:]):
+            points = [r for r in rows if (r["link"], r["parameter"], r["handling"]) == (link, parameter, handling)
+                      and r["value"]]  # value 0 is the baseline, drawn once  # fmt: skip
+            sel = [baseline, *sorted(points, key=lambda r: r["value"])]
+            xs = [r["value"] or 0.0 for r in sel]
+            _rate_with_ci(axes[0][col], xs, sel, f"handling {handling}")
+            axes[1][col].plot(xs, [r["optimality_ratio_median"] or float("nan") for r in sel], "-o", ms=3,
+                              label=f"handling {handling}")  # fmt: skip
         axes[0][col].set_title(f"{link}: {parameter}")
-        axes[0][col].set_ylim(0, 1.05)
-        axes[0][col].set_ylabel("capture rate")
-        axes[1][col].set_ylabel("median time ratio")
-        axes[2][col].set_ylabel("median optimality ratio")
-        axes[2][col].set_xlabel(parameter)
-        axes[0][col].legend(fontsize=7)
+        axes[1][col].set_xlabel(parameter)
+    if combined:
+        ax = axes[0][-1]
+        labels = [f"{r['setting']}\n{r['handling']}" for r in combined]
+        ax.bar(range(len(combined)), [r["success_rate"] or 0.0 for r in combined])
+        ax.set_xticks(range(len(combined)), labels, fontsize=6, rotation=30, ha="right")
+        ax.set_title("combined settings")
+        axes[1][-1].bar(range(len(combined)), [r["optimality_ratio_median"] or 0.0 for r in combined])
+        axes[1][-1].set_xticks(range(len(combined)), labels, fontsize=6, rotation=30, ha="right")
+    for ax in axes[0]:
+        ax.set_ylim(0, 1.05)
+        ax.set_ylabel("capture rate (95 % Wilson)")
+    for ax in axes[1]:
+        ax.set_ylabel("median optimality ratio")
+    axes[0][0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def _rate_with_ci(ax, xs, rows, label) -> None:
+    rates = [r["success_rate"] or 0.0 for r in rows]
+    cis = [r["success_ci95"] or [rate, rate] for r, rate in zip(rows, rates, strict=True)]
+    low = [max(0.0, rate - ci[0]) for rate, ci in zip(rates, cis, strict=True)]
+    high = [max(0.0, ci[1] - rate) for rate, ci in zip(rates, cis, strict=True)]
+    ax.errorbar(xs, rates, yerr=[low, high], fmt="-o", ms=3, capsize=3, label=label)

@@ -85,3 +85,28 @@ def test_a_custom_graph_wires_every_service(tmp_path):
     world = report["messages"]["services"]["world"]["by_topic"]["received"]
     assert set(world) == {"wheel_cmd", "pan_tilt_cmd"}
     assert report["messages"]["services"]["capture"]["published"] > 0
+
+
+def test_a_stress_sweep_shares_its_baseline_and_reports_every_setting(tmp_path):
+    """`capture stress`: 100 ms on wheel_cmd with the handling on and off, and the baseline once: 3 runs."""
+    import json
+    import subprocess
+
+    from .conftest import ROOT, capture_cmd, processes_with
+
+    out = tmp_path / "stress"
+    proc = subprocess.run(
+        capture_cmd("stress", "--episodes", "1", "--camera-mode", "model", "--time-limit", "4", "--links",
+                    "wheel_cmd", "--delays", "0,100", "--handling", "all,none", "--no-optimum", "--quiet",
+                    "--jobs", "1", "--out", str(out)),
+        cwd=ROOT, capture_output=True, text=True, timeout=400,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    report = json.loads((out / "stress.json").read_text())
+    assert report["episodes_run"] == 3
+    rows = {(r["setting"], r["handling"]): r for r in report["rows"]}
+    assert rows[("wheel_cmd delay_ms=0", "none")]["run"] == rows[("baseline", "all")]["run"] == "baseline"
+    assert rows[("wheel_cmd delay_ms=100", "all")]["run"] != rows[("wheel_cmd delay_ms=100", "none")]["run"]
+    assert all(r["episodes"] == 1 for r in report["rows"])
+    assert (out / "stress.png").stat().st_size > 10_000
+    assert not processes_with(str(out))

@@ -1,0 +1,57 @@
+"""The stress sweep runs each distinct thing once: a shared baseline, no handling that cannot change a result."""
+
+import tomllib
+
+import pytest
+
+from deploy.stress import scenario_for
+from deploy.stress_plan import from_file, grid, plan, sweep
+
+from ..integration.conftest import scenario_file
+
+
+def test_the_wheel_cmd_sweep_runs_settings_times_episodes_plus_one_baseline():
+    settings = sweep(["wheel_cmd"], {"delay_ms": [0, 100, 250]})
+    runs, answer = plan(settings, ["all", "none"])
+    assert len(runs) == 1 + 2 * 2  # the baseline, and 100 / 250 ms with the commands' handling on and off
+    assert answer[("wheel_cmd delay_ms=0", "all")] is answer[("wheel_cmd delay_ms=0", "none")] is runs[0]
+    on, off = answer[("wheel_cmd delay_ms=250", "all")], answer[("wheel_cmd delay_ms=250", "none")]
+    assert on.parts == ("commands",) and off.parts == ()  # the estimator's handling does not act on this link
+
+
+def test_a_drop_or_an_unhandled_link_is_run_once_whatever_the_handling():
+    runs, answer = plan(sweep(["detection"], {"drop": [0.2]}) + sweep(["estimate"], {"delay_ms": [200]}),
+                        ["all", "estimator", "commands", "none"])  # fmt: skip
+    assert len(runs) == 3  # the baseline, the drop, the late estimate
+    assert len({answer[("detection drop=0.2", h)] for h in ("all", "estimator", "commands", "none")}) == 1
+
+
+def test_each_part_alone_shows_what_it_buys_on_a_combined_setting(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('[[setting]]\nname = "late everything"\n[setting.faults."estimator/detection"]\n'
+                    'delay_ms = 300\njitter_ms = 50\ndrop = 0.2\n[setting.faults."world/wheel_cmd"]\n'
+                    'delay_ms = 100\n[setting.faults."world/arm_cmd"]\ndelay_ms = 100\n')  # fmt: skip
+    runs, answer = plan(from_file(path), ["all", "estimator", "commands", "none"])
+    assert len(runs) == 1 + 4
+    assert answer[("late everything", "all")].parts == ("estimator", "commands")
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[setting]]\n[setting.faults."world/wheel_cmd"]\nlag_ms = 1\n')
+    with pytest.raises(ValueError, match="lag_ms"):
+        from_file(bad)
+
+
+def test_a_grid_puts_every_combination_on_all_links_at_once():
+    settings = grid(["wheel_cmd", "arm_cmd"], {"delay_ms": [0, 100], "drop": [0.0, 0.1]})
+    assert len(settings) == 4
+    both = next(s for s in settings if s.name.endswith("delay_ms=100 drop=0.1"))
+    assert dict(both.faults) == {"world/arm_cmd": (("delay_ms", 100.0), ("drop", 0.1)),
+                                 "world/wheel_cmd": (("delay_ms", 100.0), ("drop", 0.1))}  # fmt: skip
+
+
+def test_a_run_writes_its_faults_and_switches_into_the_scenario(tmp_path):
+    base = scenario_file(tmp_path)
+    _, answer = plan(sweep(["wheel_cmd"], {"delay_ms": [100]}), ["none"])
+    data = tomllib.loads(scenario_for(base, tmp_path / "run", answer[("wheel_cmd delay_ms=100", "none")]).read_text())
+    assert data["faults"]["world/wheel_cmd"]["delay_ms"] == 100.0
+    assert data["planner"]["command_compensation"] is False and data["capture"]["command_compensation"] is False
+    assert data["estimator"]["delay_compensation"] is True  # it cannot act here: left at its default
