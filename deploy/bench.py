@@ -1,7 +1,8 @@
 """`capture bench`: many seeded episodes, several planners side by side, a summary with confidence intervals.
 
-Episodes come from the seeded generator (deploy/generator.py) or from a folder of scenario files. Every planner
-runs every scenario, so differences are paired. Output folder:
+Episodes come from a seeded generator (deploy/generator.py: ``hard`` by default, ``classic`` the earlier one; its
+ranges overridable by flags) or from a folder of scenario files. Every planner runs every scenario, so differences
+are paired. Output folder:
 
     scenarios/        the generated scenario files
     episodes/<planner>/<scenario>/   each episode's ordinary run folder (report.json, logs, trajectory.png)
@@ -19,7 +20,7 @@ from pathlib import Path
 from deploy.evaluation.stats import mean, quantile, wilson_interval
 
 from .batch import Episode, run_all
-from .generator import GeneratorRanges, write_scenarios
+from .generator import ranges_for, write_scenarios
 
 
 def planner_summary(results: list[dict]) -> dict:
@@ -103,6 +104,10 @@ def plot_bench(results: list[dict], summary: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def _pair(values) -> tuple[float, float] | None:
+    return None if values is None else (float(values[0]), float(values[1]))
+
+
 def bench(args) -> int:
     out = Path(args.out)
     planners = [p.strip() for p in args.planners.split(",") if p.strip()]
@@ -111,8 +116,8 @@ def bench(args) -> int:
         if not scenarios:
             raise ValueError(f"{args.folder}: no *.toml scenario files")
     else:
-        ranges = GeneratorRanges(
-            distance=tuple(args.distance), speed=tuple(args.speed), turn_rate_deg=args.turn_rate,
+        ranges = ranges_for(
+            args.generator, distance=_pair(args.distance), speed=_pair(args.speed), turn_rate_deg=args.turn_rate,
             infeasible_fraction=args.infeasible_fraction, time_limit_s=args.time_limit, camera_mode=args.camera_mode,
         )  # fmt: skip
         scenarios = write_scenarios(out / "scenarios", range(args.seed, args.seed + args.episodes), ranges)

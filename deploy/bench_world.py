@@ -3,7 +3,7 @@
     python -m deploy.bench_world [--ticks N] [--frames N]
 
 Prints, for the paper's scenario: raw PyBullet steps per second of this scene, the world's own physics rate
-(its control-tick work included: limits, joint set-points, the object's path), the camera frame time at 160x120
+(its control-tick work included: limits, joint set-points, the object's motor), the camera frame time at 160x120
 and 320x240 (TinyRenderer plus the painted floor), and the lockstep speed of a whole tick (physics + one camera
 frame + messages) as a multiple of real time. One process, one core: the figures are what a world node spends.
 """

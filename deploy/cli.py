@@ -24,8 +24,21 @@ from services.runtime.graph import GRAPH_FILE, Graph, GraphError, load_graph
 from services.runtime.session import ZenohSettings
 
 from .choices import check_choices, names
+from .generator import GENERATORS
 
 EXIT_BAD_INPUT = 2
+
+BENCH_DESCRIPTION = """\
+Every planner runs every scenario: generated from seeds (--generator) or the *.toml files of --folder.
+
+generators (deploy/generator.py):
+  hard     (default) start 0.5-2.5 m away at any bearing, the start sector going round ahead, left, behind,
+           right of the robot by seed; any heading; 3-8 legs of 2-10 s at 0-0.16 m/s, turning up to +-25 deg/s;
+           120 s limit
+  classic  the earlier generator: 0.8-2.0 m at any bearing, any heading, 2-5 legs of 3-10 s at 0.04-0.16 m/s,
+           up to +-20 deg/s; 60 s limit
+Feasible objects are slower than the robot (0.16 against 0.20 m/s), so pursuit closes in on them well inside
+the limit; --infeasible-fraction adds objects faster than the robot running straight away."""
 
 
 class BadInput(Exception):
@@ -190,10 +203,13 @@ def cmd_stress(args) -> int:
         raise BadInput(str(exc)) from None
 
 
-def _add_batch_flags(p: argparse.ArgumentParser, default_out: str) -> None:
+def _add_batch_flags(p: argparse.ArgumentParser, default_out: str, time_limit_help: str | None = None) -> None:
     p.add_argument("--episodes", type=int, default=20, help="seeded scenarios (each run by every planner)")
     p.add_argument("--seed", type=int, default=1, help="first seed")
-    p.add_argument("--time-limit", type=float, default=60.0, metavar="S")
+    if time_limit_help is None:
+        p.add_argument("--time-limit", type=float, default=60.0, metavar="S")
+    else:
+        p.add_argument("--time-limit", type=float, metavar="S", help=time_limit_help)
     p.add_argument("--camera-mode", choices=literal_choices("camera.mode"), default="render")
     p.add_argument("--jobs", type=int, help="episodes in parallel (default: one per two cores)")
     p.add_argument("--out", default=default_out)
@@ -249,14 +265,25 @@ def _parser() -> argparse.ArgumentParser:
     _add_zenoh_flags(echo, default_mode="peer")
     echo.set_defaults(func=cmd_echo)
 
-    bench = sub.add_parser("bench", help="many seeded episodes, several planners, summary with CIs")
-    _add_batch_flags(bench, "runs/bench")
+    bench = sub.add_parser(
+        "bench", help="many seeded episodes, several planners, summary with CIs", description=BENCH_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )  # fmt: skip
+    _add_batch_flags(bench, "runs/bench", time_limit_help="episode time limit (default: the generator's)")
     bench.add_argument("--planners", default="intercept,paper", help="comma-separated planner names")
     bench.add_argument("--folder", help="run these scenario files instead of generated ones")
-    bench.add_argument("--distance", type=float, nargs=2, default=(0.8, 2.0), metavar=("MIN", "MAX"))
-    bench.add_argument("--speed", type=float, nargs=2, default=(0.04, 0.16), metavar=("MIN", "MAX"))
-    bench.add_argument("--turn-rate", type=float, default=20.0, metavar="DEG_S", help="max |turn rate|")
-    bench.add_argument("--infeasible-fraction", type=float, default=0.0)
+    bench.add_argument(
+        "--generator", choices=list(GENERATORS), default="hard",
+        help="scenario generator (default: hard, see above); the flags below override its ranges",
+    )  # fmt: skip
+    bench.add_argument("--distance", type=float, nargs=2, metavar=("MIN", "MAX"), help="object start distance, m")
+    bench.add_argument("--speed", type=float, nargs=2, metavar=("MIN", "MAX"),
+                       help="feasible objects' leg speeds, m/s (MAX below the robot's v_max)")  # fmt: skip
+    bench.add_argument("--turn-rate", type=float, metavar="DEG_S", help="max |turn rate| of a leg")
+    bench.add_argument(
+        "--infeasible-fraction", type=float, default=0.0,
+        help="share of episodes with an object faster than the robot running away (default 0)",
+    )  # fmt: skip
     bench.set_defaults(func=cmd_bench)
 
     stress = sub.add_parser("stress", help="capture rate and time ratio vs injected latency, jitter, drops")

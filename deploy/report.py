@@ -78,10 +78,10 @@ def _why_not(scenario: Scenario, truth, bound, result: RunResult, end) -> str:
     if result.status != 0:
         return f"the run failed: {result.reason}"
     reason = end.reason if end else "no end event"
-    top = max((abs(t.object_speed) for t in truth), default=0.0)
+    top = max(leg.speed for leg in scenario.object_legs)  # as scheduled: the bound is on the scheduled path
     if bound is None:
         return (f"{reason}: no robot within its limits could have reached the object before "
-                f"{scenario.time_limit_s:g} s (oracle lower bound: none); it moves at up to {top:.2f} m/s, "
+                f"{scenario.time_limit_s:g} s (oracle lower bound: none); it is scheduled at up to {top:.2f} m/s, "
                 f"the robot at most {scenario.v_max:.2f} m/s")  # fmt: skip
     return f"{reason}: the oracle bound was {bound:.1f} s, but the robot did not catch the object in time"
 

@@ -48,6 +48,8 @@ WHEEL_TREAD = 0.002  # m: width of the wheels' collision cylinders (see _wheels)
 CASTER_RADIUS_FRACTION = 0.5  # of the base clearance
 CASTER_TRAVEL = 0.004  # m: the casters' spring travel either way
 CASTER_PRELOAD = 3.0  # N: the most a caster's spring pushes with (the world holds it at 0 with this force)
+OBJECT_FOOT_RADIUS = 0.004  # m: the spheres the object stands on, in its bottom corners (see object_urdf)
+OBJECT_FOOT_LIFT = 0.0005  # m: the object's collision box clears the floor by this above its feet
 CAMERA_MASS = 0.01
 BRACKET_MASS = 0.01
 
@@ -299,15 +301,24 @@ def robot_urdf(g: RobotGeometry, masses: Masses | None = None) -> str:
     return '<?xml version="1.0"?>\n<robot name="capture_robot">\n  ' + "\n  ".join(parts) + "\n</robot>\n"
 
 
-def object_urdf(size: float, mesh: str, mass: float = 0.0) -> str:
-    """The object: a cube of edge ``size``; mass 0 makes it kinematic (the world moves it along its path).
+def object_urdf(size: float, mesh: str, mass: float) -> str:
+    """The object: a solid cube of edge ``size`` and ``mass`` (the world drives it with its motor).
 
     Its visual is the unit-cube ``mesh`` scaled to ``size``, whose faces each carry the whole texture (PyBullet's
-    box primitive maps only slivers of a texture onto some faces).
+    box primitive maps only slivers of a texture onto some faces). It stands on four small spheres inside its
+    bottom corners (OBJECT_FOOT_RADIUS), its collision box OBJECT_FOOT_LIFT clear of the floor above them:
+    Bullet's box-on-plane contact keeps only two of the four corners of a box sliding and turning on a frictionless
+    floor, and the box then sinks 3 mm, rocks and drifts off its heading; four sphere-on-plane contacts are exact.
+    Everything else the object meets (base, fingers, palm) meets the box.
     """
-    box = f'<box size="{_v(size, size, size)}"/>'
+    r, lift = OBJECT_FOOT_RADIUS, OBJECT_FOOT_LIFT
     visual = f'<mesh filename="{mesh}" scale="{_v(size, size, size)}"/>'
-    body = _shape("visual", visual, rgba="1 1 1 1") + _shape("collision", box)
+    body = _shape("visual", visual, rgba="1 1 1 1")
+    body += _shape("collision", f'<box size="{_v(size, size, size - lift)}"/>', (0.0, 0.0, lift / 2.0))
+    for sx in (-1.0, 1.0):
+        for sy in (-1.0, 1.0):
+            foot = (sx * (size / 2.0 - r), sy * (size / 2.0 - r), -size / 2.0 + r)
+            body += _shape("collision", f'<sphere radius="{r:.6g}"/>', foot)
     inertial = _inertial(mass, diag=_box_inertia(mass, size, size, size))
     return f'<?xml version="1.0"?>\n<robot name="object">{_link("object", body, inertial)}</robot>\n'
 
@@ -386,7 +397,7 @@ class SceneFiles:
     floor_texture: Path
 
 
-def write_scene(folder: Path, g: RobotGeometry) -> SceneFiles:
+def write_scene(folder: Path, g: RobotGeometry, object_mass: float) -> SceneFiles:
     """Write every file the world loads into ``folder`` (a per-world temporary folder)."""
     folder.mkdir(parents=True, exist_ok=True)
     files = SceneFiles(
@@ -398,7 +409,7 @@ def write_scene(folder: Path, g: RobotGeometry) -> SceneFiles:
         folder / "floor.png",
     )
     files.robot_urdf.write_text(robot_urdf(g))
-    files.object_urdf.write_text(object_urdf(g.object_size, files.object_obj.name))
+    files.object_urdf.write_text(object_urdf(g.object_size, files.object_obj.name, object_mass))
     files.object_obj.write_text(cube_obj())
     files.floor_obj.write_text(floor_obj())
     write_png(files.object_texture, object_texture())

@@ -26,22 +26,19 @@ import pybullet
 from pybullet_utils import bullet_client
 
 from messages.types import CameraFrame, Event, RobotState, Truth
-from services.common.config import Scenario
-from services.common.planar import wrap_scalar
+from services.common.config import GRAVITY, Scenario
 from services.common.wheels import limit_wheels
 
 from . import camera as cam
 from . import robot_model as model
-from .object_motion import ScheduledPath
+from .object_motion import ObjectMotor, ScheduledPath
 
-GRAVITY = 9.81
 HOME_TILT = math.radians(-20.0)  # the camera starts looking at the floor about 1.2 m ahead
 WHEEL_TORQUE = 4.0  # N m: ample for the accelerations a_max allows, far below what would spin the wheels
 ARM_TORQUE = 10.0  # N m
 HEAD_TORQUE = 5.0  # N m
 FINGER_FORCE = 15.0  # N: squeeze on the object
 FRICTION = 1.0  # wheels and floor (Bullet multiplies the two)
-OBJECT_HELD_MASS = 0.05  # kg: the object's mass once it is held (it is kinematic before)
 
 
 def _require_display() -> None:
@@ -121,7 +118,7 @@ class World:
         if gui:
             _require_display()
         self._dir = Path(tempfile.mkdtemp(prefix="capture-world-"))
-        self._files = model.write_scene(self._dir, g)
+        self._files = model.write_scene(self._dir, g, scenario.object_drive.mass)
         self._p = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         self._gui = gui
         self._setup_physics()
@@ -129,7 +126,9 @@ class World:
         self._robot = self._load_robot()
         self._path = ScheduledPath(scenario.object_pose, scenario.object_legs)
         self._object_time = 0.0  # the object's own clock: it stops when the object is caught
-        self._object = self._load_object(mass=0.0)
+        self._object = self._load_object()
+        inertia_z = self._p.getDynamicsInfo(self._object, -1)[2][2]
+        self._motor = ObjectMotor(self._path, scenario.object_drive, inertia_z)
         self._hold: int | None = None  # the fixed constraint holding a caught object
         self._limiter = WheelLimiter(scenario.v_max, scenario.a_max, self._tick_s)
         self._cmd = _Command()
@@ -201,14 +200,25 @@ class World:
         )
         return body
 
-    def _load_object(self, mass: float, pose=None) -> int:
+    def _load_object(self) -> int:
+        """The object: a dynamic cube on the floor at its scheduled start, already moving as scheduled.
+
+        Its contacts have no friction: the floor carries its weight, and all that drives it or holds it back
+        along the floor is its motor (:class:`ObjectMotor`, bounded by the scenario), so the undisturbed body
+        follows the schedule and a push meets exactly the motor's bounds. No damping, and it never sleeps.
+        """
         p = self._p
-        if pose is None:
-            st = self._path.state(self._object_time)
-            pose = ((st.x, st.y, self.geometry.object_size / 2.0), p.getQuaternionFromEuler((0, 0, st.heading)))
+        st = self._path.state(0.0)
+        pose = ((st.x, st.y, self.geometry.object_size / 2.0), p.getQuaternionFromEuler((0, 0, st.heading)))
         body = p.loadURDF(str(self._files.object_urdf), *pose)
-        if mass > 0:
-            p.changeDynamics(body, -1, mass=mass)
+        p.changeDynamics(
+            body, -1, lateralFriction=0.0, rollingFriction=0.0, spinningFriction=0.0, linearDamping=0.0,
+            angularDamping=0.0, activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING,
+        )  # fmt: skip
+        forward, left, turn = self._path.body_motion(0.0, self._dt)
+        c, s = math.cos(st.heading), math.sin(st.heading)
+        lin = ((c * forward - s * left) / self._dt, (s * forward + c * left) / self._dt, 0.0)
+        p.resetBaseVelocity(body, lin, (0.0, 0.0, turn / self._dt))
         p.changeVisualShape(body, -1, textureUniqueId=p.loadTexture(str(self._files.object_texture)))
         return body
 
@@ -242,11 +252,10 @@ class World:
         self._applied_cmd = _Command(left, right, self._cmd.exposure_stamp, self._cmd.received_stamp)
         self._drive_wheels(left, right)
         t0 = self._object_time
-        for i in range(1, self._substeps + 1):
+        for i in range(self._substeps):
             self._follow_joint_targets()
             if not self.captured:
-                # the object is where its path is at the end of this substep (a kinematic body: it is not pushed)
-                self._place_object(t0 + i * self._dt)
+                self._drive_object(t0 + i * self._dt)  # a held object has no drive: the hand carries it
             self._p.stepSimulation()
         self.tick += 1
         self.now = self.tick * self._tick_s
@@ -273,10 +282,16 @@ class World:
             forces=self._act.force.tolist(), positionGains=[0.5] * n, velocityGains=[1.0] * n,
         )  # fmt: skip
 
-    def _place_object(self, t: float) -> None:
-        st = self._path.state(t)
-        orn = self._p.getQuaternionFromEuler((0, 0, st.heading))
-        self._p.resetBasePositionAndOrientation(self._object, (st.x, st.y, self.geometry.object_size / 2.0), orn)
+    def _drive_object(self, t: float) -> None:
+        """The object's motor for the substep from object time t: a bounded force at its centre of mass and a
+        bounded yaw torque, towards the schedule's speed and turn rate (sim/object_motion.py)."""
+        p, body = self._p, self._object
+        pos, (qx, qy, qz, qw) = p.getBasePositionAndOrientation(body)
+        (vx, vy, _), (_, _, wz) = p.getBaseVelocity(body)
+        heading = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        fx, fy, tz = self._motor.wrench(t, self._dt, heading, vx, vy, wz)
+        p.applyExternalForce(body, -1, (fx, fy, 0.0), pos, p.WORLD_FRAME)
+        p.applyExternalTorque(body, -1, (0.0, 0.0, tz), p.WORLD_FRAME)
 
     # ------------------------------------------------------------ capture ------------------------------------
 
@@ -304,12 +319,10 @@ class World:
         return bool(along and across and height)
 
     def _grab(self) -> None:
-        """Replace the kinematic object by a dynamic copy held to the hand by a fixed constraint."""
+        """Hold the object to the hand by a fixed constraint; its motor stops (it slides along the frictionless
+        floor with the robot)."""
         p = self._p
         pos, orn = p.getBasePositionAndOrientation(self._object)
-        p.removeBody(self._object)
-        self._object = self._load_object(OBJECT_HELD_MASS, (pos, orn))
-        p.changeDynamics(self._object, -1, lateralFriction=0.0)  # it slides along the floor with the robot
         # the fingers keep squeezing it; nothing else of the robot may shove the held object against the hold
         fingers = {self._j["finger_left"], self._j["finger_right"]}
         for link in range(-1, p.getNumJoints(self._robot)):
@@ -394,10 +407,8 @@ class World:
         )  # fmt: skip
 
     def _object_truth(self) -> tuple[float, float, float, float, float]:
-        if not self.captured:
-            st = self._path.state(self._object_time)
-            return st.x, st.y, wrap_scalar(st.heading), st.speed, st.turn_rate
-        # held: it rides with the robot, so report the body's own motion
+        """Where the body really is and how it really moves: pose, planar speed and yaw rate (driving, pushed or
+        held alike; the schedule it was meant to follow is the scenario's, see ScheduledPath)."""
         pos, orn = self._p.getBasePositionAndOrientation(self._object)
         lin, ang = self._p.getBaseVelocity(self._object)
         yaw = self._p.getEulerFromQuaternion(orn)[2]

@@ -23,6 +23,7 @@ from messages import Estimate, RobotState, Truth
 from services.common.forecast import CONFIRMED_STATUSES, ObjectPath, TargetForecast
 from services.common.geometry import RobotGeometry
 from services.common.planar import wrap_scalar
+from sim.object_motion import ScheduledPath
 
 
 def _rms(errors: list[float]) -> float | None:
@@ -150,8 +151,19 @@ def min_base_gap(truth: list[Truth], geometry: RobotGeometry) -> float | None:
     return float(np.min(gaps))
 
 
+def scheduled_object(scenario, times) -> tuple[np.ndarray, np.ndarray]:
+    """The undisturbed object at ``times``: positions (n, 2) and headings on the scenario's scheduled path."""
+    path = ScheduledPath(scenario.object_pose, scenario.object_legs)
+    states = [path.state(t) for t in times]
+    return np.array([[s.x, s.y] for s in states]).reshape(-1, 2), np.array([s.heading for s in states])
+
+
 def lower_bound_s(scenario, truth: list[Truth]) -> float | None:
-    """The oracle lower bound on the capture time (docs/architecture.md) on this run's true object path.
+    """The oracle lower bound on the capture time (docs/architecture.md) on the scenario's *scheduled* object path.
+
+    The object is a body a robot can push (sim/object_motion.py); the bound is on the undisturbed object, the
+    scenario's schedule sampled at the run's ticks, so nothing the robot does to the object moves the bound.
+    From the truth it takes only the ticks' times and the robot's start.
 
     The heading term is switched off (``heading_allowance = pi``): the robot as built catches with a 3R arm
     whose wrist turns the open fingers against the object's motion at any base heading (a tail chase included),
@@ -163,10 +175,12 @@ def lower_bound_s(scenario, truth: list[Truth]) -> float | None:
     if len(ordered) < 2:
         return None
     start = ordered[0]
+    times = [t.stamp for t in ordered]
+    xy, heading = scheduled_object(scenario, times)
     return lower_bound(
-        [t.stamp for t in ordered],
-        [[t.object_x, t.object_y] for t in ordered],
-        [t.object_heading for t in ordered],
+        times,
+        xy,
+        heading,
         (start.robot_x, start.robot_y, start.robot_heading),
         abs(start.robot_v),
         scenario.limits,

@@ -29,6 +29,8 @@ Probability = Annotated[float, msgspec.Meta(ge=0, le=1)]
 Pose = tuple[float, float, float]
 Leg = tuple[float, float, float]
 
+GRAVITY = 9.81  # m/s^2
+
 # the scenario files are data beside the world that plays them
 PAPER_SCENARIO = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "paper_fig5.toml"
 
@@ -65,6 +67,11 @@ class ObjectSection(_Section):
     pose: Pose
     legs: list[Leg]
     size_m: Annotated[float, msgspec.Meta(ge=0.03, le=0.07)] = 0.06  # the arm links pass over it
+    # the object is a body with a drive (sim/object_motion.py ObjectMotor): its mass, and the most force and
+    # yaw torque its motor puts out to hold the legs' speed and turn rate (all it has to push back with)
+    mass_kg: Annotated[float, msgspec.Meta(ge=0.05, le=5.0)] = 0.4
+    motor_force_n: Annotated[float, msgspec.Meta(gt=0, le=50.0)] = 3.0
+    motor_torque_nm: Annotated[float, msgspec.Meta(gt=0, le=5.0)] = 0.1
 
 
 class CameraSection(_Section):
@@ -126,6 +133,15 @@ class ObjectLeg:
 
 
 @dataclass(frozen=True)
+class ObjectDrive:
+    """The object's body and motor (scenario ``[object]`` mass_kg, motor_force_n, motor_torque_nm)."""
+
+    mass: float = 0.4  # kg
+    force: float = 3.0  # N, the most the motor pushes with (in the floor plane, any direction)
+    torque: float = 0.1  # N m, the most yaw torque it turns with
+
+
+@dataclass(frozen=True)
 class Fault:
     delay_s: float = 0.0
     jitter_s: float = 0.0
@@ -150,6 +166,7 @@ class Scenario:
     estimator: EstimatorSection
     planner: PlannerSection
     faults: dict[str, Fault] = field(default_factory=dict)
+    object_drive: ObjectDrive = ObjectDrive()
     source: ScenarioFile | None = None  # the validated file form, for dump_scenario
 
     @property
@@ -245,6 +262,14 @@ def _checked(sf: ScenarioFile, where: str) -> Scenario:
             fail(f"object.legs[{i}][0]", f"duration must be > 0 s, got {duration}")
         if speed < 0:
             fail(f"object.legs[{i}][1]", f"speed must be >= 0 m/s, got {speed}")
+    if sf.object.motor_force_n > sf.object.mass_kg * GRAVITY:
+        # traction on a floor of friction 1 is at most the weight; a stronger drive would also tip the object
+        # over when it pushes against something at its top edge (torque F a/2 against its weight's m g a/2)
+        fail(
+            "object.motor_force_n",
+            f"must be at most mass_kg * {GRAVITY} = {sf.object.mass_kg * GRAVITY:.3g} N "
+            f"(the object's weight: its traction, and what keeps it upright), got {sf.object.motor_force_n}",
+        )
     for key in sf.faults:
         if not _FAULT_KEY.match(key):
             fail(f"faults.{key}", "fault tables are keyed by <receiving service>/<topic>")
@@ -268,6 +293,7 @@ def _checked(sf: ScenarioFile, where: str) -> Scenario:
         estimator=sf.estimator,
         planner=sf.planner,
         faults={k: Fault(f.delay_ms / 1000.0, f.jitter_ms / 1000.0, f.drop, f.duplicate) for k, f in sf.faults.items()},
+        object_drive=ObjectDrive(sf.object.mass_kg, sf.object.motor_force_n, sf.object.motor_torque_nm),
         source=sf,
     )
 

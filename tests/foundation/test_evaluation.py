@@ -85,3 +85,26 @@ def test_bench_summary_and_plot_at_every_rate(tmp_path, caught):
         assert s["time_ratio_median"] == pytest.approx(float(np.median([1.0 + k for k in range(caught)])))
     plot_bench(results, summary, tmp_path / "bench.png")
     assert (tmp_path / "bench.png").stat().st_size > 1000
+
+
+def test_the_oracle_bound_is_on_the_scheduled_path_so_a_push_does_not_move_it():
+    """The truth says where the object really went; the bound judges against where it was scheduled to go."""
+    from deploy.evaluation.oracle import lower_bound
+    from services.common.config import load_scenario
+    from sim.object_motion import ScheduledPath
+
+    sc = load_scenario()
+    path = ScheduledPath(sc.object_pose, sc.object_legs)
+    ticks = range(round(60.0 / TICK))
+    undisturbed = [_truth(k, path.state(k * TICK).x, path.state(k * TICK).y, path.state(k * TICK).heading)
+                   for k in ticks]  # fmt: skip
+    # shoved half a metre sideways at 5 s, and carrying on from there
+    pushed = [_truth(k, t.object_x + (0.5 if k * TICK > 5.0 else 0.0), t.object_y, t.object_heading)
+              for k, t in zip(ticks, undisturbed, strict=True)]  # fmt: skip
+    bound = ev.lower_bound_s(sc, undisturbed)
+    assert bound is not None and ev.lower_bound_s(sc, pushed) == bound
+    t = np.array([m.stamp for m in undisturbed])
+    xy = np.array([[m.object_x, m.object_y] for m in undisturbed])
+    direct = lower_bound(t, xy, np.array([m.object_heading for m in undisturbed]), sc.robot_pose, 0.0, sc.limits,
+                         sc.geometry, heading_allowance=math.pi)  # fmt: skip
+    assert bound == pytest.approx(direct, abs=1e-9)  # the schedule sampled at the ticks, as the truth was before

@@ -46,6 +46,11 @@ def test_paper_scenario_in_si_units():
             "<=",
         ),
         (lambda t: t.replace("name = ", "name == "), "(syntax)", ""),
+        (lambda t: t.replace("legs =", "motor_force_n = 0.0\nlegs ="), "object.motor_force_n", "> 0"),
+        (lambda t: t.replace("legs =", "motor_torque_nm = -1\nlegs ="), "object.motor_torque_nm", "> 0"),
+        (lambda t: t.replace("legs =", "mass_kg = 0.01\nlegs ="), "object.mass_kg", ">= 0.05"),
+        # stronger than its weight: more traction than a floor gives, and a push at its top edge would tip it
+        (lambda t: t.replace("legs =", "motor_force_n = 4.0\nlegs ="), "object.motor_force_n", "mass_kg * 9.81"),
     ],
 )
 def test_bad_files_name_the_key(tmp_path, edit, key, reason):
@@ -55,6 +60,13 @@ def test_bad_files_name_the_key(tmp_path, edit, key, reason):
     assert info.value.key == key
     assert reason in info.value.reason
     assert str(path) in str(info.value)
+
+
+def test_the_object_drive_defaults_so_older_files_load_and_its_keys_convert():
+    s = load_scenario()  # the paper's file names none of the drive's keys
+    assert (s.object_drive.mass, s.object_drive.force, s.object_drive.torque) == (0.4, 3.0, 0.1)
+    t = with_overrides(s, **{"object.mass_kg": 1.0, "object.motor_force_n": 8.0, "object.motor_torque_nm": 0.3})
+    assert (t.object_drive.mass, t.object_drive.force, t.object_drive.torque) == (1.0, 8.0, 0.3)
 
 
 def test_missing_file():

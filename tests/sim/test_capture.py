@@ -78,12 +78,13 @@ def test_gripper_closed_before_the_object_arrives_is_not_a_capture():
 
 
 def test_object_hitting_the_base_is_not_a_capture():
-    """The object runs into the robot's side with the gripper closing: it shoves the robot, nothing is caught."""
+    """The object runs into the robot's side with the gripper closing: it stalls there, nothing is caught (the
+    robot is not shoved: the object pushes with no more than its motor's few newtons, tests/sim/test_object_push)."""
     legs = [[30.0, 0.15, 0.0]]
     with approach(close_at=0.0, legs=legs, pose=[0.0, 0.8, -90.0]) as world:
-        state, _, truth = world.observe()
+        _, _, truth = world.observe()
         assert not world.captured and not truth.captured
-        assert math.hypot(state.x, state.y) > 0.01  # it was pushed
+        assert truth.object_y < 0.2 and truth.object_speed < 0.01  # it stopped against the robot's side
 
 
 def test_base_driving_into_the_object_is_not_a_capture():
