@@ -1,7 +1,10 @@
 """MessagePack codec for the typed messages.
 
-``encode`` writes a struct as a MessagePack map; ``decode`` validates against the topic's type and raises one
-:class:`MessageError` that names the topic, the sender (when the payload says it) and the bad field.
+``encode`` writes a struct as a MessagePack map; ``decode`` validates against the topic's type (types.py range-checks
+every field) and raises one :class:`MessageError` that names the topic, the sender (when the payload says it) and
+the bad field. It raises nothing else, whatever the bytes: a receiver catches MessageError and runs on. A message's
+``source`` must be the service its key names, so the sender a receiver counts and the recording keeps is the key's
+(which secured mode authenticates: docs/architecture.md, "Secured mode").
 """
 
 from __future__ import annotations
@@ -41,10 +44,15 @@ def decode(service: str, topic: str, data: bytes) -> Message:
             raise MessageError(f"{service}/{topic}", str(exc), "$", _sender(data)) from None
         dec = _decoders[topic] = msgspec.msgpack.Decoder(kind)
     try:
-        return dec.decode(data)
-    except (msgspec.DecodeError, msgspec.ValidationError, ValueError, TypeError) as exc:
+        msg = dec.decode(data)
+    except Exception as exc:  # DecodeError, ValidationError and whatever a hostile payload finds besides
         reason, field = _split(str(exc))
         raise MessageError(f"{service}/{topic}", reason, field, _sender(data)) from None
+    if msg.source != service:
+        raise MessageError(
+            f"{service}/{topic}", f"source {msg.source!r} is not the key's service", "$.source", msg.source
+        )
+    return msg
 
 
 def _split(text: str) -> tuple[str, str]:
@@ -61,4 +69,4 @@ def _sender(data: bytes) -> str:
     except Exception:
         return "?"
     src = obj.get("source") if isinstance(obj, dict) else None
-    return src if isinstance(src, str) else "?"
+    return src[:64] if isinstance(src, str) else "?"  # a name, not a flood for the log

@@ -5,8 +5,17 @@ Every message carries ``tick`` (control period index), ``stamp`` (sim seconds of
 camera exposure), ``source`` (the publishing service) and ``schema`` (the wire schema version). On the wire each
 struct is a MessagePack map keyed by field name, so any MessagePack client can read it.
 
-Optional numbers are ``None`` rather than NaN: NaN never travels. Fields listed in a struct's ``_finite`` are
-checked on construction and on decode, so a NaN or infinity is rejected with the field's name.
+No payload may crash a receiver, so every field is range-checked on decode (and on construction), and a bad one
+is a ValueError naming it (the codec turns that into its MessageError):
+
+- every float, alone or in a list, is finite and within +-``MAX_REAL`` (1e6: seconds, metres, m/s, radians; a
+  struct may widen a field in ``_bounds``, e.g. covariances); a time of 1e308 would overflow a tick computation;
+- ticks are integers in [0, ``MAX_TICK``], sizes and counts are bounded, strings and lists have a maximum length;
+- shapes that depend on other fields are checked in ``_check``: an Estimate's state and covariance per status,
+  equal-length path arrays, a rendered frame's byte count against width * height * 3, a detection's position and
+  covariance together.
+
+Optional numbers are ``None`` rather than NaN: NaN never travels.
 """
 
 from __future__ import annotations
@@ -18,38 +27,69 @@ import msgspec
 
 SCHEMA_VERSION = 1
 
-NonNegInt = Annotated[int, msgspec.Meta(ge=0)]
+MAX_REAL = 1e6  # |float| bound of every physical value (s, m, m/s, rad, px)
+MAX_VARIANCE = 1e12  # covariance entries: (1e6)^2
+MAX_TICK = 10**9  # a billion control periods: 58 days at 5 ms
+MAX_COUNT = 2**53  # counters
+MAX_SIDE = 8192  # image width and height, px
+MAX_PATH = 10_000  # samples of a predicted path
+MAX_NAME = 64  # service, detector and planner names
+MAX_TEXT = 4096  # free text (event reasons)
+
+NonNegInt = Annotated[int, msgspec.Meta(ge=0, le=MAX_COUNT)]
+Tick = Annotated[int, msgspec.Meta(ge=0, le=MAX_TICK)]
+Side = Annotated[int, msgspec.Meta(ge=1, le=MAX_SIDE)]
+Name = Annotated[str, msgspec.Meta(max_length=MAX_NAME)]
+Text = Annotated[str, msgspec.Meta(max_length=MAX_TEXT)]
 Vec3 = Annotated[list[float], msgspec.Meta(min_length=3, max_length=3)]
 Mat3 = Annotated[list[float], msgspec.Meta(min_length=9, max_length=9)]  # row-major 3x3
 Mat2 = Annotated[list[float], msgspec.Meta(min_length=4, max_length=4)]  # row-major 2x2
 Pixel = Annotated[list[float], msgspec.Meta(min_length=2, max_length=2)]  # (u, v)
+Joints = Annotated[list[float], msgspec.Meta(max_length=16)]
+Series = Annotated[list[float], msgspec.Meta(max_length=MAX_PATH)]
 
 
 class Message(msgspec.Struct, kw_only=True):
     """Envelope fields shared by every message."""
 
-    tick: NonNegInt
+    tick: Tick
     stamp: float
-    source: str
+    source: Name
     schema: int = SCHEMA_VERSION
 
-    _finite: ClassVar[tuple[str, ...]] = ()
+    #: field -> largest magnitude allowed, where it is not MAX_REAL
+    _bounds: ClassVar[dict[str, float]] = {}
 
     def __post_init__(self) -> None:
         if self.schema != SCHEMA_VERSION:
             raise ValueError(f"schema {self.schema} is not the supported version {SCHEMA_VERSION} - at `$.schema`")
-        for name in ("stamp", *self._finite):
-            _require_finite(name, getattr(self, name))
+        for name in self.__struct_fields__:
+            _check_real(name, getattr(self, name), self._bounds.get(name, MAX_REAL))
+        self._check()
+
+    def _check(self) -> None:
+        """Checks across fields (raise ValueError ending in "- at `$.<field>`")."""
 
 
-def _require_finite(name: str, value: object) -> None:
-    if value is None:
-        return
-    values = value if isinstance(value, list) else [value]
-    for i, x in enumerate(values):
-        if isinstance(x, float) and not math.isfinite(x):
-            where = f"$.{name}[{i}]" if isinstance(value, list) else f"$.{name}"
-            raise ValueError(f"{x} is not a finite number - at `{where}`")
+def _check_real(name: str, value: object, bound: float) -> None:
+    """Every float of a float or list-of-floats field is finite and within +-bound."""
+    if isinstance(value, float):
+        if not -bound <= value <= bound:  # False for NaN too
+            raise ValueError(_out_of_range(value, bound) + f" - at `$.{name}`")
+    elif isinstance(value, list):
+        for i, x in enumerate(value):
+            if isinstance(x, float) and not -bound <= x <= bound:
+                raise ValueError(_out_of_range(x, bound) + f" - at `$.{name}[{i}]`")
+
+
+def _out_of_range(x: float, bound: float) -> str:
+    if not math.isfinite(x):
+        return f"{x} is not a finite number"
+    return f"{x:g} is out of range [-{bound:g}, {bound:g}]"
+
+
+def _bad(field: str, reason: str) -> ValueError:
+    return ValueError(f"{reason} - at `$.{field}`")
 
 
 # ---------------------------------------------------------------- world ----------------------------------------
@@ -61,6 +101,10 @@ class Clock(Message, kw_only=True):
     tick_s: float
     mode: Literal["lockstep", "realtime"]
     time_limit_s: float
+
+    def _check(self) -> None:
+        if not self.tick_s > 0:
+            raise _bad("tick_s", f"must be > 0, got {self.tick_s}")
 
 
 class RobotState(Message, kw_only=True):
@@ -79,14 +123,12 @@ class RobotState(Message, kw_only=True):
     wheel_right: float
     pan: float
     tilt: float
-    arm: list[float]
+    arm: Joints
     gripper: float  # opening between the fingers, m
     cmd_exposure_stamp: float | None = None
     cmd_received_stamp: float | None = None
-    clipped: int = 0  # wheel commands clipped to the limits so far
+    clipped: NonNegInt = 0  # wheel commands clipped to the limits so far
     beam: bool = False  # the gripper's beam-break sensor: something is between the fingers
-
-    _finite: ClassVar[tuple[str, ...]] = ("x", "y", "heading", "v", "omega", "pan", "tilt", "arm")
 
 
 class CameraFrame(Message, kw_only=True):
@@ -94,13 +136,14 @@ class CameraFrame(Message, kw_only=True):
 
     Pixel convention ``opencv``: u = column, v = row, integer coordinates at pixel centres.
     ``cam_rot`` maps camera-frame vectors (x right, y down, z forward) into the world frame.
-    ``mode`` "render": ``image`` holds ``height * width * 3`` RGB bytes; "model": ``image`` is empty and
-    ``projected`` is the object's projected centre with pixel noise, or None when it is out of view.
+    ``mode`` "render": ``image`` holds ``height * width * 3`` RGB bytes, or none at all in a recording made
+    without images; "model": ``image`` is empty and ``projected`` is the object's projected centre with pixel
+    noise, or None when it is out of view.
     """
 
     mode: Literal["render", "model"]
-    width: int
-    height: int
+    width: Side
+    height: Side
     encoding: Literal["rgb8", "none"]
     image: bytes
     fx: float
@@ -115,7 +158,15 @@ class CameraFrame(Message, kw_only=True):
     robot_pose: Vec3  # x, y, heading at exposure
     projected: Pixel | None = None
 
-    _finite: ClassVar[tuple[str, ...]] = ("fx", "fy", "cx", "cy", "cam_pos", "cam_rot", "robot_pose")
+    def _check(self) -> None:
+        n = len(self.image)
+        if self.mode == "render" and n not in (0, self.width * self.height * 3):
+            raise _bad("image", f"{n} bytes, but width * height * 3 = {self.width * self.height * 3}")
+        if self.mode == "model" and n:
+            raise _bad("image", f"a model-mode frame carries no image, got {n} bytes")
+        for name in ("fx", "fy"):
+            if not getattr(self, name) > 0:
+                raise _bad(name, f"focal length must be > 0, got {getattr(self, name)}")
 
 
 class Truth(Message, kw_only=True):
@@ -141,7 +192,7 @@ class Event(Message, kw_only=True):
     """Episode events: ``start``, ``capture`` (with place), ``end`` (with reason), ``failure``."""
 
     kind: Literal["start", "capture", "end", "failure"]
-    reason: str = ""
+    reason: Text = ""
     captured: bool = False
     x: float | None = None
     y: float | None = None
@@ -151,10 +202,13 @@ class Event(Message, kw_only=True):
 
 
 class Detection(Message, kw_only=True):
-    """One per camera frame, found or not; ``stamp`` is the frame's exposure time."""
+    """One per camera frame, found or not; ``stamp`` is the frame's exposure time.
+
+    The ground-plane position comes whole: ``x`` and ``y`` together, ``cov`` only with them.
+    """
 
     found: bool
-    detector: str
+    detector: Name
     score: float = 0.0
     u: float | None = None
     v: float | None = None
@@ -162,35 +216,58 @@ class Detection(Message, kw_only=True):
     y: float | None = None
     cov: Mat2 | None = None  # 2x2 covariance of (x, y), row-major
 
-    _finite: ClassVar[tuple[str, ...]] = ("score", "u", "v", "x", "y", "cov")
+    _bounds: ClassVar[dict[str, float]] = {"cov": MAX_VARIANCE}
+
+    def _check(self) -> None:
+        if (self.x is None) != (self.y is None):
+            raise _bad("y" if self.y is None else "x", "x and y come together")
+        if self.cov is not None and self.x is None:
+            raise _bad("cov", "a covariance without a position (x, y)")
 
 
 class PanTiltCmd(Message, kw_only=True):
     pan: float
     tilt: float
 
-    _finite: ClassVar[tuple[str, ...]] = ("pan", "tilt")
+
+#: Estimate statuses with a track: they carry a 5-element state and a 25-element covariance
+TRACK_STATUSES = ("tentative", "tracking", "coasting")
+_SHAPES = {"none": ((0, 0),), "lost": ((0, 0), (5, 25))} | {s: ((5, 25),) for s in TRACK_STATUSES}
 
 
 class Estimate(Message, kw_only=True):
     """The object's state predicted to ``stamp`` (the current tick) and its predicted path.
 
-    state = [x, y, heading, speed, turn_rate] (paper eq. 9-13); ``cov`` is 5x5 row-major; both are empty when
-    there is no track (status none or lost).
+    state = [x, y, heading, speed, turn_rate] (paper eq. 9-13); ``cov`` is 5x5 row-major. A track (status
+    tentative, tracking, coasting) has both; ``none`` has neither; ``lost`` has neither, or the last state whose
+    prediction grew too uncertain to keep. ``path_t``/``path_x``/``path_y`` have one length.
     ``exposure_stamp`` is the exposure of the newest detection applied (carried on for latency accounting).
     """
 
     status: Literal["none", "tentative", "tracking", "coasting", "lost"]
-    state: list[float]
-    cov: list[float]
+    state: Annotated[list[float], msgspec.Meta(max_length=5)]
+    cov: Annotated[list[float], msgspec.Meta(max_length=25)]
     nis: float | None = None
     last_measurement_stamp: float | None = None
     exposure_stamp: float | None = None
-    path_t: list[float] = []
-    path_x: list[float] = []
-    path_y: list[float] = []
+    path_t: Series = []
+    path_x: Series = []
+    path_y: Series = []
 
-    _finite: ClassVar[tuple[str, ...]] = ("state", "cov", "nis", "path_t", "path_x", "path_y")
+    _bounds: ClassVar[dict[str, float]] = {"cov": MAX_VARIANCE, "nis": MAX_VARIANCE}
+
+    def _check(self) -> None:
+        shape = (len(self.state), len(self.cov))
+        allowed = _SHAPES[self.status]
+        if shape not in allowed:
+            field = "cov" if shape[0] in {s for s, _ in allowed} else "state"
+            want = " or ".join(f"{s} and {c}" for s, c in allowed)
+            raise _bad(
+                field, f"status {self.status} needs state and cov of {want} elements, got {shape[0]} and {shape[1]}"
+            )
+        if not len(self.path_t) == len(self.path_x) == len(self.path_y):
+            lengths = f"{len(self.path_t)}, {len(self.path_x)}, {len(self.path_y)}"
+            raise _bad("path_x", f"path_t, path_x and path_y must have one length, got {lengths}")
 
 
 class WheelCmd(Message, kw_only=True):
@@ -198,12 +275,10 @@ class WheelCmd(Message, kw_only=True):
     right: float
     exposure_stamp: float | None = None
 
-    _finite: ClassVar[tuple[str, ...]] = ("left", "right")
-
 
 class Plan(Message, kw_only=True):
     mode: Literal["search", "rotate", "curve", "straight", "capture"]
-    planner: str
+    planner: Name
     v: float
     omega: float
     speed: float  # the cosine-law speed V of eq. 32 (or the commanded speed)
@@ -215,22 +290,26 @@ class Plan(Message, kw_only=True):
 
 
 class ArmCmd(Message, kw_only=True):
-    joints: list[float]
+    joints: Joints
     gripper: float  # target opening between the fingers, m
-
-    _finite: ClassVar[tuple[str, ...]] = ("joints", "gripper")
 
 
 class CaptureStatus(Message, kw_only=True):
     phase: Literal["idle", "reach", "grasp", "holding", "missed"]
-    attempts: int = 0
+    attempts: NonNegInt = 0
 
 
 # ---------------------------------------------------------------- runtime --------------------------------------
 
 
 class NodeStats(Message, kw_only=True):
-    """A service's counters, answered on its ``stats`` queryable."""
+    """A service's counters, answered on its ``stats`` queryable.
+
+    ``rejected`` counts per input topic the payloads that did not decode or validate, and under ``step`` the steps
+    that raised; ``rejected_from`` counts every reject by ``<topic> from <sender>`` (the sender the payload
+    claims, or ``?``); ``shed`` counts per topic messages dropped because a bounded queue was full (future ticks
+    beyond the join window, the fault gates' held messages, the raw arrival queue).
+    """
 
     published: dict[str, int]
     received: dict[str, int]
@@ -238,4 +317,7 @@ class NodeStats(Message, kw_only=True):
     dropped_by_faults: dict[str, int]
     delayed_by_faults: dict[str, int] = {}
     duplicated_by_faults: dict[str, int] = {}
+    rejected_from: dict[str, int] = {}
+    shed: dict[str, int] = {}
+    refused: dict[str, int] = {}
     steps: int = 0

@@ -1,6 +1,7 @@
 """The one forecast reader: every consumer of an Estimate reads it the same way."""
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -45,7 +46,10 @@ def test_no_track_reads_as_nothing(status):
 
 
 def test_a_malformed_state_reads_as_nothing():
-    assert TargetForecast.from_estimate(_estimate(state=[0.0, 1.0])) is None
+    with pytest.raises(ValueError, match=r"\$\.state"):  # the message refuses it (decode and construction)
+        _estimate(state=[0.0, 1.0])
+    malformed = SimpleNamespace(status="tracking", state=[0.0, 1.0], stamp=0.0, path_t=[], path_x=[], path_y=[])
+    assert TargetForecast.from_estimate(malformed) is None  # and the reader still would not use it
     assert TargetForecast.from_estimate(None) is None
 
 

@@ -58,7 +58,7 @@ def test_plain_msgpack_reads_and_writes_the_wire():
     assert plain["tick"] == 3 and plain["source"] == "perception" and plain["schema"] == 1
     assert plain["cov"] == [1e-4, 0.0, 0.0, 2e-4] and plain["u"] == 80.5
     # a non-Python client writing a map with the same field names is understood
-    foreign = msgpack.packb({"tick": 7, "stamp": 0.35, "source": "c-client", "left": 0.1, "right": 0.12})
+    foreign = msgpack.packb({"tick": 7, "stamp": 0.35, "source": "planner", "left": 0.1, "right": 0.12})
     cmd = decode("planner", "wheel_cmd", foreign)
     assert isinstance(cmd, WheelCmd) and cmd.right == 0.12 and cmd.exposure_stamp is None
 
