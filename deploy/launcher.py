@@ -77,12 +77,14 @@ class RunResult:
     stats: dict[str, NodeStats] = field(default_factory=dict)
     wall_s: float = 0.0
     episode_wall_s: float = 0.0
+    publishers: dict[str, str] = field(default_factory=dict)  # topic -> its service (the graph's): the report's
 
 
 class _Watch:
     """What the launcher learns from the bus while it supervises (filled from zenoh threads)."""
 
-    def __init__(self):
+    def __init__(self, publishers: dict[str, str]):
+        self.publishers = publishers  # topic -> its service: only the world's clock and events count
         self.alive: set[str] = set()
         self.ended = threading.Event()
         self.end_kind = ""
@@ -91,6 +93,8 @@ class _Watch:
         self.last_clock_wall: float | None = None
 
     def on_message(self, wall: float, service: str, topic: str, payload: bytes) -> None:
+        if self.publishers.get(topic) != service:
+            return
         if topic == "clock":
             self.first_clock_wall = self.first_clock_wall if self.first_clock_wall is not None else wall
             self.last_clock_wall = wall
@@ -118,12 +122,12 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     scenario_path = dump_scenario(scenario, out / "scenario.json")
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     session = open_session(ZenohSettings(mode="router", listen=(endpoint, *opts.router_listen)))
-    watch = _Watch()
+    watch = _Watch(graph.publishers)
     recorder = Recorder(session, run_id, out / "recording.msgpack", opts.record_images, watch.on_message)
     alive_sub = session.liveliness().declare_subscriber(alive_pattern(run_id), watch.on_alive, history=True)
     t0 = time.monotonic()
     procs: dict[str, subprocess.Popen] = {}
-    result = RunResult(1, "", run_id, out)
+    result = RunResult(1, "", run_id, out, publishers=graph.publishers)
     try:
         procs = _start(graph, run_id, scenario_path, endpoint, out, opts)
         result.status, result.reason = _supervise(graph, scenario, procs, watch, opts, t0)

@@ -3,6 +3,10 @@
 File format (``recording.msgpack``): a stream of MessagePack arrays ``[wall_s, key, payload]`` where ``payload``
 is the message exactly as it travelled. Camera images are the bulk of the traffic; unless images are asked for,
 camera frames are recorded with their ``image`` emptied (everything else about the frame is kept).
+
+Everything that reached the run's keys is recorded, strangers' messages included: they are evidence. Reading it
+back, :class:`Recording` keeps only messages that decode and come from the topic's publisher in the graph; the
+rest is counted (``undecodable``, ``foreign``), never raised, so no payload can cost a run its report.
 """
 
 from __future__ import annotations
@@ -66,16 +70,41 @@ def read_recording(path: Path) -> Iterator[tuple[float, str, bytes]]:
         yield from msgpack.Unpacker(f, raw=False)
 
 
+def _records(path: Path) -> Iterator:
+    """The recording's records; a truncated or corrupt tail (a run killed mid-write) ends the stream."""
+    try:
+        yield from read_recording(path)
+    except (ValueError, msgpack.UnpackException, OSError):
+        return
+
+
 class Recording:
     """A decoded recording: messages per topic in arrival order, with their arrival wall times."""
 
-    def __init__(self, path: Path, skip: tuple[str, ...] = (), keep_images: bool = False):
+    def __init__(
+        self,
+        path: Path,
+        skip: tuple[str, ...] = (),
+        keep_images: bool = False,
+        publishers: dict[str, str] | None = None,
+    ):
+        """``publishers``: topic -> the service that publishes it (the graph's); None accepts any service."""
         self.by_topic: dict[str, list[Message]] = defaultdict(list)
         self.walls: dict[str, list[float]] = defaultdict(list)
-        self.undecodable = 0
-        for wall, key, payload in read_recording(path):
-            _, service, topic = parse_key(key)
+        self.undecodable = 0  # records or payloads that do not decode
+        self.foreign = 0  # well-formed messages on a topic from a service that does not publish it
+        for record in _records(path):
+            try:
+                wall, key, payload = record
+                _, service, topic = parse_key(key)
+                wall = float(wall)
+            except (TypeError, ValueError):
+                self.undecodable += 1
+                continue
             if topic in skip:
+                continue
+            if publishers is not None and publishers.get(topic) != service:
+                self.foreign += 1
                 continue
             try:
                 msg = decode(service, topic, payload)

@@ -1,4 +1,9 @@
-"""The run folder's report.json (keys of docs/architecture.md) and trajectory plot, from the recording."""
+"""The run folder's report.json (keys of docs/architecture.md) and trajectory plot, from the recording.
+
+The report is written whatever reached the recording: only the graph's publishers' messages are read (strangers'
+are counted in ``messages.foreign``, undecodable ones in ``messages.undecodable``), and a metric that raises on
+what it was given is reported as null with the reason in ``report_errors`` instead of costing the report.
+"""
 
 from __future__ import annotations
 
@@ -20,7 +25,7 @@ WALL_CLOCK_KEYS = ("wall_s", "realtime_factor", "episode_wall_s", "run_id", "lat
 
 def finish_run(scenario: Scenario, result: RunResult) -> dict:
     """Build and write report.json (and the trajectory plot) for a finished run."""
-    rec = Recording(result.out / "recording.msgpack")
+    rec = Recording(result.out / "recording.msgpack", publishers=result.publishers or None)
     report = build_report(scenario, rec, result)
     write_json(result.out / "report.json", report)
     try:
@@ -33,15 +38,25 @@ def finish_run(scenario: Scenario, result: RunResult) -> dict:
 
 
 def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
+    errors: dict[str, str] = {}
+
+    def safe(key: str, fn, *args):
+        try:
+            return fn(*args)
+        except Exception as exc:  # evidence of a bad recording, not a reason to lose the report
+            errors[key] = f"{type(exc).__name__}: {exc}"
+            log.warning("report: %s could not be computed: %s", key, errors[key])
+            return None
+
     truth = rec["truth"]
     by_tick = ev.truth_by_tick(truth)
     events = rec["event"]
     capture = next((e for e in events if e.kind == "capture"), None)
     end = next((e for e in events if e.kind in ("end", "failure")), None)
     capture_time = capture.stamp if capture is not None else None
-    bound = ev.lower_bound_s(scenario, truth)
+    bound = safe("lower_bound_s", ev.lower_bound_s, scenario, truth)
     sim_s = max((t.stamp for t in truth), default=0.0)
-    return {
+    report = {
         "scenario": scenario.name,
         "seed": scenario.seed,
         "planner": scenario.planner.name,
@@ -54,23 +69,25 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
         "capture_point": [capture.x, capture.y] if capture is not None else None,
         "lower_bound_s": bound,
         "time_ratio": capture_time / bound if capture_time is not None and bound else None,
-        "path_length_m": ev.path_length(truth),
+        "path_length_m": safe("path_length_m", ev.path_length, truth),
         "ticks": len(truth),
         "sim_s": sim_s,
         "wall_s": result.wall_s,
         "episode_wall_s": result.episode_wall_s,
         "realtime_factor": sim_s / result.episode_wall_s if result.episode_wall_s > 0 else None,
-        "perception": ev.perception_metrics(rec["detection"], by_tick),
-        "estimator": ev.estimator_metrics(rec["estimate"], by_tick, scenario.clock.tick_s),
-        "latency_ms": ev.latency_ms(rec["robot_state"]),
-        "latency_wall_ms": ev.hop_latency_ms(rec.by_topic, rec.walls),
+        "perception": safe("perception", ev.perception_metrics, rec["detection"], by_tick),
+        "estimator": safe("estimator", ev.estimator_metrics, rec["estimate"], by_tick, scenario.clock.tick_s),
+        "latency_ms": safe("latency_ms", ev.latency_ms, rec["robot_state"]),
+        "latency_wall_ms": safe("latency_wall_ms", ev.hop_latency_ms, rec.by_topic, rec.walls),
         "load_average": list(os.getloadavg()),
-        "limits": _limit_check(scenario, truth),
-        "min_base_gap_m": ev.min_base_gap(truth, scenario.geometry),
-        "why_not_captured": None if capture is not None else _why_not(scenario, truth, bound, result, end),
-        "messages": _message_totals(result),
+        "limits": safe("limits", _limit_check, scenario, truth),
+        "min_base_gap_m": safe("min_base_gap_m", ev.min_base_gap, truth, scenario.geometry),
+        "why_not_captured": None if capture is not None else safe("why", _why_not, scenario, truth, bound, result, end),
+        "messages": _message_totals(result) | {"undecodable": rec.undecodable, "foreign": rec.foreign},
         "run_id": result.run_id,
     }
+    report["report_errors"] = errors
+    return report
 
 
 def _why_not(scenario: Scenario, truth, bound, result: RunResult, end) -> str:
@@ -105,22 +122,30 @@ def _limit_check(scenario: Scenario, truth) -> dict:
 
 
 def _message_totals(result: RunResult) -> dict:
-    totals = {"published": 0, "received": 0, "rejected": 0, "dropped_by_faults": 0}
+    """Sums of the services' counters. ``rejected`` adds what failed to decode, the steps that raised and the
+    inputs the algorithms refused (``refused``, also apart); ``shed`` what bounded queues dropped."""
+    totals = {"published": 0, "received": 0, "rejected": 0, "dropped_by_faults": 0, "refused": 0, "shed": 0}
     per_service = {}
     for name, s in result.stats.items():
+        refused = sum(s.refused.values())
         row = {
             "published": sum(s.published.values()),
             "received": sum(s.received.values()),
-            "rejected": sum(s.rejected.values()),
+            "rejected": sum(s.rejected.values()) + refused,
             "dropped_by_faults": sum(s.dropped_by_faults.values()),
+            "refused": refused,
+            "shed": sum(s.shed.values()),
         }
         per_service[name] = row | {
             "by_topic": {
                 "received": s.received,
                 "rejected": s.rejected,
+                "refused": s.refused,
+                "shed": s.shed,
                 "dropped_by_faults": s.dropped_by_faults,
                 "delayed_by_faults": s.delayed_by_faults,
-            }
+            },
+            "rejected_from": s.rejected_from,
         }
         for k in totals:
             totals[k] += row[k]

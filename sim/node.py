@@ -88,15 +88,29 @@ def _save_overview(ctx: RunContext, world: World, event: Event) -> None:
         world.save_overview(ctx.artifacts / f"overview_{event.kind}.png")
 
 
-def _apply(world: World, inbox: Inbox) -> None:
-    """Apply the newest released command of each kind; without one the previous command stays."""
-    if wheel := inbox.get("wheel_cmd"):
-        cmd = wheel[-1]
-        world.command_wheels(cmd.left, cmd.right, exposure_stamp=cmd.exposure_stamp, received_stamp=world.now)
-    if arm := inbox.get("arm_cmd"):
-        world.command_arm(list(arm[-1].joints), arm[-1].gripper)
-    if pan_tilt := inbox.get("pan_tilt_cmd"):
-        world.command_pan_tilt(pan_tilt[-1].pan, pan_tilt[-1].tilt)
+def _apply(node: Node, world: World, inbox: Inbox) -> None:
+    """Apply the newest released command of each kind; without one the previous command stays.
+
+    A command the world cannot apply (it raised) is counted by the node as a failed step and the previous command
+    of that kind stays: no message stops the world.
+    """
+    for topic in ("wheel_cmd", "arm_cmd", "pan_tilt_cmd"):
+        if msgs := inbox.get(topic):
+            try:
+                _APPLY[topic](world, msgs[-1])
+            except Exception as exc:
+                node.count_failure(world.tick, {topic: msgs[-1:]}, exc)
+
+
+def _apply_wheels(world: World, cmd) -> None:
+    world.command_wheels(cmd.left, cmd.right, exposure_stamp=cmd.exposure_stamp, received_stamp=world.now)
+
+
+_APPLY = {
+    "wheel_cmd": _apply_wheels,
+    "arm_cmd": lambda world, cmd: world.command_arm(list(cmd.joints), cmd.gripper),
+    "pan_tilt_cmd": lambda world, cmd: world.command_pan_tilt(cmd.pan, cmd.tilt),
+}
 
 
 def _lockstep(ctx: RunContext, node: Node, world: World) -> int:
@@ -105,7 +119,7 @@ def _lockstep(ctx: RunContext, node: Node, world: World) -> int:
         inbox = node.wait_tick(world.tick, timeout=timeout)
         if inbox is None:
             return _fail(ctx, node, world)
-        _apply(world, inbox)
+        _apply(node, world, inbox)
         world.step()
     return 0
 
@@ -131,7 +145,7 @@ def _realtime(ctx: RunContext, node: Node, world: World) -> int:
         # The commands arrived during this tick's interval, after it had begun with the previous ones: like a
         # fixed-rate motor controller, the world steps first and actuates them from the next tick on.
         world.step()
-        _apply(world, inbox)
+        _apply(node, world, inbox)
         if "wheel_cmd" in inbox:
             last_wheel = world.now
         elif world.now - last_wheel > watchdog:

@@ -32,6 +32,13 @@ class EstimatorStep:
             self._apply(det, now)
         return {"estimate": self._estimate(tick, now)}
 
+    def fallback(self, tick: int, now: float) -> dict:
+        """A failed step: the track predicted to now, as if nothing had arrived (the node runtime calls this)."""
+        return {"estimate": self._estimate(tick, now)}
+
+    def refused_inputs(self) -> dict[str, int]:
+        return {"detection": self.refused}
+
     def _apply(self, det, now: float) -> None:
         self.exposure = det.stamp if self.exposure is None else max(self.exposure, det.stamp)
         if not det.found or det.x is None or det.cov is None:

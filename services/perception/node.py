@@ -58,12 +58,20 @@ class PerceptionStep:
         for frame in inbox.get("camera", []):
             detection = self._process(frame, predicted_at(self.latest.get("estimate"), frame.stamp))
         if detection is None:
-            detection = Detection(tick=tick, stamp=now, source=self.source, found=False, detector="none")
+            return self.fallback(tick, now)
+        return {"detection": detection, "pan_tilt_cmd": self._pan_tilt_cmd(tick, now)}
+
+    def fallback(self, tick: int, now: float) -> dict:
+        """Nothing seen, the camera held where it is aimed: a step without a frame, or one that failed."""
+        nothing = Detection(tick=tick, stamp=now, source=self.source, found=False, detector="none")
+        return {"detection": nothing, "pan_tilt_cmd": self._pan_tilt_cmd(tick, now)}
+
+    def refused_inputs(self) -> dict[str, int]:
+        return {"camera": self.refused}
+
+    def _pan_tilt_cmd(self, tick: int, now: float) -> PanTiltCmd:
         pan, tilt = self.pan_tilt if self.pan_tilt is not None else (0.0, 0.0)
-        return {
-            "detection": detection,
-            "pan_tilt_cmd": PanTiltCmd(tick=tick, stamp=now, source=self.source, pan=pan, tilt=tilt),
-        }
+        return PanTiltCmd(tick=tick, stamp=now, source=self.source, pan=pan, tilt=tilt)
 
     def _pipeline_for(self, frame: CameraFrame) -> Perception:
         k = intrinsics_of(frame)

@@ -27,21 +27,7 @@ class PlannerStep:
         self.latest.update(inbox)
         rs, est = self.latest.get("robot_state"), self.latest.get("estimate")
         if rs is None:  # realtime start-up: nothing to act on yet, so stand still
-            stop = Plan(
-                tick=tick,
-                stamp=now,
-                source=self.source,
-                mode="search",
-                planner=self.name,
-                v=0.0,
-                omega=0.0,
-                speed=0.0,
-                curvature=0.0,
-            )
-            return {
-                "wheel_cmd": WheelCmd(tick=tick, stamp=now, source=self.source, left=0.0, right=0.0),
-                "plan": stop,
-            }
+            return self.fallback(tick, now)
         cmd = self.planner.plan(now, self.dt, snapshot(rs), TargetForecast.from_estimate(est))
         exposure = est.exposure_stamp if est is not None else None
         return {
@@ -55,6 +41,12 @@ class PlannerStep:
             ),
             "plan": _plan(tick, now, self.source, self.name, cmd),
         }
+
+    def fallback(self, tick: int, now: float) -> dict:
+        """Stand still: before there is a robot state, and when a step failed (the node runtime calls this)."""
+        stop = Plan(tick=tick, stamp=now, source=self.source, mode="search", planner=self.name, v=0.0, omega=0.0,
+                    speed=0.0, curvature=0.0)  # fmt: skip
+        return {"wheel_cmd": WheelCmd(tick=tick, stamp=now, source=self.source, left=0.0, right=0.0), "plan": stop}
 
 
 def _opt(x):

@@ -52,6 +52,11 @@ class Graph:
     services: dict[str, ServiceSpec]
     path: Path = GRAPH_FILE  # the file it was read from: every service of a run reads the same one
 
+    @property
+    def publishers(self) -> dict[str, str]:
+        """topic -> the one service that publishes it."""
+        return {t: spec.name for spec in self.services.values() for t in spec.publishes}
+
     def publisher_of(self, topic: str) -> str:
         for spec in self.services.values():
             if topic in spec.publishes:

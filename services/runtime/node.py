@@ -14,6 +14,14 @@ Pacing (docs/architecture.md, "Clocks"):
   publishes exactly one message per topic per tick, so the join always completes and the run is deterministic.
 - realtime: :meth:`Node.serve` steps whenever the service's trigger input is released, with everything released
   since the last step; the current sim time is extrapolated from the world's last clock message.
+
+No message stops a service (issue 17). A payload that does not decode is counted in ``rejected`` (with its sender
+in ``rejected_from``) and logged once per topic and sender. A step that raises is counted under ``rejected["step"]``,
+logged once per exception type, and the service still publishes for that tick (lockstep needs one output per topic
+per tick): the step's ``fallback(tick, now)`` when it has one (the planner's stops the robot), else its previous
+outputs re-stamped to this tick (hold); before it has any output, nothing. Queues are bounded and what they shed is
+counted in ``shed``: raw arrivals beyond ``MAX_QUEUED``, lockstep ticks more than ``JOIN_WINDOW`` ahead of the join,
+and held (delayed) messages beyond ``MAX_HELD``.
 """
 
 from __future__ import annotations
@@ -30,6 +38,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import msgspec
+
 from messages import Message, MessageError, NodeStats, alive_key, decode, encode, stats_key, topic_key
 from services.common.config import Scenario
 
@@ -38,6 +48,10 @@ from .graph import Graph, ServiceSpec
 from .session import ZenohSettings, open_session
 
 log = logging.getLogger("capture.node")
+
+MAX_QUEUED = 10_000  # raw arrivals not yet decoded (a flood is shed here, counted, instead of eating memory)
+MAX_HELD = 10_000  # decoded messages held by the fault gates or waiting for their tick
+JOIN_WINDOW = 1_000  # lockstep: ticks ahead of the one being joined that a message may be for (50 s at 50 ms)
 
 Inbox = dict[str, list[Message]]
 Step = Callable[[int, float, Inbox], dict[str, Message]]
@@ -86,19 +100,24 @@ class Node:
         self.tick_s = ctx.scenario.clock.tick_s
         self.lockstep = ctx.scenario.clock.mode == "lockstep"
         self.stop = StopEvent()  # set from signal handlers (install_signal_handlers)
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._queue: queue.Queue = queue.Queue(maxsize=MAX_QUEUED)
         self._held: list = []  # heap of (release tick or wall time, seq, topic, message)
         self._seq = itertools.count()
         self._arrived: dict[int, set[str]] = defaultdict(set)
         self._inputs = {i.topic for i in self.spec.subscribes}
         self._lag = {i.topic: i.lag for i in self.spec.subscribes}
         self._logged_rejects: set[tuple[str, str]] = set()
+        self._joining = 0  # lockstep: the tick being joined (messages beyond it + JOIN_WINDOW are shed)
+        self._last_outputs: dict[str, Message] = {}
         self._clock: tuple[float, float] | None = None  # (stamp, monotonic arrival) of the last clock
         self.last_tick = -1
         self.steps = 0
+        self._stepper: Step | None = None
         self.published: dict[str, int] = dict.fromkeys(self.spec.publishes, 0)
         self.received: dict[str, int] = dict.fromkeys(self._inputs, 0)
         self.rejected: dict[str, int] = dict.fromkeys(self._inputs, 0)
+        self.rejected_from: dict[str, int] = defaultdict(int)
+        self.shed: dict[str, int] = defaultdict(int)
         self.gates = {i.topic: self._gate(i.topic) for i in self.spec.subscribes}
         self.session = open_session(ctx.zenoh)
         self._declare()
@@ -135,10 +154,13 @@ class Node:
         self._token = self.session.liveliness().declare_token(alive_key(run, self.ctx.service))
 
     def _enqueue(self, inp):
-        topic, publisher, q = inp.topic, inp.publisher, self._queue
+        topic, publisher, q, shed = inp.topic, inp.publisher, self._queue, self.shed
 
         def callback(sample) -> None:
-            q.put((publisher, topic, sample.payload.to_bytes(), time.monotonic()))
+            try:
+                q.put_nowait((publisher, topic, sample.payload.to_bytes(), time.monotonic()))
+            except queue.Full:
+                shed[topic] += 1
 
         return callback
 
@@ -152,6 +174,11 @@ class Node:
     def _answer_stats(self, query) -> None:
         query.reply(query.key_expr, encode(self.stats()))
 
+    def refused(self) -> dict[str, int]:
+        """Inputs that decoded but the step's algorithm refused (its ``refused`` counters, if it has them)."""
+        counts = getattr(self._stepper, "refused_inputs", None)
+        return dict(counts()) if callable(counts) else {}
+
     def stats(self) -> NodeStats:
         gates = self.gates.items()
         return NodeStats(
@@ -164,6 +191,9 @@ class Node:
             dropped_by_faults={t: g.counters.dropped for t, g in gates},
             delayed_by_faults={t: g.counters.delayed for t, g in gates},
             duplicated_by_faults={t: g.counters.duplicated for t, g in gates},
+            rejected_from=dict(self.rejected_from),
+            shed=dict(self.shed),
+            refused=self.refused(),
             steps=self.steps,
         )
 
@@ -190,20 +220,28 @@ class Node:
         except MessageError as exc:
             self._reject(topic, exc)
             return True
-        self.received[topic] += 1
         gate = self.gates[topic]
         if self.lockstep:
             due = msg.tick + self._lag[topic]  # the step this message belongs to (feedback edges: the next one)
+            if due > self._joining + JOIN_WINDOW:
+                self.shed[topic] += 1  # far in the future: never joined, and would be held for ever
+                return True
+            self.received[topic] += 1
             self._arrived[due].add(topic)
             releases = gate.release_ticks(msg.stamp, due, self.tick_s)
         else:
+            self.received[topic] += 1
             releases = gate.release_times(arrival)
         for when in releases:
+            if len(self._held) >= MAX_HELD:
+                self.shed[topic] += 1
+                continue
             heapq.heappush(self._held, (when, next(self._seq), topic, msg))
         return True
 
     def _reject(self, topic: str, exc: MessageError) -> None:
         self.rejected[topic] += 1
+        self.rejected_from[f"{topic} from {exc.source}"] += 1
         if (topic, exc.source) not in self._logged_rejects:
             self._logged_rejects.add((topic, exc.source))
             log.warning(
@@ -232,6 +270,7 @@ class Node:
     def wait_tick(self, k: int, timeout: float | None = None) -> Inbox | None:
         """Lockstep join for tick k; None on timeout. Raises StopRequested on shutdown."""
         deadline = None if timeout is None else time.monotonic() + timeout
+        self._joining = k
         required = self._required(k)
         while not required <= self._arrived.get(k, set()):
             if self.stop.is_set():
@@ -281,6 +320,7 @@ class Node:
 
     def serve(self, step: Step) -> None:
         """Run a service: one step per tick (lockstep) or per released trigger message (realtime)."""
+        self._stepper = step
         if self.lockstep:
             self._serve_lockstep(step)
         else:
@@ -312,15 +352,41 @@ class Node:
                 pending = defaultdict(list)
 
     def _step(self, step: Step, tick: int, now: float, inbox: Inbox) -> None:
-        outputs = step(tick, now, inbox)
-        if self.lockstep and set(outputs) != set(self.spec.publishes):
-            raise RuntimeError(
-                f"{self.ctx.service} step for tick {tick} returned {sorted(outputs)}, "
-                f"but lockstep needs exactly one of each of {sorted(self.spec.publishes)}"
-            )
+        try:
+            outputs = step(tick, now, inbox)
+            if self.lockstep and set(outputs) != set(self.spec.publishes):
+                raise RuntimeError(
+                    f"{self.ctx.service} step for tick {tick} returned {sorted(outputs)}, "
+                    f"but lockstep needs exactly one of each of {sorted(self.spec.publishes)}"
+                )
+        except Exception as exc:
+            outputs = self._failed_step(step, tick, now, inbox, exc)
         self.publish_all(outputs)
+        self._last_outputs.update(outputs)
         self.last_tick = tick
         self.steps += 1
+
+    def _failed_step(self, step, tick: int, now: float, inbox: Inbox, exc: Exception) -> dict[str, Message]:
+        """Count and log a step that raised; what to publish instead (module docstring)."""
+        self.count_failure(tick, inbox, exc)
+        fallback = getattr(step, "fallback", None)
+        if callable(fallback):
+            try:
+                return fallback(tick, now)
+            except Exception as again:
+                log.error("%s: fallback for tick %d raised too: %s", self.ctx.service, tick, again)
+        return {t: msgspec.structs.replace(m, tick=tick, stamp=now) for t, m in self._last_outputs.items()}
+
+    def count_failure(self, tick: int, inbox: Inbox, exc: Exception) -> None:
+        """A step (or the world's applying of commands) raised on these inputs: count it, log once per kind."""
+        senders = sorted({m.source for msgs in inbox.values() for m in msgs}) or ["?"]
+        self.rejected["step"] = self.rejected.get("step", 0) + 1
+        self.rejected_from[f"step from {','.join(senders)}"] += 1
+        kind = type(exc).__name__
+        if ("step", kind) not in self._logged_rejects:
+            self._logged_rejects.add(("step", kind))
+            log.error("%s: step for tick %d raised (counted; further %s are not logged): %s: %s",
+                      self.ctx.service, tick, kind, kind, exc, exc_info=True)  # fmt: skip
 
     # ------------------------------------------------------------------ shutdown -----------------------------
 

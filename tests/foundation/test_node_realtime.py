@@ -1,24 +1,15 @@
 """Realtime collection of a Node: what a late caller still receives (no zenoh: the raw queue is fed directly)."""
 
-import itertools
-import queue
-import threading
 import time
 
 from messages import WheelCmd, encode
-from services.runtime.faults import FaultGate
 from services.runtime.node import Node
+
+from .bare_node import bare_node
 
 
 def _bare_node(topics: tuple[str, ...]) -> Node:
-    """A Node's receiving half only: its raw queue, gates and counters, as ``Node.__init__`` sets them."""
-    node = Node.__new__(Node)
-    node.stop, node.lockstep = threading.Event(), False
-    node._queue, node._held, node._seq = queue.SimpleQueue(), [], itertools.count()
-    node.received, node.rejected = dict.fromkeys(topics, 0), dict.fromkeys(topics, 0)
-    node.gates = {t: FaultGate(0, "world", t) for t in topics}
-    node._logged_rejects = set()
-    return node
+    return bare_node(topics)
 
 
 def _arrive(node: Node, tick: int) -> None:

@@ -1,0 +1,71 @@
+"""The report survives whatever reached the recording (issue 17): strangers' keys and payloads are counted."""
+
+from __future__ import annotations
+
+import msgpack
+
+from deploy.launcher import RunResult
+from deploy.recorder import Recording
+from deploy.report import build_report
+from messages import Event, Truth, encode
+from services.common.config import load_scenario
+from services.runtime.graph import load_graph
+
+RUN = "r1"
+
+
+def _truth(k: int, **kw) -> Truth:
+    base = dict(tick=k, stamp=k * 0.05, source="world", object_x=1.0 + 0.01 * k, object_y=1.0, object_heading=0.0,
+                object_speed=0.2, object_turn_rate=0.0, robot_x=0.0, robot_y=0.0, robot_heading=0.0, robot_v=0.0,
+                robot_omega=0.0, wheel_left=0.0, wheel_right=0.0, captured=False)  # fmt: skip
+    return Truth(**(base | kw))
+
+
+def _write(path, records) -> None:
+    with path.open("wb") as f:
+        for r in records:
+            f.write(msgpack.packb(r, use_bin_type=True))
+
+
+def test_foreign_keys_and_payloads_are_counted_and_the_report_is_built(tmp_path):
+    path = tmp_path / "recording.msgpack"
+    capture = Event(tick=20, stamp=1.0, source="world", kind="capture", captured=True, x=1.0, y=1.0)
+    forged = Event(tick=2, stamp=0.1, source="evil", kind="capture", captured=True, x=0.0, y=0.0)
+    _write(path, [
+        *[[0.01 * k, f"capture/{RUN}/world/truth", encode(_truth(k))] for k in range(30)],
+        [0.2, f"capture/{RUN}/world/event", encode(capture)],
+        [0.3, f"capture/{RUN}/evil/x", b"\xc1\x00"],  # the 2-byte message of issue 17
+        [0.3, f"capture/{RUN}/evil/event", encode(forged)],  # well-formed, but evil does not publish events
+        [0.3, f"capture/{RUN}/evil/truth", encode(_truth(3, source="evil", object_x=1e5))],
+        [0.4, f"capture/{RUN}/estimator/estimate", b"ab"],
+        [0.4, f"capture/{RUN}/only-three-parts", b"ab"],
+        [0.4, 17, None],
+        ["late", f"capture/{RUN}/world/truth", b""],
+        "not a record",
+    ])  # fmt: skip
+    with path.open("ab") as f:
+        f.write(b"\x93\xcb\x00")  # a record cut off mid-write
+    graph = load_graph()
+    rec = Recording(path, publishers=graph.publishers)
+    assert len(rec["truth"]) == 30 and len(rec["event"]) == 1
+    assert rec.foreign == 3 and rec.undecodable == 5
+    result = RunResult(0, "captured", RUN, tmp_path, publishers=graph.publishers)
+    report = build_report(load_scenario(), rec, result)
+    assert report["captured"] and report["capture_time_s"] == 1.0
+    assert report["messages"]["foreign"] == 3 and report["messages"]["undecodable"] == 5
+    assert report["report_errors"] == {}
+
+
+def test_a_metric_that_raises_costs_its_key_not_the_report(tmp_path, monkeypatch):
+    from deploy.evaluation import metrics as ev
+
+    path = tmp_path / "recording.msgpack"
+    _write(path, [[0.01 * k, f"capture/{RUN}/world/truth", encode(_truth(k))] for k in range(5)])
+
+    def broken(*_args):
+        raise OverflowError("math range error")
+
+    monkeypatch.setattr(ev, "lower_bound_s", broken)
+    report = build_report(load_scenario(), Recording(path), RunResult(0, "", RUN, tmp_path))
+    assert report["lower_bound_s"] is None and "OverflowError" in report["report_errors"]["lower_bound_s"]
+    assert report["ticks"] == 5
