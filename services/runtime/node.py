@@ -167,7 +167,8 @@ class Node:
     def _on_clock(self, sample) -> None:
         try:
             clock = decode(self.spec.clock.publisher, self.spec.clock.topic, sample.payload.to_bytes())
-        except MessageError:
+        except MessageError as exc:
+            self._reject(self.spec.clock.topic, exc)
             return
         self._clock = (clock.stamp, time.monotonic())
 
@@ -240,7 +241,7 @@ class Node:
         return True
 
     def _reject(self, topic: str, exc: MessageError) -> None:
-        self.rejected[topic] += 1
+        self.rejected[topic] = self.rejected.get(topic, 0) + 1  # the clock is not an input: no key before
         self.rejected_from[f"{topic} from {exc.source}"] += 1
         if (topic, exc.source) not in self._logged_rejects:
             self._logged_rejects.add((topic, exc.source))

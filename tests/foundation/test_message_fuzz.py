@@ -17,39 +17,9 @@ from hypothesis import strategies as st
 from messages import TOPICS, MessageError, decode, encode
 from messages.types import MAX_REAL, Estimate, WheelCmd
 
+from .wire_samples import PUBLISHER, valid
+
 FUZZ = settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-
-#: a valid message per topic (the publisher is the key's service, as the graph has it)
-PUBLISHER = {"clock": "world", "robot_state": "world", "camera": "world", "truth": "world", "event": "world",
-             "detection": "perception", "pan_tilt_cmd": "perception", "estimate": "estimator",
-             "wheel_cmd": "planner", "plan": "planner", "arm_cmd": "capture", "capture_status": "capture"}  # fmt: skip
-
-
-def _valid(topic: str) -> dict:
-    env = {"tick": 4, "stamp": 0.2, "source": PUBLISHER[topic]}
-    body = {
-        "clock": {"tick_s": 0.05, "mode": "lockstep", "time_limit_s": 90.0},
-        "robot_state": {"x": 0.1, "y": 0.2, "heading": 1.0, "v": 0.1, "omega": 0.0, "wheel_left": 0.1,
-                        "wheel_right": 0.1, "pan": 0.0, "tilt": -0.3, "arm": [0.0, 0.1, 0.2], "gripper": 0.08},
-        "camera": {"mode": "render", "width": 4, "height": 2, "encoding": "rgb8", "image": bytes(24), "fx": 50.0,
-                   "fy": 50.0, "cx": 2.0, "cy": 1.0, "pan": 0.0, "tilt": -0.2, "cam_pos": [0.0, 0.0, 0.4],
-                   "cam_rot": [1.0, 0, 0, 0, 1, 0, 0, 0, 1], "robot_pose": [0.0, 0.0, 0.0]},
-        "truth": {"object_x": 1.0, "object_y": 2.0, "object_heading": 0.5, "object_speed": 0.1,
-                  "object_turn_rate": 0.0, "robot_x": 0.0, "robot_y": 0.0, "robot_heading": 0.0, "robot_v": 0.0,
-                  "robot_omega": 0.0, "wheel_left": 0.0, "wheel_right": 0.0, "captured": False},
-        "event": {"kind": "capture", "reason": "caught", "captured": True, "x": 1.0, "y": 2.0},
-        "detection": {"found": True, "detector": "blocks", "score": 0.9, "u": 10.0, "v": 20.0, "x": 1.0, "y": 2.0,
-                      "cov": [1e-4, 0.0, 0.0, 1e-4]},
-        "pan_tilt_cmd": {"pan": 0.1, "tilt": -0.2},
-        "estimate": {"status": "tracking", "state": [1.0, 2.0, 0.5, 0.1, 0.0], "cov": [0.01] * 25, "nis": 1.0,
-                     "path_t": [0.2, 0.3], "path_x": [1.0, 1.01], "path_y": [2.0, 2.0]},
-        "wheel_cmd": {"left": 0.1, "right": 0.12, "exposure_stamp": 0.15},
-        "plan": {"mode": "curve", "planner": "intercept", "v": 0.1, "omega": 0.2, "speed": 0.1, "curvature": 2.0},
-        "arm_cmd": {"joints": [0.0, 0.1, 0.2], "gripper": 0.08},
-        "capture_status": {"phase": "reach", "attempts": 1},
-    }[topic]  # fmt: skip
-    return env | body
-
 
 EXTREMES = [math.inf, -math.inf, math.nan, 1e308, -1e308, 1e7, 2**63 - 1, -(2**63), 2**64 - 1, "", "x" * 5000,
             None, True, [], [1.0] * 20_000, {}, {"a": 1}, b"\x00" * 3, [[1.0]], [math.nan, 1.0]]  # fmt: skip
@@ -77,7 +47,7 @@ def _decodes_or_rejects(topic: str, payload: bytes) -> None:
 
 @pytest.mark.parametrize("topic", sorted(TOPICS))
 def test_valid_messages_round_trip(topic):
-    msg = decode(PUBLISHER[topic], topic, msgpack.packb(_valid(topic)))
+    msg = decode(PUBLISHER[topic], topic, msgpack.packb(valid(topic)))
     assert decode(PUBLISHER[topic], topic, encode(msg)) == msg
 
 
@@ -92,7 +62,7 @@ def test_random_bytes_never_raise_but_message_error(topic, data):
 @FUZZ
 @given(data=st.data())
 def test_one_field_wrong_shaped_or_extreme(topic, data):
-    good = _valid(topic)
+    good = valid(topic)
     field = data.draw(st.sampled_from([*good, "unknown_field"]))
     bad = good | {field: data.draw(values)}
     _decodes_or_rejects(topic, msgpack.packb(bad, use_bin_type=True))
@@ -107,7 +77,7 @@ def test_random_maps(topic, data):
 
 @pytest.mark.parametrize("topic", sorted(TOPICS))
 def test_every_field_at_every_extreme(topic):
-    good = _valid(topic)
+    good = valid(topic)
     for field in good:
         for extreme in EXTREMES:
             _decodes_or_rejects(topic, msgpack.packb(good | {field: extreme}, use_bin_type=True))
@@ -118,18 +88,18 @@ def test_every_field_at_every_extreme(topic):
 
 def test_a_wheel_command_stamped_1e308_is_rejected_naming_the_stamp():
     with pytest.raises(MessageError) as info:
-        decode("planner", "wheel_cmd", msgpack.packb(_valid("wheel_cmd") | {"stamp": 1e308}))
+        decode("planner", "wheel_cmd", msgpack.packb(valid("wheel_cmd") | {"stamp": 1e308}))
     assert info.value.field == "$.stamp" and "out of range" in info.value.reason
 
 
 def test_an_estimate_stamped_1e308_is_rejected():
     with pytest.raises(MessageError, match=r"\$\.stamp"):
-        decode("estimator", "estimate", msgpack.packb(_valid("estimate") | {"stamp": 1e308}))
+        decode("estimator", "estimate", msgpack.packb(valid("estimate") | {"stamp": 1e308}))
 
 
 def test_a_tracking_estimate_with_a_two_element_state_is_rejected():
     with pytest.raises(MessageError) as info:
-        decode("estimator", "estimate", msgpack.packb(_valid("estimate") | {"state": [1.0, 2.0]}))
+        decode("estimator", "estimate", msgpack.packb(valid("estimate") | {"state": [1.0, 2.0]}))
     assert info.value.field == "$.state" and "tracking" in info.value.reason
 
 
@@ -144,15 +114,15 @@ def test_a_tracking_estimate_with_a_two_element_state_is_rejected():
 )
 def test_estimate_shapes_per_status(change, field):
     with pytest.raises(MessageError) as info:
-        decode("estimator", "estimate", msgpack.packb(_valid("estimate") | change))
+        decode("estimator", "estimate", msgpack.packb(valid("estimate") | change))
     assert info.value.field == field
-    lost = _valid("estimate") | {"status": "lost"}
+    lost = valid("estimate") | {"status": "lost"}
     assert decode("estimator", "estimate", msgpack.packb(lost)).status == "lost"  # its last state may stay
     assert decode("estimator", "estimate", msgpack.packb(lost | {"state": [], "cov": []})).state == []
 
 
 def test_a_rendered_frame_must_hold_width_height_3_bytes_or_none():
-    frame = _valid("camera")
+    frame = valid("camera")
     with pytest.raises(MessageError, match=r"25 bytes.*24") as info:
         decode("world", "camera", msgpack.packb(frame | {"image": bytes(25)}))
     assert info.value.field == "$.image"
@@ -161,15 +131,15 @@ def test_a_rendered_frame_must_hold_width_height_3_bytes_or_none():
 
 def test_a_detection_gives_its_position_whole():
     with pytest.raises(MessageError, match="together") as info:
-        decode("perception", "detection", msgpack.packb(_valid("detection") | {"y": None}))
+        decode("perception", "detection", msgpack.packb(valid("detection") | {"y": None}))
     assert info.value.field == "$.y"
     with pytest.raises(MessageError, match="without a position"):
-        decode("perception", "detection", msgpack.packb(_valid("detection") | {"x": None, "y": None}))
+        decode("perception", "detection", msgpack.packb(valid("detection") | {"x": None, "y": None}))
 
 
 def test_a_message_must_come_from_the_service_its_key_names():
     with pytest.raises(MessageError) as info:
-        decode("world", "event", msgpack.packb(_valid("event") | {"source": "planner"}))
+        decode("world", "event", msgpack.packb(valid("event") | {"source": "planner"}))
     assert info.value.field == "$.source" and info.value.source == "planner"
 
 
