@@ -1,7 +1,9 @@
 """The scenario file: format of docs/architecture.md, validated before anything starts.
 
 Two layers. :class:`ScenarioFile` mirrors the TOML (degrees, milliseconds: the human edge) and is decoded by
-msgspec, which names the key of any wrong type or out-of-range value. :func:`load_scenario` then checks what a
+msgspec, which names the key of any wrong type or out-of-range value. Every number has a finite range (NaN and
+infinity fail it): a value no run could mean (``v_max = 1e300``, a pose 1e300 m away, ``time_limit_s = inf``)
+is refused here, before anything starts, instead of crashing a process later. :func:`load_scenario` then checks what a
 type cannot say (legs, fault keys, camera size) and converts to :class:`Scenario` (SI units, radians), the only
 form the rest of the code sees. Every problem raises :class:`ScenarioError` naming the file and the key.
 
@@ -23,11 +25,32 @@ import msgspec
 
 from .geometry import RobotGeometry, RobotLimits
 
-PosFloat = Annotated[float, msgspec.Meta(gt=0)]
-NonNegFloat = Annotated[float, msgspec.Meta(ge=0)]
-Probability = Annotated[float, msgspec.Meta(ge=0, le=1)]
-Pose = tuple[float, float, float]
-Leg = tuple[float, float, float]
+
+def _range(lo: float, hi: float, open_lo: bool = False):
+    """A float in [lo, hi] (or (lo, hi] when ``open_lo``): finite, since NaN and infinities fail it."""
+    return Annotated[float, msgspec.Meta(gt=lo, le=hi) if open_lo else msgspec.Meta(ge=lo, le=hi)]
+
+
+MAX_COORD_M = 1e3  # poses: a kilometre from the origin
+MAX_DEG = 3600.0  # headings and turn rates: ten turns
+MAX_SPEED = 10.0  # m/s, robot and object
+MAX_DURATION_S = 86_400.0  # a day: time limits and leg durations
+MAX_DELAY_MS = 60_000.0
+
+Probability = _range(0.0, 1.0)
+Coord = _range(-MAX_COORD_M, MAX_COORD_M)
+Degrees = _range(-MAX_DEG, MAX_DEG)
+Pose = tuple[Coord, Coord, Degrees]
+Leg = tuple[float, float, float]  # checked in _checked, so its errors say duration, speed, turn rate
+Pixels = _range(0.0, 100.0)
+PosPixels = _range(0.0, 100.0, open_lo=True)
+DelayMs = _range(0.0, MAX_DELAY_MS)
+Rate = _range(0.0, 100.0, open_lo=True)  # realtime speed factor
+Timeout = _range(0.0, 3600.0, open_lo=True)  # s
+Watchdog = _range(0.0, 60.0, open_lo=True)  # s
+Speed = _range(0.0, MAX_SPEED, open_lo=True)  # m/s
+Acceleration = _range(0.0, 100.0, open_lo=True)  # m/s^2
+Duration = _range(0.0, MAX_DURATION_S, open_lo=True)  # s
 
 # the scenario files are data beside the world that plays them
 PAPER_SCENARIO = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "paper_fig5.toml"
@@ -47,17 +70,17 @@ class _Section(msgspec.Struct, forbid_unknown_fields=True, kw_only=True):
 
 class ClockSection(_Section):
     mode: Literal["lockstep", "realtime"] = "lockstep"
-    rate: PosFloat = 1.0
+    rate: Rate = 1.0
     tick_s: Annotated[float, msgspec.Meta(ge=0.005, le=1.0)] = 0.05
     physics_hz: Annotated[int, msgspec.Meta(ge=60, le=2000)] = 240
-    tick_timeout_s: PosFloat = 30.0  # lockstep: a tick whose commands do not come in this long fails the run
-    watchdog_s: PosFloat = 0.5  # realtime: wheels stop when no command came for this long
+    tick_timeout_s: Timeout = 30.0  # lockstep: a tick whose commands do not come in this long fails the run
+    watchdog_s: Watchdog = 0.5  # realtime: wheels stop when no command came for this long
 
 
 class RobotSection(_Section):
     pose: Pose
-    v_max: PosFloat
-    a_max: PosFloat
+    v_max: Speed
+    a_max: Acceleration
     wheel_base: Annotated[float, msgspec.Meta(ge=0.1, le=2.0)] = 0.30
 
 
@@ -72,7 +95,7 @@ class CameraSection(_Section):
     width: Annotated[int, msgspec.Meta(ge=32, le=1920)] = 160
     height: Annotated[int, msgspec.Meta(ge=24, le=1080)] = 120
     fov_deg: Annotated[float, msgspec.Meta(gt=10, lt=170)] = 60.0  # vertical field of view
-    pixel_noise_px: NonNegFloat = 0.5  # model mode: std of the projected pixel's noise
+    pixel_noise_px: Pixels = 0.5  # model mode: std of the projected pixel's noise
 
 
 # The detector, filter and planner names are checked against their services' registries by the launcher
@@ -82,7 +105,7 @@ ChoiceName = Annotated[str, msgspec.Meta(pattern=r"^[a-z][a-z0-9_]*$")]
 
 class PerceptionSection(_Section):
     detector: ChoiceName = "blocks"
-    pixel_sigma_px: PosFloat = 0.5  # pixel noise assumed when propagating to the ground plane
+    pixel_sigma_px: PosPixels = 0.5  # pixel noise assumed when propagating to the ground plane
 
 
 class EstimatorSection(_Section):
@@ -95,16 +118,16 @@ class PlannerSection(_Section):
 
 
 class FaultSection(_Section):
-    delay_ms: NonNegFloat = 0.0
-    jitter_ms: NonNegFloat = 0.0
+    delay_ms: DelayMs = 0.0
+    jitter_ms: DelayMs = 0.0
     drop: Probability = 0.0
     duplicate: Probability = 0.0
 
 
 class ScenarioFile(_Section):
-    name: str
+    name: Annotated[str, msgspec.Meta(min_length=1, max_length=200)]
     seed: Annotated[int, msgspec.Meta(ge=0)]
-    time_limit_s: PosFloat
+    time_limit_s: Duration
     robot: RobotSection
     object: ObjectSection
     clock: ClockSection = msgspec.field(default_factory=ClockSection)
@@ -240,11 +263,17 @@ def _checked(sf: ScenarioFile, where: str) -> Scenario:
 
     if not sf.object.legs:
         fail("object.legs", "needs at least one [duration s, speed m/s, turn rate deg/s] leg")
-    for i, (duration, speed, _turn) in enumerate(sf.object.legs):
-        if not duration > 0:
-            fail(f"object.legs[{i}][0]", f"duration must be > 0 s, got {duration}")
-        if speed < 0:
+    for i, (duration, speed, turn) in enumerate(sf.object.legs):
+        if not 0 < duration <= MAX_DURATION_S:
+            fail(f"object.legs[{i}][0]", f"duration must be > 0 s and <= {MAX_DURATION_S:g} s, got {duration}")
+        if not speed >= 0:
             fail(f"object.legs[{i}][1]", f"speed must be >= 0 m/s, got {speed}")
+        if not speed <= MAX_SPEED:
+            fail(f"object.legs[{i}][1]", f"speed must be <= {MAX_SPEED:g} m/s, got {speed}")
+        if not abs(turn) <= MAX_DEG:
+            fail(f"object.legs[{i}][2]", f"turn rate must be a finite number within +-{MAX_DEG:g} deg/s, got {turn}")
+    if any(ch < " " for ch in sf.name):
+        fail("name", "must not contain control characters")
     for key in sf.faults:
         if not _FAULT_KEY.match(key):
             fail(f"faults.{key}", "fault tables are keyed by <receiving service>/<topic>")

@@ -1,11 +1,12 @@
 """The scenario loader: the paper's case loads; bad files name the key and the reason."""
 
 import math
+import tomllib
 from pathlib import Path
 
 import pytest
 
-from services.common.config import PAPER_SCENARIO, ScenarioError, load_scenario, with_overrides
+from services.common.config import PAPER_SCENARIO, ScenarioError, load_scenario, scenario_from_dict, with_overrides
 
 BASE = PAPER_SCENARIO.read_text()
 
@@ -72,3 +73,47 @@ def test_overrides_revalidate_and_round_trip_through_json(tmp_path):
     assert again == s
     with pytest.raises(ScenarioError, match=r"planner\.name"):
         check_choices(with_overrides(s, **{"planner.name": "teleport"}), "s.toml")
+
+
+# the 13 fields issue 17 found taking inf (and NaN legs), and the absurd values that crashed a process later
+_ABSURD = [
+    ("robot.v_max", "inf"), ("robot.a_max", "inf"), ("time_limit_s", "inf"), ("clock.tick_timeout_s", "inf"),
+    ("clock.rate", "inf"), ("clock.watchdog_s", "inf"), ("object.legs[0][0]", "inf"), ("object.legs[0][2]", "inf"),
+    ("object.legs[0][1]", "nan"), ("object.legs[0][2]", "nan"), ("camera.pixel_noise_px", "inf"),
+    ("perception.pixel_sigma_px", "inf"), ("faults.estimator/detection.delay_ms", "inf"),
+    ("faults.estimator/detection.jitter_ms", "inf"), ("robot.v_max", "1e300"), ("robot.pose[0]", "1e300"),
+    ("object.pose[1]", "-1e300"), ("robot.pose[2]", "nan"), ("object.legs[0][1]", "11.0"),
+]  # fmt: skip
+
+
+def _set(data: dict, dotted: str, value: float) -> None:
+    *parents, leaf = dotted.split(".")
+    for p in parents:
+        data = data.setdefault(p, {})
+    if "[" in leaf:
+        name, *idx = leaf.replace("]", "").split("[")
+        seq = data[name]
+        for i in idx[:-1]:
+            seq = seq[int(i)]
+        seq[int(idx[-1])] = value
+    else:
+        data[leaf] = value
+
+
+@pytest.mark.parametrize(("key", "value"), _ABSURD, ids=[f"{k}={v}" for k, v in _ABSURD])
+def test_non_finite_and_absurd_values_are_refused_naming_the_key(key, value):
+    data = tomllib.loads(BASE)
+    data["object"]["legs"] = [list(leg) for leg in data["object"]["legs"]]
+    for pose in ("robot", "object"):
+        data[pose]["pose"] = list(data[pose]["pose"])
+    data["faults"] = {"estimator/detection": {}}
+    _set(data, key, float(value))
+    with pytest.raises(ScenarioError) as info:
+        scenario_from_dict(data, "s.toml")
+    assert info.value.key == key, info.value
+
+
+def test_a_time_limit_override_of_inf_is_refused():
+    with pytest.raises(ScenarioError) as info:
+        with_overrides(load_scenario(), time_limit_s=math.inf)
+    assert info.value.key == "time_limit_s"
