@@ -8,6 +8,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import re
+import signal
 import sys
 import time
 from pathlib import Path
@@ -106,13 +108,53 @@ def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
 # ---------------------------------------------------------------- verbs ----------------------------------------
 
 
+RUNS_ROOT = Path("runs")
+#: what a run writes into its folder: a reused --out is cleared of these (and nothing else) before the run
+RUN_OUTPUTS = ("report.json", "recording.msgpack", "scenario.json", "trajectory.png", "overview_*.png", "logs/*.log")
+
+
+def run_folder(out: str | None, name: str, root: Path = RUNS_ROOT) -> Path:
+    """``--out`` as given, or ``runs/<name>-<time>`` with the name made a single safe path component, so a
+    scenario name such as ``../../../tmp/x`` cannot put the run outside the output root."""
+    if out:
+        return Path(out)
+    safe = re.sub(r"[^A-Za-z0-9_.-]", "_", name).lstrip(".") or "run"
+    folder = root / f"{safe}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if not folder.resolve().is_relative_to(root.resolve()):  # cannot happen with one safe component; be sure
+        raise BadInput(f"scenario name {name!r} would put the run outside {root}/")
+    return folder
+
+
+def prepare_out(out: Path) -> list[str]:
+    """Create ``out`` (exit 2 naming the reason when it cannot be a writable folder) and clear it of a previous
+    run's outputs, so no old report survives a failed run; what was cleared is returned, for the user."""
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"--out {out}: is a file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".capture-write-probe"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise BadInput(f"--out {out}: not a writable folder: {exc.strerror or exc}") from None
+    cleared = []
+    for pattern in RUN_OUTPUTS:
+        for old in sorted(out.glob(pattern)):
+            try:
+                old.unlink()
+            except OSError as exc:
+                raise BadInput(f"--out {out}: cannot clear the previous run's {old.name}: {exc.strerror}") from None
+            cleared.append(str(old.relative_to(out)))
+    return cleared
+
+
 def cmd_run(args) -> int:
-    from .launcher import Placement, RunOptions, run_episode
+    from .launcher import Placement, RunOptions, raise_terminated, run_episode
     from .report import finish_run
 
     scenario = _scenario(args)
     graph = _graph(args, scenario)
-    out = Path(args.out or f"runs/{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    out = run_folder(args.out, scenario.name)
     placement = {}
     for text in args.place:
         try:
@@ -124,6 +166,9 @@ def cmd_run(args) -> int:
         placement[service] = place
     opts = RunOptions(out=out, gui=args.gui, record_images=not args.no_images,
                       router_listen=tuple(args.router_listen), placement=placement)  # fmt: skip
+    if cleared := prepare_out(out):
+        print(f"capture: {out} held a previous run; cleared its {len(cleared)} outputs", file=sys.stderr)
+    signal.signal(signal.SIGTERM, raise_terminated)  # like Ctrl-C: stop the children, write the partial report
     result = run_episode(scenario, graph, opts)
     report = finish_run(scenario, result)
     _print_summary(report, result)
@@ -140,7 +185,8 @@ def _print_summary(report: dict, result) -> None:
     print(f"{report['scenario']} [{report['planner']}]: {verdict}{ratio_s}; {report.get('end_reason', '')}")
     if report.get("why_not_captured"):
         print(f"why: {report['why_not_captured']}")
-    print(f"report: {result.out / 'report.json'}")
+    if (result.out / "report.json").exists():
+        print(f"report: {result.out / 'report.json'}")
 
 
 def cmd_service(args) -> int:

@@ -6,7 +6,8 @@ client. It records every message, waits for every liveliness token, watches for 
 their PIDs (SIGTERM, then SIGKILL after a grace period) and writes the report.
 
 Exit status: 0 the episode ran to its end (captured or not), 1 the system failed (a service died, a tick timed
-out, start-up timed out), 2 bad input (handled before this module runs).
+out, start-up timed out, the output could not be written), 2 bad input (handled before this module runs);
+interrupted: 130 for SIGINT, 143 for SIGTERM, both with the partial report.
 """
 
 from __future__ import annotations
@@ -80,6 +81,14 @@ class RunResult:
     publishers: dict[str, str] = field(default_factory=dict)  # topic -> its service (the graph's): the report's
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C: the children are stopped and the partial report written."""
+
+
+def raise_terminated(signum, _frame) -> None:
+    raise Terminated
+
+
 class _Watch:
     """What the launcher learns from the bus while it supervises (filled from zenoh threads)."""
 
@@ -118,8 +127,11 @@ class _Watch:
 def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult:
     run_id = "r" + uuid.uuid4().hex[:12]
     out = opts.out
-    (out / "logs").mkdir(parents=True, exist_ok=True)
-    scenario_path = dump_scenario(scenario, out / "scenario.json")
+    try:
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+        scenario_path = dump_scenario(scenario, out / "scenario.json")
+    except OSError as exc:
+        return RunResult(1, f"cannot write the run folder {out}: {exc.strerror or exc}", run_id, out)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     session = open_session(ZenohSettings(mode="router", listen=(endpoint, *opts.router_listen)))
     watch = _Watch(graph.publishers)
@@ -130,18 +142,24 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     result = RunResult(1, "", run_id, out, publishers=graph.publishers)
     try:
         procs = _start(graph, run_id, scenario_path, endpoint, out, opts)
-        result.status, result.reason = _supervise(graph, scenario, procs, watch, opts, t0)
+        result.status, result.reason = _supervise(graph, scenario, procs, watch, opts, t0, recorder)
         if result.status == 0:
             result.stats = _collect_stats(session, run_id, graph, scenario.clock.mode == "lockstep")
         else:
             result.stats = _query(session, run_id, graph)
+    except Terminated:
+        result.status, result.reason = 143, "terminated (SIGTERM)"
     except KeyboardInterrupt:
         result.status, result.reason = 130, "interrupted (Ctrl-C)"
+    except OSError as exc:  # a log file could not be opened: the output is unwritable
+        result.status, result.reason = 1, f"cannot write the run folder {out}: {exc.strerror or exc}"
     finally:
         _stop(procs)
         alive_sub.undeclare()
         recorder.close()
         session.close()
+    if recorder.failure and result.status in (0, 1):
+        result.status, result.reason = 1, recorder.failure
     result.wall_s = time.monotonic() - t0
     if watch.first_clock_wall is not None and watch.last_clock_wall is not None:
         result.episode_wall_s = watch.last_clock_wall - watch.first_clock_wall
@@ -186,9 +204,11 @@ def _dead(procs: dict[str, subprocess.Popen]) -> str | None:
     return None
 
 
-def _supervise(graph, scenario, procs, watch: _Watch, opts: RunOptions, t0: float) -> tuple[int, str]:
+def _supervise(graph, scenario, procs, watch: _Watch, opts: RunOptions, t0: float, recorder) -> tuple[int, str]:
     deadline = t0 + STARTUP_TIMEOUT_S
     while not set(graph.services) <= watch.alive:
+        if recorder.failure:
+            return 1, recorder.failure
         if died := _dead(procs):
             return 1, died
         if time.monotonic() > deadline:
@@ -198,6 +218,8 @@ def _supervise(graph, scenario, procs, watch: _Watch, opts: RunOptions, t0: floa
     limit = opts.wall_timeout_s or _wall_budget(scenario)
     deadline = time.monotonic() + limit
     while not watch.ended.wait(0.05):
+        if recorder.failure:
+            return 1, recorder.failure
         if died := _dead(procs):
             if watch.ended.wait(0.5):  # the world may have published its failure just before exiting
                 break

@@ -32,6 +32,7 @@ class Recorder:
         self._file = self.path.open("wb")
         self._packer = msgpack.Packer()
         self.t0 = time.monotonic()
+        self.failure: str | None = None  # set once the recording cannot be written (disk full, gone read-only)
         self._sub = session.declare_subscriber(run_keys(run_id), self._record)
 
     def _record(self, sample) -> None:
@@ -47,14 +48,24 @@ class Recorder:
         with self._lock:
             if self._file.closed:
                 return
-            self._file.write(self._packer.pack([wall, key, payload]))
+            try:
+                self._file.write(self._packer.pack([wall, key, payload]))
+            except OSError as exc:  # the supervisor ends the run on it (exit 1), within a poll
+                self.failure = f"cannot write the recording {self.path}: {exc.strerror or exc}"
+                self._close_quietly()
         if self.on_message is not None:
             self.on_message(wall, service, topic, payload)
 
     def close(self) -> None:
         self._sub.undeclare()
         with self._lock:
+            self._close_quietly()
+
+    def _close_quietly(self) -> None:
+        try:
             self._file.close()
+        except OSError as exc:  # the last buffer could not be flushed
+            self.failure = self.failure or f"cannot write the recording {self.path}: {exc.strerror or exc}"
 
 
 def _strip_image(service: str, payload: bytes) -> bytes:

@@ -27,7 +27,12 @@ def finish_run(scenario: Scenario, result: RunResult) -> dict:
     """Build and write report.json (and the trajectory plot) for a finished run."""
     rec = Recording(result.out / "recording.msgpack", publishers=result.publishers or None)
     report = build_report(scenario, rec, result)
-    write_json(result.out / "report.json", report)
+    try:
+        write_json(result.out / "report.json", report)
+    except OSError as exc:  # disk full or gone: the run failed, and says so in one line
+        result.status = 1 if result.status == 0 else result.status
+        result.reason = result.reason or f"cannot write {result.out / 'report.json'}: {exc.strerror or exc}"
+        return report
     try:
         from .plot import plot_trajectory
 

@@ -146,3 +146,32 @@ def test_a_hung_service_times_the_tick_out_and_is_named(tmp_path):
     status, stderr, _ = _interrupt_running(tmp_path, stop_planner, timeout)
     assert status == 1
     assert "timed out" in stderr and "wheel_cmd from planner" in stderr
+
+
+def test_sigterm_ends_the_run_like_ctrl_c_with_a_partial_report(tmp_path):
+    status, stderr, out = _interrupt_running(tmp_path, lambda _out, proc: proc.send_signal(signal.SIGTERM))
+    assert status == 143, stderr
+    assert "terminated (SIGTERM)" in stderr and "Traceback" not in stderr
+    assert (out / "report.json").exists()
+
+
+def test_a_full_disk_ends_the_run_with_status_1_in_one_line_within_seconds(tmp_path):
+    """A 256 KB tmpfs (private mount namespace) as the output: the recording fills it within a second or two."""
+    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'})
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    out = disk / "run"
+    run = " ".join(capture_cmd("run", str(path), "--out", str(out), "--no-images"))
+    script = f"mount -t tmpfs -o size=256k tmpfs {disk} && cd {ROOT} && exec {run}"
+    start = time.monotonic()
+    proc = subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c", script],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    took = time.monotonic() - start
+    if proc.returncode != 1 and "mount" in proc.stderr:
+        pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.strip()}")
+    assert proc.returncode == 1, proc.stderr
+    failed = [line for line in proc.stderr.splitlines() if "run failed" in line]
+    assert len(failed) == 1 and "No space left on device" in failed[0], proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert took < 40, took  # start-up included; on main it hung for the whole wall budget (7.5 minutes)
+    assert not processes_with(str(out))
