@@ -23,7 +23,7 @@ from services.common.config import (
     with_overrides,
 )
 from services.runtime.graph import GRAPH_FILE, Graph, GraphError, load_graph
-from services.runtime.session import ZenohSettings
+from services.runtime.session import TlsFiles, ZenohSettings
 
 from .choices import check_choices, names
 
@@ -79,10 +79,14 @@ def _graph(args, scenario: Scenario) -> Graph:
 
 
 def _zenoh(args) -> ZenohSettings:
+    tls_files = (args.tls_ca, args.tls_cert, args.tls_key)
+    if any(tls_files) and not all(tls_files):
+        raise BadInput("--tls-ca, --tls-cert and --tls-key come together")
     try:
         return ZenohSettings(
-            mode=args.mode, connect=tuple(args.connect), listen=tuple(args.listen), multicast=args.multicast
-        )
+            mode=args.mode, connect=tuple(args.connect), listen=tuple(args.listen), multicast=args.multicast,
+            tls=TlsFiles(*tls_files) if all(tls_files) else None,
+        )  # fmt: skip
     except ValueError as exc:
         raise BadInput(str(exc)) from None
 
@@ -92,6 +96,9 @@ def _add_zenoh_flags(p: argparse.ArgumentParser, default_mode: str) -> None:
     p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="e.g. tcp/10.0.0.1:7447")
     p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="e.g. tcp/0.0.0.0:7447")
     p.add_argument("--multicast", action="store_true", help="turn zenoh multicast scouting on (off by default)")
+    p.add_argument("--tls-ca", metavar="PEM", help="mutual TLS: the run CA (with --tls-cert and --tls-key)")
+    p.add_argument("--tls-cert", metavar="PEM", help="mutual TLS: this session's certificate")
+    p.add_argument("--tls-key", metavar="PEM", help="mutual TLS: this session's private key")
 
 
 def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
@@ -110,7 +117,8 @@ def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
 
 RUNS_ROOT = Path("runs")
 #: what a run writes into its folder: a reused --out is cleared of these (and nothing else) before the run
-RUN_OUTPUTS = ("report.json", "recording.msgpack", "scenario.json", "trajectory.png", "overview_*.png", "logs/*.log")
+RUN_OUTPUTS = ("report.json", "recording.msgpack", "scenario.json", "trajectory.png", "overview_*.png", "logs/*.log",
+               "tls/*.pem", "tls/*.key")  # fmt: skip
 
 
 def run_folder(out: str | None, name: str, root: Path = RUNS_ROOT) -> Path:
@@ -164,8 +172,9 @@ def cmd_run(args) -> int:
         if service not in graph.services:
             raise BadInput(f"--place {text!r}: unknown service {service!r}")
         placement[service] = place
+    secure = args.secure if args.secure is not None else bool(placement or args.router_listen)  # across hosts: on
     opts = RunOptions(out=out, gui=args.gui, record_images=not args.no_images,
-                      router_listen=tuple(args.router_listen), placement=placement)  # fmt: skip
+                      router_listen=tuple(args.router_listen), placement=placement, secure=secure)  # fmt: skip
     if cleared := prepare_out(out):
         print(f"capture: {out} held a previous run; cleared its {len(cleared)} outputs", file=sys.stderr)
     signal.signal(signal.SIGTERM, raise_terminated)  # like Ctrl-C: stop the children, write the partial report
@@ -262,6 +271,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="output folder (default runs/<scenario>-<time>)")
     run.add_argument("--gui", action="store_true", help="open the PyBullet window")
     run.add_argument("--no-images", action="store_true", help="record camera frames without their images")
+    run.add_argument(
+        "--secure",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="mutual TLS on every link and per-topic access control from the graph (default: on when services "
+        "run on other hosts, --place or --router-listen; off on one host)",
+    )
     run.add_argument(
         "--router-listen",
         action="append",

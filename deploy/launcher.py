@@ -33,6 +33,7 @@ from services.runtime.graph import Graph
 from services.runtime.session import ZenohSettings, free_tcp_port, open_session
 
 from .recorder import Recorder
+from .security import Credentials, access_control, as_tls, make_credentials, san_hosts
 
 log = logging.getLogger("capture.launcher")
 
@@ -67,6 +68,7 @@ class RunOptions:
     wall_timeout_s: float | None = None  # None: derived from the scenario's time limit
     router_listen: tuple[str, ...] = ()  # extra router endpoints (multi-host); loopback is always there
     placement: dict[str, Placement] = field(default_factory=dict)  # services started in other namespaces
+    secure: bool = False  # mutual TLS on every link and the graph's access control at the router
 
 
 @dataclass
@@ -79,6 +81,7 @@ class RunResult:
     wall_s: float = 0.0
     episode_wall_s: float = 0.0
     publishers: dict[str, str] = field(default_factory=dict)  # topic -> its service (the graph's): the report's
+    secure: bool = False
 
 
 class Terminated(KeyboardInterrupt):
@@ -132,16 +135,20 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
         scenario_path = dump_scenario(scenario, out / "scenario.json")
     except OSError as exc:
         return RunResult(1, f"cannot write the run folder {out}: {exc.strerror or exc}", run_id, out)
-    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    session = open_session(ZenohSettings(mode="router", listen=(endpoint, *opts.router_listen)))
+    try:
+        router, credentials = _router_settings(graph, run_id, opts)
+    except OSError as exc:
+        return RunResult(1, f"cannot write the run's certificates into {out}: {exc.strerror or exc}", run_id, out)
+    endpoint = router.listen[0]
+    session = open_session(router)
     watch = _Watch(graph.publishers)
     recorder = Recorder(session, run_id, out / "recording.msgpack", opts.record_images, watch.on_message)
     alive_sub = session.liveliness().declare_subscriber(alive_pattern(run_id), watch.on_alive, history=True)
     t0 = time.monotonic()
     procs: dict[str, subprocess.Popen] = {}
-    result = RunResult(1, "", run_id, out, publishers=graph.publishers)
+    result = RunResult(1, "", run_id, out, publishers=graph.publishers, secure=opts.secure)
     try:
-        procs = _start(graph, run_id, scenario_path, endpoint, out, opts)
+        procs = _start(graph, run_id, scenario_path, endpoint, out, opts, credentials)
         result.status, result.reason = _supervise(graph, scenario, procs, watch, opts, t0, recorder)
         if result.status == 0:
             result.stats = _collect_stats(session, run_id, graph, scenario.clock.mode == "lockstep")
@@ -166,17 +173,35 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     return result
 
 
-def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: Path, opts: RunOptions):
+def _router_settings(graph: Graph, run_id: str, opts: RunOptions) -> tuple[ZenohSettings, Credentials | None]:
+    """The run's router: loopback on a free port plus the extra endpoints; secured: TLS only, with the run's
+    credentials (SANs for every address a service dials) and the graph's access control (deploy/security.py)."""
+    port = free_tcp_port()
+    if not opts.secure:
+        return ZenohSettings(mode="router", listen=(f"tcp/127.0.0.1:{port}", *opts.router_listen)), None
+    dialled = [*opts.router_listen, *(p.connect for p in opts.placement.values())]
+    credentials = make_credentials(opts.out / "tls", list(graph.services), san_hosts(dialled))
+    listen = (f"tls/127.0.0.1:{port}", *(as_tls(e) for e in opts.router_listen))
+    policy = json.dumps(access_control(graph, run_id))
+    return ZenohSettings(mode="router", listen=listen, tls=credentials.router, access_control=policy), credentials
+
+
+def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: Path, opts: RunOptions,
+           credentials: Credentials | None = None):  # fmt: skip
     procs = {}
     for name in graph.services:
         place = opts.placement.get(name)
         prefix = ["ip", "netns", "exec", place.netns] if place else []  # exec keeps the PID: we stop it by PID
+        connect = place.connect if place else endpoint
         cmd = [
             *prefix, sys.executable, "-m", "deploy.cli", "service", name,
             "--run-id", run_id, "--scenario", str(scenario_path),
-            "--mode", "client", "--connect", place.connect if place else endpoint, "--artifacts", str(out),
+            "--mode", "client", "--connect", as_tls(connect) if credentials else connect, "--artifacts", str(out),
             "--graph", str(graph.path),
         ]  # fmt: skip
+        if credentials is not None:
+            tls = credentials.services[name]
+            cmd += ["--tls-ca", tls.ca, "--tls-cert", tls.cert, "--tls-key", tls.key]
         if opts.gui and name == "world":
             cmd.append("--gui")
         logf = (out / "logs" / f"{name}.log").open("wb")

@@ -66,6 +66,7 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
         "seed": scenario.seed,
         "planner": scenario.planner.name,
         "clock": scenario.clock.mode,
+        "secure": result.secure,
         "camera": scenario.camera.mode,
         "status": result.status,
         "end_reason": result.reason or (end.reason if end else ""),

@@ -2,6 +2,10 @@
 
 Multicast scouting is off unless asked for (docs/architecture.md, "Dataflow"): on a single host the launcher's
 router is the rendezvous and every service connects to it; across hosts the endpoints are given as flags.
+
+Secured mode (deploy/security.py) adds mutual TLS: ``tls`` names the run CA and this session's certificate and
+key, and ``enable_mtls`` is set on both sides (a client without it would not present its certificate). The
+router alone also carries the run's ``access_control`` block.
 """
 
 from __future__ import annotations
@@ -9,6 +13,7 @@ from __future__ import annotations
 import json
 import socket
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Literal
 
 import zenoh
@@ -17,11 +22,31 @@ Mode = Literal["peer", "client", "router"]
 
 
 @dataclass(frozen=True)
+class TlsFiles:
+    """PEM files: the run CA, this session's certificate and its private key."""
+
+    ca: str
+    cert: str
+    key: str
+
+    def config(self, mode: str) -> dict:
+        """zenoh's ``transport/link/tls``: a router presents its certificate when listening, a client when
+        connecting, a peer both."""
+        sides = {"router": ("listen",), "client": ("connect",), "peer": ("listen", "connect")}[mode]
+        tls = {"root_ca_certificate": self.ca, "enable_mtls": True, "verify_name_on_connect": True}
+        for side in sides:
+            tls |= {f"{side}_certificate": self.cert, f"{side}_private_key": self.key}
+        return tls
+
+
+@dataclass(frozen=True)
 class ZenohSettings:
     mode: Mode = "peer"
     connect: tuple[str, ...] = ()
     listen: tuple[str, ...] = ()
     multicast: bool = False
+    tls: TlsFiles | None = None
+    access_control: str = ""  # JSON of zenoh's access_control block (the secured router only)
 
     def __post_init__(self):
         if self.mode not in ("peer", "client", "router"):
@@ -31,6 +56,10 @@ class ZenohSettings:
                 raise ValueError(f"zenoh endpoint {ep!r} must look like tcp/127.0.0.1:7447")
         if self.mode == "client" and not self.connect and not self.multicast:
             raise ValueError("a zenoh client needs --connect (or multicast scouting) to find a router")
+        if self.tls is not None:
+            for what, path in (("CA", self.tls.ca), ("certificate", self.tls.cert), ("key", self.tls.key)):
+                if not Path(path).is_file():
+                    raise ValueError(f"TLS {what} {path!r} is not a readable file")
 
     def config(self) -> zenoh.Config:
         cfg = zenoh.Config()
@@ -42,7 +71,11 @@ class ZenohSettings:
             cfg.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         elif self.mode == "peer":
             # A peer listens by default on every interface; keep it on loopback unless told otherwise.
-            cfg.insert_json5("listen/endpoints", json.dumps(["tcp/127.0.0.1:0"]))
+            cfg.insert_json5("listen/endpoints", json.dumps(["tls/127.0.0.1:0" if self.tls else "tcp/127.0.0.1:0"]))
+        if self.tls is not None:
+            cfg.insert_json5("transport/link/tls", json.dumps(self.tls.config(self.mode)))
+        if self.access_control:
+            cfg.insert_json5("access_control", self.access_control)
         return cfg
 
 
