@@ -1,4 +1,4 @@
-"""A lockstep run spread over three network-namespace hosts gives the single-host report."""
+"""A lockstep run spread over three network-namespace hosts, secured by default, gives the single-host report."""
 
 from __future__ import annotations
 
@@ -37,7 +37,8 @@ def test_three_hosts_give_the_single_host_report(tmp_path, delay_ms):
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     multi = json.loads((multi_out / "report.json").read_text())
-    drop = (*WALL_CLOCK_KEYS, "messages")  # counters are identical too, but the router's own traffic is not
+    assert multi["secure"] and not single["secure"]  # across hosts secured mode is on by default
+    drop = (*WALL_CLOCK_KEYS, "messages", "secure")  # counters are identical too, but the router's traffic is not
     assert {k: v for k, v in multi.items() if k not in drop} == {k: v for k, v in single.items() if k not in drop}
     assert multi["messages"]["published"] == single["messages"]["published"]
     assert _namespaces() == before, "the namespaces were not torn down"
