@@ -34,6 +34,7 @@ from services.runtime.session import ZenohSettings, free_tcp_port, open_session
 
 from .recorder import Recorder
 from .security import Credentials, access_control, as_tls, make_credentials, san_hosts
+from .supervision import RestartBudget
 
 log = logging.getLogger("capture.launcher")
 
@@ -82,6 +83,7 @@ class RunResult:
     episode_wall_s: float = 0.0
     publishers: dict[str, str] = field(default_factory=dict)  # topic -> its service (the graph's): the report's
     secure: bool = False
+    restarts: dict[str, dict] = field(default_factory=dict)  # service -> {"count", "lost_s"} (realtime restarts)
 
 
 class Terminated(KeyboardInterrupt):
@@ -148,10 +150,13 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     procs: dict[str, subprocess.Popen] = {}
     result = RunResult(1, "", run_id, out, publishers=graph.publishers, secure=opts.secure)
     try:
-        procs = _start(graph, run_id, scenario_path, endpoint, out, opts, credentials)
-        result.status, result.reason = _supervise(graph, scenario, procs, watch, opts, t0, recorder)
+        procs, start = _start(graph, run_id, scenario_path, endpoint, out, opts, credentials)
+        restarts = _Restarts(graph, start, realtime=scenario.clock.mode == "realtime")
+        result.restarts = restarts.report
+        result.status, result.reason = _supervise(graph, scenario, procs, watch, opts, t0, recorder, restarts)
         if result.status == 0:
-            result.stats = _collect_stats(session, run_id, graph, scenario.clock.mode == "lockstep")
+            lockstep = scenario.clock.mode == "lockstep"
+            result.stats = _collect_stats(session, run_id, graph, lockstep, skip=restarts.restarted)
         else:
             result.stats = _query(session, run_id, graph)
     except Terminated:
@@ -188,8 +193,9 @@ def _router_settings(graph: Graph, run_id: str, opts: RunOptions) -> tuple[Zenoh
 
 def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: Path, opts: RunOptions,
            credentials: Credentials | None = None):  # fmt: skip
-    procs = {}
-    for name in graph.services:
+    """Start every service; returns the processes and the function that starts one again (restarts)."""
+
+    def start(name: str) -> subprocess.Popen:
         place = opts.placement.get(name)
         prefix = ["ip", "netns", "exec", place.netns] if place else []  # exec keeps the PID: we stop it by PID
         connect = place.connect if place else endpoint
@@ -204,12 +210,12 @@ def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: P
             cmd += ["--tls-ca", tls.ca, "--tls-cert", tls.cert, "--tls-key", tls.key]
         if opts.gui and name == "world":
             cmd.append("--gui")
-        logf = (out / "logs" / f"{name}.log").open("wb")
-        procs[name] = subprocess.Popen(
-            cmd, stdout=logf, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent
-        )
-        logf.close()
-    return procs
+        with (out / "logs" / f"{name}.log").open("ab") as logf:  # a restarted service's log goes on
+            return subprocess.Popen(
+                cmd, stdout=logf, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent
+            )
+
+    return {name: start(name) for name in graph.services}, start
 
 
 def _die_with_parent() -> None:
@@ -221,21 +227,61 @@ def _die_with_parent() -> None:
         pass
 
 
-def _dead(procs: dict[str, subprocess.Popen]) -> str | None:
+def _dead(procs: dict[str, subprocess.Popen], skip=()) -> tuple[str, str] | None:
+    """(name, reason) of a service whose process has exited (those in ``skip`` are being restarted)."""
     for name, p in procs.items():
         code = p.poll()
-        if code is not None:
-            return f"service {name} exited with status {code} (see logs/{name}.log)"
+        if code is not None and name not in skip:
+            return name, f"service {name} exited with status {code} (see logs/{name}.log)"
     return None
 
 
-def _supervise(graph, scenario, procs, watch: _Watch, opts: RunOptions, t0: float, recorder) -> tuple[int, str]:
+class _Restarts:
+    """The graph's restart policies at work (realtime only): restart budgets, pending starts, the time lost."""
+
+    def __init__(self, graph: Graph, start, realtime: bool):
+        self.start = start
+        self.budgets = {n: RestartBudget(s.restart) for n, s in graph.services.items()} if realtime else {}
+        self.pending: dict[str, float] = {}  # name -> monotonic time to start it again
+        self.down: dict[str, float] = {}  # name -> when it was found dead (until its token is back)
+        self.report: dict[str, dict] = {}  # name -> {"count", "lost_s"}
+
+    @property
+    def restarted(self) -> set[str]:
+        return set(self.report)
+
+    def died(self, name: str, now: float, watch: _Watch) -> bool:
+        """True when the dead service will be restarted (after its backoff)."""
+        budget = self.budgets.get(name)
+        backoff = budget.grant(now) if budget is not None else None
+        if backoff is None:
+            return False
+        log.warning("service %s died; restarting it in %.1f s (restart %d)", name, backoff, budget.count)
+        watch.alive.discard(name)
+        self.pending[name], self.down[name] = now + backoff, now
+        row = self.report.setdefault(name, {"count": 0, "lost_s": 0.0})
+        row["count"] += 1
+        return True
+
+    def tick(self, now: float, procs: dict, watch: _Watch) -> None:
+        for name, due in list(self.pending.items()):
+            if now >= due:
+                procs[name] = self.start(name)
+                del self.pending[name]
+        for name, since in list(self.down.items()):
+            if name not in self.pending and name in watch.alive:  # its new token: it hears again
+                self.report[name]["lost_s"] += now - since
+                del self.down[name]
+
+
+def _supervise(graph, scenario, procs, watch: _Watch, opts: RunOptions, t0: float, recorder,
+               restarts: _Restarts) -> tuple[int, str]:  # fmt: skip
     deadline = t0 + STARTUP_TIMEOUT_S
     while not set(graph.services) <= watch.alive:
         if recorder.failure:
             return 1, recorder.failure
         if died := _dead(procs):
-            return 1, died
+            return 1, died[1]
         if time.monotonic() > deadline:
             missing = ", ".join(sorted(set(graph.services) - watch.alive))
             return 1, f"start-up timed out after {STARTUP_TIMEOUT_S:g} s: no liveliness token from {missing}"
@@ -245,10 +291,13 @@ def _supervise(graph, scenario, procs, watch: _Watch, opts: RunOptions, t0: floa
     while not watch.ended.wait(0.05):
         if recorder.failure:
             return 1, recorder.failure
-        if died := _dead(procs):
+        now = time.monotonic()
+        restarts.tick(now, procs, watch)
+        if (died := _dead(procs, skip=restarts.pending)) and not restarts.died(died[0], now, watch):
             if watch.ended.wait(0.5):  # the world may have published its failure just before exiting
                 break
-            return 1, died
+            made = restarts.report.get(died[0], {}).get("count", 0)
+            return 1, died[1] + (f" after {made} restarts" if made else "")
         if time.monotonic() > deadline:
             return 1, f"the episode did not end within {limit:g} s of wall time"
     if watch.end_kind == "failure":
@@ -263,7 +312,7 @@ def _wall_budget(scenario: Scenario) -> float:
     return pace + c.tick_timeout_s + 60.0
 
 
-def _settled(graph: Graph, stats: dict[str, NodeStats], lockstep: bool = True) -> bool:
+def _settled(graph: Graph, stats: dict[str, NodeStats], lockstep: bool = True, skip=frozenset()) -> bool:
     """Every message published on an edge has reached its receiver (the counters can no longer change).
 
     In lockstep also: every service has stepped every tick the world published. After a capture the episode
@@ -278,19 +327,23 @@ def _settled(graph: Graph, stats: dict[str, NodeStats], lockstep: bool = True) -
         return False
     for name, spec in graph.services.items():
         for inp in spec.subscribes:
+            if name in skip or inp.publisher in skip:  # a restarted process counts only since its restart
+                continue
             got = stats[name].received.get(inp.topic, 0) + stats[name].rejected.get(inp.topic, 0)
             if got < stats[inp.publisher].published.get(inp.topic, 0):  # >=: strangers may publish too
                 return False
     return True
 
 
-def _collect_stats(session, run_id: str, graph: Graph, lockstep: bool, timeout: float = 10.0) -> dict[str, NodeStats]:
-    """Counters once the last messages of the episode have landed, so same-seed runs report the same numbers."""
+def _collect_stats(session, run_id: str, graph: Graph, lockstep: bool, timeout: float = 10.0,
+                   skip=frozenset()) -> dict[str, NodeStats]:  # fmt: skip
+    """Counters once the last messages of the episode have landed, so same-seed runs report the same numbers.
+    A restarted service (``skip``) counts only since its restart: its edges are not waited for."""
     deadline = time.monotonic() + timeout
     while True:
         stats = _query(session, run_id, graph)
-        if _settled(graph, stats, lockstep) or time.monotonic() > deadline:
-            if not _settled(graph, stats, lockstep):
+        if _settled(graph, stats, lockstep, skip) or time.monotonic() > deadline:
+            if not _settled(graph, stats, lockstep, skip):
                 log.warning("message counters did not settle within %g s", timeout)
             return stats
         time.sleep(0.05)

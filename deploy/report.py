@@ -89,6 +89,7 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult) -> dict:
         "limits": safe("limits", _limit_check, scenario, truth),
         "min_base_gap_m": safe("min_base_gap_m", ev.min_base_gap, truth, scenario.geometry),
         "why_not_captured": None if capture is not None else safe("why", _why_not, scenario, truth, bound, result, end),
+        "restarts": result.restarts,
         "messages": _message_totals(result) | {"undecodable": rec.undecodable, "foreign": rec.foreign},
         "run_id": result.run_id,
     }

@@ -35,6 +35,32 @@ class Input:
 
 
 @dataclass(frozen=True)
+class RestartPolicy:
+    """What the launcher does when the service's process dies (as ROS 2 launch ``respawn``, dora ``restart_policy``).
+
+    ``never``: the run fails (exit 1, naming it). ``on-failure``: in realtime pacing it is started again after
+    ``backoff_s`` (doubled for each restart already made within the last ``window_s``), at most ``max_restarts``
+    times within ``window_s``; past that the run fails. Lockstep runs never restart: the inputs of the tick the
+    world waits on were sent before the new process could hear them.
+    """
+
+    policy: str = "never"
+    max_restarts: int = 3
+    window_s: float = 60.0
+    backoff_s: float = 0.5
+
+    def __post_init__(self):
+        if self.policy not in ("never", "on-failure"):
+            raise ValueError(f"restart must be 'never' or 'on-failure', got {self.policy!r}")
+        if not (isinstance(self.max_restarts, int) and 0 <= self.max_restarts <= 100):
+            raise ValueError(f"max_restarts must be an integer in [0, 100], got {self.max_restarts!r}")
+        for name, hi in (("window_s", 3600.0), ("backoff_s", 60.0)):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and 0 <= v <= hi):
+                raise ValueError(f"{name} must be a number in [0, {hi:g}], got {v!r}")
+
+
+@dataclass(frozen=True)
 class ServiceSpec:
     name: str
     module: str
@@ -42,6 +68,7 @@ class ServiceSpec:
     subscribes: tuple[Input, ...]
     trigger: Input | None
     clock: Input | None = None  # realtime: where the service reads sim time (not joined in lockstep)
+    restart: RestartPolicy = RestartPolicy()
 
     def input_named(self, topic: str) -> Input | None:
         return next((i for i in self.subscribes if i.topic == topic), None)
@@ -124,7 +151,16 @@ def _service(path: Path, name: str, body: dict) -> ServiceSpec:
     if "trigger" in body and trigger is None:
         raise GraphError(f"{where}.trigger: {body['trigger']} is not one of its subscriptions")
     clock = _input(f"{where}.clock", body["clock"]) if "clock" in body else None
-    return ServiceSpec(name, body["module"], tuple(body["publishes"]), inputs, trigger, clock)
+    try:
+        restart = RestartPolicy(
+            body.get("restart", "never"),
+            body.get("max_restarts", 3),
+            body.get("restart_window_s", 60.0),
+            body.get("restart_backoff_s", 0.5),
+        )
+    except ValueError as exc:
+        raise GraphError(f"{where}.restart: {exc}") from None
+    return ServiceSpec(name, body["module"], tuple(body["publishes"]), inputs, trigger, clock, restart)
 
 
 def _input(where: str, text: str, lag: int = 0) -> Input:

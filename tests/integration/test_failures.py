@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -61,6 +62,8 @@ def _interrupt_running(tmp_path, interrupt, replace: dict | None = None) -> tupl
 
 
 def test_killed_service_ends_the_run_with_status_1_and_its_name(tmp_path):
+    """Lockstep (this scenario's clock) never restarts: the inputs of the tick the world waits on are gone."""
+
     def kill_perception(out, _proc):
         victim = _service_pid(str(out), "perception")
         assert victim is not None
@@ -174,4 +177,32 @@ def test_a_full_disk_ends_the_run_with_status_1_in_one_line_within_seconds(tmp_p
     assert len(failed) == 1 and "No space left on device" in failed[0], proc.stderr
     assert "Traceback" not in proc.stderr
     assert took < 40, took  # start-up included; on main it hung for the whole wall budget (7.5 minutes)
+    assert not processes_with(str(out))
+
+
+def test_realtime_services_killed_are_restarted_and_the_episode_still_captures(tmp_path):
+    """kill -9 of perception, estimator, planner and capture in a realtime episode: each is restarted (graph.toml
+    restart = on-failure), rebuilds its state from the bus, and the run still captures; the report counts it."""
+    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"', 'mode = "lockstep"': 'mode = "realtime"'})
+    out = tmp_path / "run"
+    proc = subprocess.Popen(capture_cmd("run", str(path), "--out", str(out), "--no-images"), cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        recording = out / "recording.msgpack"
+        _wait_for(lambda: recording.exists() and recording.stat().st_size > 20_000, 60, "the episode to be going")
+        victims = {name: _service_pid(str(out), name) for name in ("perception", "estimator", "planner", "capture")}
+        for pid in victims.values():
+            os.kill(pid, signal.SIGKILL)
+        for name, pid in victims.items():
+            _wait_for(lambda n=name, p=pid: _service_pid(str(out), n) not in (None, p), 30, f"{name} restarted")
+        _, stderr = proc.communicate(timeout=150)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["captured"], report["why_not_captured"]
+    assert {n: r["count"] for n, r in report["restarts"].items()} == dict.fromkeys(victims, 1)
+    assert all(0 < r["lost_s"] < 30 for r in report["restarts"].values())
     assert not processes_with(str(out))
