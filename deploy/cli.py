@@ -8,6 +8,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import re
+import signal
 import sys
 import time
 from pathlib import Path
@@ -21,7 +23,7 @@ from services.common.config import (
     with_overrides,
 )
 from services.runtime.graph import GRAPH_FILE, Graph, GraphError, load_graph
-from services.runtime.session import ZenohSettings
+from services.runtime.session import TlsFiles, ZenohSettings
 
 from .choices import check_choices, names
 from .generator import GENERATORS
@@ -90,10 +92,14 @@ def _graph(args, scenario: Scenario) -> Graph:
 
 
 def _zenoh(args) -> ZenohSettings:
+    tls_files = (args.tls_ca, args.tls_cert, args.tls_key)
+    if any(tls_files) and not all(tls_files):
+        raise BadInput("--tls-ca, --tls-cert and --tls-key come together")
     try:
         return ZenohSettings(
-            mode=args.mode, connect=tuple(args.connect), listen=tuple(args.listen), multicast=args.multicast
-        )
+            mode=args.mode, connect=tuple(args.connect), listen=tuple(args.listen), multicast=args.multicast,
+            tls=TlsFiles(*tls_files) if all(tls_files) else None,
+        )  # fmt: skip
     except ValueError as exc:
         raise BadInput(str(exc)) from None
 
@@ -103,6 +109,9 @@ def _add_zenoh_flags(p: argparse.ArgumentParser, default_mode: str) -> None:
     p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="e.g. tcp/10.0.0.1:7447")
     p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="e.g. tcp/0.0.0.0:7447")
     p.add_argument("--multicast", action="store_true", help="turn zenoh multicast scouting on (off by default)")
+    p.add_argument("--tls-ca", metavar="PEM", help="mutual TLS: the run CA (with --tls-cert and --tls-key)")
+    p.add_argument("--tls-cert", metavar="PEM", help="mutual TLS: this session's certificate")
+    p.add_argument("--tls-key", metavar="PEM", help="mutual TLS: this session's private key")
 
 
 def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
@@ -119,13 +128,54 @@ def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
 # ---------------------------------------------------------------- verbs ----------------------------------------
 
 
+RUNS_ROOT = Path("runs")
+#: what a run writes into its folder: a reused --out is cleared of these (and nothing else) before the run
+RUN_OUTPUTS = ("report.json", "recording.msgpack", "scenario.json", "trajectory.png", "overview_*.png", "logs/*.log",
+               "tls/*.pem", "tls/*.key")  # fmt: skip
+
+
+def run_folder(out: str | None, name: str, root: Path = RUNS_ROOT) -> Path:
+    """``--out`` as given, or ``runs/<name>-<time>`` with the name made a single safe path component, so a
+    scenario name such as ``../../../tmp/x`` cannot put the run outside the output root."""
+    if out:
+        return Path(out)
+    safe = re.sub(r"[^A-Za-z0-9_.-]", "_", name).lstrip(".") or "run"
+    folder = root / f"{safe}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if not folder.resolve().is_relative_to(root.resolve()):  # cannot happen with one safe component; be sure
+        raise BadInput(f"scenario name {name!r} would put the run outside {root}/")
+    return folder
+
+
+def prepare_out(out: Path) -> list[str]:
+    """Create ``out`` (exit 2 naming the reason when it cannot be a writable folder) and clear it of a previous
+    run's outputs, so no old report survives a failed run; what was cleared is returned, for the user."""
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"--out {out}: is a file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".capture-write-probe"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise BadInput(f"--out {out}: not a writable folder: {exc.strerror or exc}") from None
+    cleared = []
+    for pattern in RUN_OUTPUTS:
+        for old in sorted(out.glob(pattern)):
+            try:
+                old.unlink()
+            except OSError as exc:
+                raise BadInput(f"--out {out}: cannot clear the previous run's {old.name}: {exc.strerror}") from None
+            cleared.append(str(old.relative_to(out)))
+    return cleared
+
+
 def cmd_run(args) -> int:
-    from .launcher import Placement, RunOptions, run_episode
+    from .launcher import Placement, RunOptions, raise_terminated, run_episode
     from .report import finish_run
 
     scenario = _scenario(args)
     graph = _graph(args, scenario)
-    out = Path(args.out or f"runs/{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    out = run_folder(args.out, scenario.name)
     placement = {}
     for text in args.place:
         try:
@@ -135,8 +185,12 @@ def cmd_run(args) -> int:
         if service not in graph.services:
             raise BadInput(f"--place {text!r}: unknown service {service!r}")
         placement[service] = place
+    secure = args.secure if args.secure is not None else bool(placement or args.router_listen)  # across hosts: on
     opts = RunOptions(out=out, gui=args.gui, record_images=not args.no_images,
-                      router_listen=tuple(args.router_listen), placement=placement)  # fmt: skip
+                      router_listen=tuple(args.router_listen), placement=placement, secure=secure)  # fmt: skip
+    if cleared := prepare_out(out):
+        print(f"capture: {out} held a previous run; cleared its {len(cleared)} outputs", file=sys.stderr)
+    signal.signal(signal.SIGTERM, raise_terminated)  # like Ctrl-C: stop the children, write the partial report
     result = run_episode(scenario, graph, opts)
     report = finish_run(scenario, result, optimum=not args.no_optimum)
     _print_summary(report, result)
@@ -155,7 +209,8 @@ def _print_summary(report: dict, result) -> None:
     print(f"{report['scenario']} [{report['planner']}]: {verdict}{ratio_s}; {report.get('end_reason', '')}")
     if report.get("why_not_captured"):
         print(f"why: {report['why_not_captured']}")
-    print(f"report: {result.out / 'report.json'}")
+    if (result.out / "report.json").exists():
+        print(f"report: {result.out / 'report.json'}")
 
 
 def cmd_service(args) -> int:
@@ -236,6 +291,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--gui", action="store_true", help="open the PyBullet window")
     run.add_argument("--no-images", action="store_true", help="record camera frames without their images")
     run.add_argument("--no-optimum", action="store_true", help="skip the computed optimum (~1 s) in the report")
+    run.add_argument(
+        "--secure",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="mutual TLS on every link and per-topic access control from the graph (default: on when services "
+        "run on other hosts, --place or --router-listen; off on one host)",
+    )
     run.add_argument(
         "--router-listen",
         action="append",
