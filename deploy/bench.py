@@ -42,7 +42,7 @@ def planner_summary(results: list[dict]) -> dict:
         "optimality_ratio_median": quantile([r.get("optimality_ratio") for r in caught], 0.5),
         "optimality_ratio_p90": quantile([r.get("optimality_ratio") for r in caught], 0.9),
         "optimum_ordered": sum(_ordered(r) for r in caught),
-        "optimum_wall_s_mean": mean([(r.get("optimum") or {}).get("wall_s") for r in results]),
+        "optimum_wall_s_mean": mean([r.get("optimum_wall_s") for r in results]),
         "capture_time_median_s": quantile([r.get("capture_time_s") for r in caught], 0.5),
         "path_length_median_m": quantile([r.get("path_length_m") for r in caught], 0.5),
         "estimator_pos_rmse_median_m": quantile([(r.get("estimator") or {}).get("pos_rmse_m") for r in results], 0.5),

@@ -20,7 +20,8 @@ from .recorder import Recording
 log = logging.getLogger("capture.report")
 
 #: report keys that depend on the wall clock (everything else is identical for the same scenario and seed)
-WALL_CLOCK_KEYS = ("wall_s", "realtime_factor", "episode_wall_s", "run_id", "latency_wall_ms", "load_average")
+WALL_CLOCK_KEYS = ("wall_s", "realtime_factor", "episode_wall_s", "run_id", "latency_wall_ms", "load_average",
+                   "optimum_wall_s")  # fmt: skip
 
 
 def finish_run(scenario: Scenario, result: RunResult, optimum: bool = True) -> dict:
@@ -89,6 +90,7 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult, opt=None
         "optimum_s": optimum_s,
         "optimality_ratio": capture_time / optimum_s if capture_time is not None and optimum_s else None,
         "optimum": _optimum_detail(opt),
+        "optimum_wall_s": opt.wall_s if opt is not None else None,  # what computing it cost
         "path_length_m": safe("path_length_m", ev.path_length, truth),
         "ticks": len(truth),
         "sim_s": sim_s,
@@ -115,7 +117,7 @@ def _optimum_detail(opt) -> dict | None:
     """How the optimum was found: the winning start, the modelled closing time, every start, its cost."""
     if opt is None:
         return None
-    return {"start": opt.start, "close_time_s": opt.close_time, "starts": opt.starts, "wall_s": opt.wall_s}
+    return {"start": opt.start, "close_time_s": opt.close_time, "starts": opt.starts}
 
 
 def _why_not(scenario: Scenario, truth, bound, result: RunResult, end) -> str:
