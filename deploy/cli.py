@@ -130,8 +130,8 @@ def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
 
 RUNS_ROOT = Path("runs")
 #: what a run writes into its folder: a reused --out is cleared of these (and nothing else) before the run
-RUN_OUTPUTS = ("report.json", "recording.msgpack", "scenario.json", "trajectory.png", "overview_*.png", "logs/*.log",
-               "tls/*.pem", "tls/*.key")  # fmt: skip
+RUN_OUTPUTS = ("report.json", "recording.mcap", "recording.msgpack", "scenario.json", "trajectory.png",
+               "overview_*.png", "logs/*.log", "tls/*.pem", "tls/*.key")  # fmt: skip
 
 
 def run_folder(out: str | None, name: str, root: Path = RUNS_ROOT) -> Path:

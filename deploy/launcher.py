@@ -32,7 +32,7 @@ from services.common.config import Scenario, dump_scenario
 from services.runtime.graph import Graph
 from services.runtime.session import ZenohSettings, free_tcp_port, open_session
 
-from .recorder import Recorder
+from .recorder import RECORDING, Recorder
 from .security import Credentials, access_control, as_tls, make_credentials, san_hosts
 from .supervision import RestartBudget
 
@@ -144,7 +144,7 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     endpoint = router.listen[0]
     session = open_session(router)
     watch = _Watch(graph.publishers)
-    recorder = Recorder(session, run_id, out / "recording.msgpack", opts.record_images, watch.on_message)
+    recorder = Recorder(session, run_id, out / RECORDING, opts.record_images, watch.on_message)
     alive_sub = session.liveliness().declare_subscriber(alive_pattern(run_id), watch.on_alive, history=True)
     t0 = time.monotonic()
     procs: dict[str, subprocess.Popen] = {}

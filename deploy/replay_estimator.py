@@ -26,7 +26,7 @@ from services.estimator import ObjectTracker, TrackerConfig
 
 
 def replay(episode: Path, cfg: TrackerConfig) -> dict:
-    rec = Recording(episode / "recording.msgpack", skip=("camera",))
+    rec = Recording(episode / "recording.mcap", skip=("camera",))
     truth = {t.tick: t for t in rec["truth"]}
     tracker, nees, pos, parts, meas, err_x = ObjectTracker(cfg), [], [], [], [], []
     for d in sorted(rec["detection"], key=lambda d: d.tick):
@@ -62,7 +62,7 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("episodes", nargs="+", type=Path, help="episode folders (with recording.msgpack)")
+    ap.add_argument("episodes", nargs="+", type=Path, help="episode folders (with recording.mcap)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a TrackerConfig setting")
     args = ap.parse_args(argv)
     settings = {}

@@ -15,7 +15,7 @@ from deploy.evaluation import metrics as ev
 from services.common.config import Scenario
 
 from .launcher import RunResult, write_json
-from .recorder import Recording
+from .recorder import RECORDING, Recording
 
 log = logging.getLogger("capture.report")
 
@@ -28,7 +28,7 @@ def finish_run(scenario: Scenario, result: RunResult, optimum: bool = True) -> d
 
     ``optimum``: compute the minimum-time optimum (deploy/optimum.py, ~1 s); off for quick runs.
     """
-    rec = Recording(result.out / "recording.msgpack", publishers=result.publishers or None)
+    rec = Recording(result.out / RECORDING, publishers=result.publishers or None)
     opt = None
     if optimum:
         try:

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import msgpack
-
 from deploy.launcher import RunResult
-from deploy.recorder import Recording
+from deploy.recorder import McapSink, Recording
 from deploy.report import build_report
 from messages import Event, Truth, encode
 from services.common.config import load_scenario
@@ -21,14 +19,21 @@ def _truth(k: int, **kw) -> Truth:
     return Truth(**(base | kw))
 
 
-def _write(path, records) -> None:
+def _write(path, records, bad_keys=()) -> None:
+    """Records ``[wall_s, key, payload]`` as the recorder writes them (raw only, as for a payload that does not
+    decode), plus msgpack channels whose ``key`` metadata is no bus key (a foreign writer's file)."""
     with path.open("wb") as f:
-        for r in records:
-            f.write(msgpack.packb(r, use_bin_type=True))
+        sink = McapSink(f, RUN, t0_ns=1_000_000_000)
+        for wall, key, payload in records:
+            sink.write(wall, key, payload, None)
+        for i, key in enumerate(bad_keys):
+            cid = sink._writer.register_channel(f"/bad{i}", "msgpack", 0, {"key": key})
+            sink._writer.add_message(cid, log_time=2_000_000_000, data=b"ab", publish_time=0)
+        sink.finish()
 
 
 def test_foreign_keys_and_payloads_are_counted_and_the_report_is_built(tmp_path):
-    path = tmp_path / "recording.msgpack"
+    path = tmp_path / "recording.mcap"
     capture = Event(tick=20, stamp=1.0, source="world", kind="capture", captured=True, x=1.0, y=1.0)
     forged = Event(tick=2, stamp=0.1, source="evil", kind="capture", captured=True, x=0.0, y=0.0)
     _write(path, [
@@ -38,28 +43,25 @@ def test_foreign_keys_and_payloads_are_counted_and_the_report_is_built(tmp_path)
         [0.3, f"capture/{RUN}/evil/event", encode(forged)],  # well-formed, but evil does not publish events
         [0.3, f"capture/{RUN}/evil/truth", encode(_truth(3, source="evil", object_x=1e5))],
         [0.4, f"capture/{RUN}/estimator/estimate", b"ab"],
-        [0.4, f"capture/{RUN}/only-three-parts", b"ab"],
-        [0.4, 17, None],
-        ["late", f"capture/{RUN}/world/truth", b""],
-        "not a record",
-    ])  # fmt: skip
-    with path.open("ab") as f:
-        f.write(b"\x93\xcb\x00")  # a record cut off mid-write
+        [0.4, f"capture/{RUN}/world/truth", b""],
+    ], bad_keys=(f"capture/{RUN}/only-three-parts", "17"))  # fmt: skip
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) - 40])  # the summary and footer cut off, as by a run killed mid-write
     graph = load_graph()
     rec = Recording(path, publishers=graph.publishers)
     assert len(rec["truth"]) == 30 and len(rec["event"]) == 1
-    assert rec.foreign == 3 and rec.undecodable == 5
+    assert rec.foreign == 3 and rec.undecodable == 4
     result = RunResult(0, "captured", RUN, tmp_path, publishers=graph.publishers)
     report = build_report(load_scenario(), rec, result)
     assert report["captured"] and report["capture_time_s"] == 1.0
-    assert report["messages"]["foreign"] == 3 and report["messages"]["undecodable"] == 5
+    assert report["messages"]["foreign"] == 3 and report["messages"]["undecodable"] == 4
     assert report["report_errors"] == {}
 
 
 def test_a_metric_that_raises_costs_its_key_not_the_report(tmp_path, monkeypatch):
     from deploy.evaluation import metrics as ev
 
-    path = tmp_path / "recording.msgpack"
+    path = tmp_path / "recording.mcap"
     _write(path, [[0.01 * k, f"capture/{RUN}/world/truth", encode(_truth(k))] for k in range(5)])
 
     def broken(*_args):

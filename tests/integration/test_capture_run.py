@@ -25,7 +25,7 @@ def test_paper_scenario_is_caught_physically_within_the_limits(tmp_path):
     assert report["capture_time_s"] < 40.0 and report["time_ratio"] < 2.0
     assert report["min_base_gap_m"] > 0.0  # the base never touched the object
 
-    truth = sorted(Recording(tmp_path / "run" / "recording.msgpack", skip=("camera",))["truth"], key=lambda t: t.tick)
+    truth = sorted(Recording(tmp_path / "run" / "recording.mcap", skip=("camera",))["truth"], key=lambda t: t.tick)
     tick_s, v_max, a_max = 0.05, 0.20, 0.15
     assert truth[-1].captured and not truth[0].captured
     # the wheels as the world drove them: never beyond v_max, never changed by more than a_max per tick
@@ -37,7 +37,7 @@ def test_paper_scenario_is_caught_physically_within_the_limits(tmp_path):
     free = [t for t in truth if t.tick < caught - 5]
     assert max(abs(t.robot_v) for t in free) <= v_max * 1.02
     assert max(abs(b.robot_v - a.robot_v) for a, b in itertools.pairwise(free)) <= a_max * tick_s * 1.2
-    phases = [s.phase for s in Recording(tmp_path / "run" / "recording.msgpack", skip=("camera",))["capture_status"]]
+    phases = [s.phase for s in Recording(tmp_path / "run" / "recording.mcap", skip=("camera",))["capture_status"]]
     assert "reach" in phases and "grasp" in phases
 
 

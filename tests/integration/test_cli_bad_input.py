@@ -75,8 +75,8 @@ def test_a_reused_out_is_cleared_of_the_previous_run(tmp_path):
 
     out = tmp_path / "run"
     (out / "logs").mkdir(parents=True)
-    for name in ("report.json", "recording.msgpack", "overview_capture.png", "logs/world.log", "notes.txt"):
+    for name in ("report.json", "recording.mcap", "overview_capture.png", "logs/world.log", "notes.txt"):
         (out / name).write_text("old")
     cleared = prepare_out(out)
-    assert sorted(cleared) == ["logs/world.log", "overview_capture.png", "recording.msgpack", "report.json"]
+    assert sorted(cleared) == ["logs/world.log", "overview_capture.png", "recording.mcap", "report.json"]
     assert sorted(p.name for p in out.rglob("*")) == ["logs", "notes.txt"]  # nothing but a run's outputs goes

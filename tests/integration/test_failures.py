@@ -49,7 +49,7 @@ def _interrupt_running(tmp_path, interrupt, replace: dict | None = None) -> tupl
     cmd = capture_cmd("run", str(path), "--out", str(out), "--no-images")
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        recording = out / "recording.msgpack"
+        recording = out / "recording.mcap"
         _wait_for(lambda: recording.exists() and recording.stat().st_size > 50_000, 60, "the run to be going")
         interrupt(out, proc)
         _, stderr = proc.communicate(timeout=60)
@@ -188,7 +188,7 @@ def test_realtime_services_killed_are_restarted_and_the_episode_still_captures(t
     proc = subprocess.Popen(capture_cmd("run", str(path), "--out", str(out), "--no-images"), cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
-        recording = out / "recording.msgpack"
+        recording = out / "recording.mcap"
         _wait_for(lambda: recording.exists() and recording.stat().st_size > 20_000, 60, "the episode to be going")
         victims = {name: _service_pid(str(out), name) for name in ("perception", "estimator", "planner", "capture")}
         for pid in victims.values():

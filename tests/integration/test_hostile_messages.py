@@ -128,7 +128,7 @@ def test_hostile_messages_change_nothing_and_are_all_counted_or_kept_out(tmp_pat
             lambda s: captured.set() if b"capture" in s.payload.to_bytes() else None,
         )
         for o in (out, runs["secured"][0]):
-            rec = o / "recording.msgpack"
+            rec = o / "recording.mcap"
             _wait(lambda rec=rec: rec.exists() and rec.stat().st_size > 50_000, 60, "the episodes to be going")
         _fire_forgeries(member, secured_run, secured_endpoint)
         _fire_garbage(session, run_id, sent)
