@@ -242,6 +242,40 @@ def cmd_echo(args) -> int:
     return echo(args.key, _zenoh(args), args.count)
 
 
+def cmd_replay(args) -> int:
+    from .replay import replay
+
+    recording = Path(args.recording)
+    scenario_path = recording.parent / "scenario.json"
+    if not recording.is_file():
+        raise BadInput(f"{recording}: no such recording")
+    if not scenario_path.is_file():
+        raise BadInput(f"{recording}: no scenario.json beside it (replay a run folder's recording)")
+    try:
+        scenario = load_scenario(scenario_path)
+    except ScenarioError as exc:
+        raise BadInput(str(exc)) from None
+    if scenario.clock.mode != "lockstep":
+        raise BadInput(f"{scenario_path}: clock.mode: replay needs a lockstep recording, got {scenario.clock.mode!r}")
+    graph = _graph(args, scenario)
+    live = {s.strip() for s in args.services.split(",") if s.strip()}
+    world = graph.publisher_of("clock")  # the clock's owner is always replayed: it stands for the recorded world
+    if bad := sorted((live - set(graph.services)) | (live & {world})):
+        choices = ", ".join(n for n in graph.services if n != world)
+        raise BadInput(f"--services: {', '.join(bad)}: not a service the replay can run live (choose from {choices})")
+    if not live:
+        raise BadInput("--services: name at least one service to run live")
+    out = run_folder(args.out, f"replay-{scenario.name}")
+    prepare_out(out)
+    result = replay(recording, scenario, graph, live, out)
+    for line in result.comparison.lines():
+        print(line)
+    if result.status != 0:
+        print(f"capture: replay failed: {result.reason}", file=sys.stderr)
+    print(f"recording: {out / 'recording.mcap'}")
+    return result.status
+
+
 def cmd_bench(args) -> int:
     from .bench import bench
 
@@ -330,6 +364,13 @@ def _parser() -> argparse.ArgumentParser:
     echo.add_argument("--count", type=int, default=0, help="stop after N messages (0: until Ctrl-C)")
     _add_zenoh_flags(echo, default_mode="peer")
     echo.set_defaults(func=cmd_echo)
+
+    rep = sub.add_parser("replay", help="replay a recorded run, the named services live")
+    rep.add_argument("recording", help="a run folder's recording.mcap (its scenario.json beside it)")
+    rep.add_argument("--services", required=True, help="comma-separated services to run live, e.g. estimator")
+    rep.add_argument("--out", help="output folder (default runs/replay-<scenario>-<time>)")
+    rep.add_argument("--graph", default=str(GRAPH_FILE), help="dataflow graph file")
+    rep.set_defaults(func=cmd_replay)
 
     bench = sub.add_parser(
         "bench", help="many seeded episodes, several planners, summary with CIs", description=BENCH_DESCRIPTION,

@@ -192,8 +192,9 @@ def _router_settings(graph: Graph, run_id: str, opts: RunOptions) -> tuple[Zenoh
 
 
 def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: Path, opts: RunOptions,
-           credentials: Credentials | None = None):  # fmt: skip
-    """Start every service; returns the processes and the function that starts one again (restarts)."""
+           credentials: Credentials | None = None, names=None):  # fmt: skip
+    """Start every service (or those ``names``); returns the processes and the function that starts one again
+    (restarts)."""
 
     def start(name: str) -> subprocess.Popen:
         place = opts.placement.get(name)
@@ -215,7 +216,7 @@ def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: P
                 cmd, stdout=logf, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent
             )
 
-    return {name: start(name) for name in graph.services}, start
+    return {name: start(name) for name in (graph.services if names is None else names)}, start
 
 
 def _die_with_parent() -> None:
