@@ -32,7 +32,7 @@ from services.common.config import Scenario, dump_scenario
 from services.runtime.graph import Graph
 from services.runtime.session import ZenohSettings, free_tcp_port, open_session
 
-from .recorder import Recorder
+from .recorder import RECORDING, Recorder
 from .security import Credentials, access_control, as_tls, make_credentials, san_hosts
 from .supervision import RestartBudget
 
@@ -144,7 +144,7 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     endpoint = router.listen[0]
     session = open_session(router)
     watch = _Watch(graph.publishers)
-    recorder = Recorder(session, run_id, out / "recording.msgpack", opts.record_images, watch.on_message)
+    recorder = Recorder(session, run_id, out / RECORDING, opts.record_images, watch.on_message)
     alive_sub = session.liveliness().declare_subscriber(alive_pattern(run_id), watch.on_alive, history=True)
     t0 = time.monotonic()
     procs: dict[str, subprocess.Popen] = {}
@@ -192,8 +192,9 @@ def _router_settings(graph: Graph, run_id: str, opts: RunOptions) -> tuple[Zenoh
 
 
 def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: Path, opts: RunOptions,
-           credentials: Credentials | None = None):  # fmt: skip
-    """Start every service; returns the processes and the function that starts one again (restarts)."""
+           credentials: Credentials | None = None, names=None):  # fmt: skip
+    """Start every service (or those ``names``); returns the processes and the function that starts one again
+    (restarts)."""
 
     def start(name: str) -> subprocess.Popen:
         place = opts.placement.get(name)
@@ -215,7 +216,7 @@ def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: P
                 cmd, stdout=logf, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent
             )
 
-    return {name: start(name) for name in graph.services}, start
+    return {name: start(name) for name in (graph.services if names is None else names)}, start
 
 
 def _die_with_parent() -> None:
