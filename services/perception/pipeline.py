@@ -12,10 +12,14 @@ the head's and the robot's motion since are accounted for. A prediction that has
 ``memory_frames`` frames is dropped and the search runs ungated, so a wrong prediction cannot lock the object
 out.
 
-**Covariance.** ``J diag(pixel_sigma^2) J^T`` (see ``ground``) plus ``floor_sigma^2 I``: the floor stands
-for what the pixel model leaves out (the cube's 6 cm extent, the silhouette centroid versus the centre's
-projection, the robot pose at exposure). Measurements beyond ``max_range`` are dropped: near the horizon the
-map is too ill-conditioned to be worth a measurement.
+**Covariance.** Render mode, with a calibration table that fits the camera and the detector
+(``calibration``, measured by ``deploy/calibrate_perception.py``): the table's along/across-ray covariance at the
+measurement's range and condition (``edge``: the object is cut by the image border, flagged). Otherwise (model
+mode, or no fitting table) ``J diag(pixel_sigma^2) J^T`` (see ``ground``) plus ``floor_sigma^2 I``: the floor
+stands for what the pixel model leaves out (the cube's 6 cm extent, the silhouette centroid versus the centre's
+projection, the robot pose at exposure). The table's correlation time and share travel with each measurement
+(``corr_time_s``, ``corr_share``; 0 for the analytic model, whose pixel noise is white). Measurements beyond
+``max_range`` are dropped: near the horizon the map is too ill-conditioned to be worth a measurement.
 
 **Garbage frames** (wrong size, empty, wrong type) are refused with the reason in ``rejected``; the result is
 then "not found" and the camera keeps its hold/search behaviour, so perception keeps running.
@@ -32,6 +36,7 @@ import numpy as np
 from services.common.camera import Intrinsics
 from services.common.geometry import RobotGeometry
 
+from . import calibration
 from .active_camera import ActiveCamera, ActiveCameraConfig, PanTiltTarget
 from .camera_model import CameraPose, Pose2D, camera_pose
 from .detection import Detector, Pixel, PixelDetection
@@ -51,6 +56,7 @@ class PerceptionConfig:
     floor_sigma: float = 0.005  # m, added isotropically to every ground covariance
     plane_z: float | None = None  # m: the plane the object's centre moves in; None: half the object's size
     max_range: float = 6.0  # m from the camera, on the ground
+    calibration: str | None = str(calibration.DEFAULT_PATH)  # error table for render mode; None: analytic only
     memory_frames: int = 5  # a prediction is used for gating for this many missed frames
     trust_prediction_frames: int = 40  # the head points at the estimator's prediction this long, then sweeps
     camera: ActiveCameraConfig = field(default_factory=ActiveCameraConfig)
@@ -68,6 +74,9 @@ class GroundMeasurement:
     score: float
     detector: str
     range_m: float  # ground distance from the camera
+    condition: str = "clean"  # calibration.CONDITIONS: "edge" when the object is cut by the image border
+    corr_time_s: float = 0.0  # the error's correlation time (calibration table; 0: white)
+    corr_share: float = 0.0  # the share of the covariance correlated over corr_time_s
 
 
 @dataclass(frozen=True)
@@ -101,6 +110,16 @@ class Perception:
         self.detector = detector
         self.camera = ActiveCamera(intrinsics, self.geometry, self.config.camera)
         self._last_xy: np.ndarray | None = None
+        self.error_model = self._error_model()
+
+    def _error_model(self) -> calibration.ErrorModel | None:
+        """The calibration table when it was measured for this camera and detector (module docstring)."""
+        c, k = self.config, self.intrinsics
+        if c.calibration is None or c.camera_mode != "render":
+            return None
+        model = calibration.load(c.calibration)
+        name = getattr(self.detector, "name", c.detector)  # the detector actually used (one may be passed in)
+        return model if model.fits(k.width, k.height, k.fov, name, c.camera_mode) else None
 
     def reset(self) -> None:
         self.camera.reset()
@@ -190,8 +209,18 @@ class Perception:
         range_m = float(np.hypot(*(hit.xy - pose.position[:2])))
         if range_m > self.config.max_range:
             return None
-        c = self.config
-        covariance = ground_covariance(hit.J, c.pixel_sigma) + c.floor_sigma**2 * np.eye(2)
+        c, k = self.config, self.intrinsics
+        distance = float(np.linalg.norm([*(hit.xy - pose.position[:2]), self.plane_z - pose.position[2]]))
+        half = calibration.half_extent_px(k.fx, self.geometry.object_size, distance)
+        condition = calibration.condition(detection.u, detection.v, k.width, k.height, half)
+        model = self.error_model
+        if model is None:
+            covariance = ground_covariance(hit.J, c.pixel_sigma) + c.floor_sigma**2 * np.eye(2)
+            corr = (0.0, 0.0)
+        else:
+            covariance = model.covariance(range_m, hit.xy - pose.position[:2], condition)
+            corr = (model.corr_time_s, model.corr_share)
         return GroundMeasurement(
-            hit.xy, covariance, (detection.u, detection.v), detection.score, detection.detector, range_m
-        )
+            hit.xy, covariance, (detection.u, detection.v), detection.score, detection.detector, range_m,
+            condition, *corr,
+        )  # fmt: skip
