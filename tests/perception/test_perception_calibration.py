@@ -55,7 +55,7 @@ def test_covariance_is_along_and_across_the_ray():
 def test_a_bad_table_is_refused_with_the_file_named(tmp_path):
     path = tmp_path / "calibration.json"
     path.write_text(json.dumps({"valid_for": {}, "bins": {"clean": []}}))
-    with pytest.raises(ValueError, match="calibration.json"):
+    with pytest.raises(ValueError, match=r"calibration\.json"):
         calibration.load(path)
     good = json.loads(calibration.DEFAULT_PATH.read_text())
     good["bins"]["clean"] = list(reversed(good["bins"]["clean"]))
