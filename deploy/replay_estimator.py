@@ -33,7 +33,7 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
         t = truth.get(d.tick)
         if d.found and d.x is not None:
             R = np.asarray(d.cov, dtype=float).reshape(2, 2)
-            tracker.update(d.stamp, [d.x, d.y], R)
+            tracker.update(d.stamp, [d.x, d.y], R, corr_time_s=d.corr_time_s, corr_share=d.corr_share)
             if t is not None:
                 r = np.array([d.x - t.object_x, d.y - t.object_y])
                 meas.append(float(r @ np.linalg.solve(R, r)))

@@ -157,7 +157,13 @@ class Event(Message, kw_only=True):
 
 
 class Detection(Message, kw_only=True):
-    """One per camera frame, found or not; ``stamp`` is the frame's exposure time."""
+    """One per camera frame, found or not; ``stamp`` is the frame's exposure time.
+
+    ``flags``: conditions under which the measurement is less trustworthy, its covariance already inflated for
+    them (``"edge"``: the object is cut by the image border). ``corr_time_s`` / ``corr_share``: ``corr_share`` of
+    ``cov`` is an error correlated over ``corr_time_s`` (perception's calibration); 0 when it is white. Defaults
+    keep older payloads decoding.
+    """
 
     found: bool
     detector: str
@@ -167,8 +173,11 @@ class Detection(Message, kw_only=True):
     x: float | None = None  # ground-plane position of the object's centre
     y: float | None = None
     cov: Mat2 | None = None  # 2x2 covariance of (x, y), row-major
+    flags: list[str] = []
+    corr_time_s: Annotated[float, msgspec.Meta(ge=0)] = 0.0
+    corr_share: Annotated[float, msgspec.Meta(ge=0, le=1)] = 0.0
 
-    _finite: ClassVar[tuple[str, ...]] = ("score", "u", "v", "x", "y", "cov")
+    _finite: ClassVar[tuple[str, ...]] = ("score", "u", "v", "x", "y", "cov", "corr_time_s", "corr_share")
 
 
 class PanTiltCmd(Message, kw_only=True):

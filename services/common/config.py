@@ -106,6 +106,8 @@ class EstimatorSection(_Section):
     adaptive_r: bool | None = None
     adaptive_r_memory: Annotated[int, msgspec.Meta(ge=1)] | None = None
     adaptive_r_max: Annotated[float, msgspec.Meta(ge=1, le=1e300)] | None = None
+    correlated_r: bool | None = None
+    corr_window_s: _Pos | None = None  # s
     init_strategy: Literal["least_squares", "two_point"] | None = None
     init_min_points: Annotated[int, msgspec.Meta(ge=2)] | None = None
     init_min_span_s: _NonNeg | None = None

@@ -35,6 +35,12 @@ class TrackerConfig:
       seeds 2000-2009) it gives 3.31 / 5.51 cm and NEES 120 against 0.62 / 2.66 cm and 10 for (1e-4, 4e-3):
       the speed steps are followed far too slowly.
 
+    ``corr_window_s`` (correlation.py, eq. C2): on AR(1) errors at the calibrated pipeline's figures (tau 1.2 s,
+    share 0.7, 20 Hz, the generator's object) 0.5 s gives a 5-D NEES of 5.0 (unbounded window, C1: 1.7; as if
+    white: 21.5). Replaying the rendered episodes of seeds 1-4 (``deploy/replay_estimator.py``, never the held-out
+    500s) with 0.3 / 0.6 / 1 / 2 s gave NEES 3.7-8.9 / 2.5-8.1 / 2.0-7.8 / 1.6-7.6: shorter windows lift the low
+    ones, and the one near 8 is held there by its speed and turn-rate errors, not by the measurements.
+
     The NEES of the 10 Hz 3 cm generator runs above (434-870) came from two runs of ten whose tracks settled on
     the negative-speed branch (heading pi off, positions right); the output now takes the non-negative branch
     (``filters._CtrvFilter.output``), and those runs give 4.4 and 5.4.
@@ -50,6 +56,8 @@ class TrackerConfig:
     adaptive_r: bool = True  # scale R by the noise the innovations show (adaptive.py, eq. A1-A3)
     adaptive_r_memory: int = 20  # updates averaged by the scale's moving average (N of eq. A3)
     adaptive_r_max: float = 100.0  # largest scale applied to R
+    correlated_r: bool = True  # scale R for the error's stated correlation time (correlation.py, eq. C2)
+    corr_window_s: float = 0.5  # s, the filter's averaging time in (C2), see below
     init_strategy: str = "least_squares"  # or "two_point" (first and last tentative point)
     init_min_points: int = 3  # tentative measurements needed before the track starts
     init_min_span_s: float = 0.4  # and the time they must span (a short baseline gives a poor heading)
@@ -65,6 +73,7 @@ class TrackerConfig:
         _choice(self, "init_strategy", INIT_STRATEGIES)
         for name in ("q_speed", "q_turn_rate", "q_accel", "init_turn_rate_std", "max_speed", "max_pos_std"):
             _positive(self, name)
+        _positive(self, "corr_window_s")
         for name in ("init_min_span_s", "history_s"):
             _non_negative(self, name)
         _positive(self, "path_dt")
@@ -72,7 +81,7 @@ class TrackerConfig:
             raise ValueError(f"gate_inflation must be a finite number >= 1, got {self.gate_inflation!r}")
         _integer(self, "init_min_points", minimum=2)
         _integer(self, "max_misses", minimum=0)
-        for name in ("delay_compensation", "adaptive_r"):
+        for name in ("delay_compensation", "adaptive_r", "correlated_r"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         _integer(self, "adaptive_r_memory", minimum=1)

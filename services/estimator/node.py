@@ -53,7 +53,10 @@ class EstimatorStep:
             self.tracker.miss(det.stamp, arrival=now)
             return
         try:
-            self.tracker.update(det.stamp, np.array([det.x, det.y]), np.asarray(det.cov).reshape(2, 2), arrival=now)
+            self.tracker.update(
+                det.stamp, np.array([det.x, det.y]), np.asarray(det.cov).reshape(2, 2), arrival=now,
+                corr_time_s=det.corr_time_s, corr_share=det.corr_share,
+            )  # fmt: skip
         except ValueError as exc:
             self.refused += 1
             if self.refused == 1:

@@ -18,6 +18,9 @@
 - adaptive R (``adaptive_r``): each measurement's R is scaled by lambda, estimated from the accepted
   innovations (``adaptive``, eq. A1-A3), before the gate and the correction; the running mean travels in the
   track (``r_scale_mean``), so replays reproduce it.
+- correlated error (``correlated_r``): a measurement whose error is stated as correlated over time (its
+  ``corr_time_s``, ``corr_share``) has its R scaled for the interval since the last one applied (``correlation``,
+  eq. C1) before the adaptive scale, the gate and the correction.
 - coasting: misses (frames without a detection, and gated-out detections) only predict. More than
   ``max_misses`` in a row, or a position std above ``max_pos_std``, and the track is lost: its filter state is
   dropped and the next measurement starts a new tentative track.
@@ -32,7 +35,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import adaptive
+from . import adaptive, correlation
 from .config import TrackerConfig
 from .filters import MEAS_DIM, position_std
 from .initiation import Point, fit_position_velocity, span
@@ -44,6 +47,8 @@ class Measurement(NamedTuple):
     stamp: float
     z: np.ndarray  # (2,) ground position, m
     R: np.ndarray  # (2, 2) its covariance, m^2
+    corr_time_s: float = 0.0  # share corr_share of R is correlated over this time (correlation.py)
+    corr_share: float = 0.0
 
 
 class Miss(NamedTuple):
@@ -108,8 +113,14 @@ class TrackLogic:
         if track.status in (NONE, LOST):
             return self._start(track, m), UpdateResult(True, None, "tentative")
         cfg = self.config
+        stated = m.R
+        if cfg.correlated_r and m.corr_share > 0.0:
+            last = track.last_measurement_stamp
+            stated = m.R * correlation.r_scale(
+                None if last is None else m.stamp - last, m.corr_time_s, m.corr_share, cfg.corr_window_s
+            )
         scale = self.r_scale(track)
-        R = m.R * scale if scale != 1.0 else m.R
+        R = stated * scale if scale != 1.0 else stated
         value = innovation_nis(m.z, R, track.x, track.P)
         if value > self.gate:
             # an outlier, or the model no longer fits (a sudden change of speed or turn rate): widening P lets
@@ -120,7 +131,7 @@ class TrackLogic:
         mean = track.r_scale_mean
         if cfg.adaptive_r:
             y0, y1 = m.z.item(0) - track.x.item(0), m.z.item(1) - track.x.item(1)
-            mean = adaptive.smoothed(mean, adaptive.scale_sample(y0, y1, m.R, track.P), cfg.adaptive_r_memory)
+            mean = adaptive.smoothed(mean, adaptive.scale_sample(y0, y1, stated, track.P), cfg.adaptive_r_memory)
         track = track._replace(
             status=TRACKING, x=x, P=P, misses_in_row=0, nis=value, last_measurement_stamp=m.stamp, r_scale_mean=mean
         )

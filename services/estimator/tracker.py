@@ -17,6 +17,7 @@ Pure algorithm: no clock reads, no I/O. Times are seconds on one clock (the sim 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,8 +96,12 @@ class ObjectTracker:
     def status(self) -> str:
         return self._history.latest.status
 
-    def update(self, stamp: float, z, R, arrival: float | None = None) -> UpdateResult:
+    def update(
+        self, stamp: float, z, R, arrival: float | None = None, corr_time_s: float = 0.0, corr_share: float = 0.0
+    ) -> UpdateResult:
         """Apply a ground position ``z`` (2,) m with covariance ``R`` (2, 2) m^2, exposed at ``stamp``.
+
+        ``corr_share`` of ``R`` is an error correlated over ``corr_time_s`` (``correlation``; 0: white).
 
         ``arrival`` (optional) is when it reached the estimator; only the naive mode uses it. Raises
         ValueError on a non-finite or badly shaped z or R, or an R that is not symmetric positive definite;
@@ -109,7 +114,8 @@ class ObjectTracker:
         if placed is None:
             self.counters.too_old += 1
             return UpdateResult(False, None, "too_old")
-        result = self._add(placed, Measurement(placed, z, R))
+        corr_time_s, corr_share = _correlation(corr_time_s, corr_share)
+        result = self._add(placed, Measurement(placed, z, R, corr_time_s, corr_share))
         self.counters.accepted += result.accepted
         self.counters.gated_out += result.reason == "gated_out"
         return result
@@ -236,3 +242,11 @@ def _wrapped(state: np.ndarray) -> np.ndarray:
     out = np.array(state, dtype=float)
     out[HEADING] = wrap(out[HEADING])
     return out
+
+
+def _correlation(time_s, share) -> tuple[float, float]:
+    """The stated correlation, checked: a finite time >= 0 and a share in [0, 1] (else ValueError)."""
+    time_s, share = float(time_s), float(share)
+    if not (math.isfinite(time_s) and time_s >= 0.0 and 0.0 <= share <= 1.0):
+        raise ValueError(f"correlation time {time_s} s and share {share} must be finite, >= 0 and a share <= 1")
+    return time_s, share

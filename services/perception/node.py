@@ -96,7 +96,9 @@ class PerceptionStep:
             return Detection(found=False, score=float(d.score), **common)
         return Detection(
             found=True, score=float(m.score), u=float(m.pixel[0]), v=float(m.pixel[1]), x=float(m.xy[0]),
-            y=float(m.xy[1]), cov=[float(c) for c in np.asarray(m.covariance).ravel()], **common,
+            y=float(m.xy[1]), cov=[float(c) for c in np.asarray(m.covariance).ravel()],
+            flags=[] if m.condition == "clean" else [m.condition], corr_time_s=float(m.corr_time_s),
+            corr_share=float(m.corr_share), **common,
         )  # fmt: skip
 
 

@@ -52,6 +52,17 @@ def test_round_trip_every_topic_type():
     assert len(TOPICS) == 12
 
 
+def test_a_detection_without_the_calibration_fields_still_decodes():
+    """Flags and correlation came later: an older sender's payload decodes with their defaults."""
+    plain = msgpack.unpackb(encode(_detection()), raw=False)
+    for key in ("flags", "corr_time_s", "corr_share"):
+        plain.pop(key)
+    det = decode("perception", "detection", msgpack.packb(plain))
+    assert det.flags == [] and det.corr_time_s == 0.0 and det.corr_share == 0.0
+    flagged = _detection(flags=["edge"], corr_time_s=1.2, corr_share=0.7)
+    assert decode("perception", "detection", encode(flagged)) == flagged
+
+
 def test_plain_msgpack_reads_and_writes_the_wire():
     wire = encode(_detection())
     plain = msgpack.unpackb(wire, raw=False)
