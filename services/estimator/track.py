@@ -113,12 +113,7 @@ class TrackLogic:
         if track.status in (NONE, LOST):
             return self._start(track, m), UpdateResult(True, None, "tentative")
         cfg = self.config
-        stated = m.R
-        if cfg.correlated_r and m.corr_share > 0.0:
-            last = track.last_measurement_stamp
-            stated = m.R * correlation.r_scale(
-                None if last is None else m.stamp - last, m.corr_time_s, m.corr_share, cfg.corr_window_s
-            )
+        stated = self.correlated_R(m, track.last_measurement_stamp)
         scale = self.r_scale(track)
         R = stated * scale if scale != 1.0 else stated
         value = innovation_nis(m.z, R, track.x, track.P)
@@ -136,6 +131,14 @@ class TrackLogic:
             status=TRACKING, x=x, P=P, misses_in_row=0, nis=value, last_measurement_stamp=m.stamp, r_scale_mean=mean
         )
         return track, UpdateResult(True, value, "updated")
+
+    def correlated_R(self, m: Measurement, last_stamp: float | None) -> np.ndarray:
+        """The stated R scaled for its correlation with the measurement applied at ``last_stamp`` (eq. C2)."""
+        cfg = self.config
+        if not cfg.correlated_r or m.corr_share <= 0.0:
+            return m.R
+        dt = None if last_stamp is None else m.stamp - last_stamp
+        return m.R * correlation.r_scale(dt, m.corr_time_s, m.corr_share, cfg.corr_window_s)
 
     def r_scale(self, track: Track) -> float:
         """The scale applied to the stated R (eq. A4; 1 without ``adaptive_r``)."""
@@ -175,10 +178,11 @@ class TrackLogic:
     def _extend(self, track: Track, m: Measurement) -> tuple[Track, UpdateResult]:
         """Add a tentative point if it is reachable from the last one; initialise once there are enough."""
         stamp0, z0, R0 = track.candidates[-1]
+        R = self.correlated_R(m, stamp0)  # the tentative points are as correlated as the tracked ones
         reach = self.config.max_speed * (m.stamp - stamp0)
-        if nis(m.z - z0, R0 + m.R + reach * reach * np.eye(MEAS_DIM)) > self.gate:
+        if nis(m.z - z0, R0 + R + reach * reach * np.eye(MEAS_DIM)) > self.gate:
             return self._start(track, m), UpdateResult(True, None, "tentative_reset")
-        points = (*track.candidates, (m.stamp, m.z, m.R))
+        points = (*track.candidates, (m.stamp, m.z, R))
         track = track._replace(candidates=points, misses_in_row=0, last_measurement_stamp=m.stamp)
         cfg = self.config
         if len(points) < cfg.init_min_points or span(points) < cfg.init_min_span_s:

@@ -66,3 +66,16 @@ def test_a_bad_correlation_is_refused():
     for time_s, share in ((-1.0, 0.5), (1.0, 1.5), (math.nan, 0.5)):
         with pytest.raises(ValueError, match="correlation"):
             tracker.update(0.0, np.zeros(2), np.eye(2) * 1e-4, corr_time_s=time_s, corr_share=share)
+
+
+def test_the_tentative_points_are_scaled_too():
+    """The track starts from its tentative points: their R carries the correlation, so the first covariance does."""
+    covs = []
+    for share in (0.0, SHARE):
+        tracker = ObjectTracker(TrackerConfig())
+        for k in range(12):
+            tracker.update(k * DT, np.array([0.005 * k, 0.0]), SIGMA**2 * np.eye(2), corr_time_s=TAU, corr_share=share)
+        e = tracker.estimate(11 * DT)
+        assert e.status == "tracking"
+        covs.append(e.cov)
+    assert covs[1][0, 0] > 2.0 * covs[0][0, 0] and covs[1][3, 3] > 2.0 * covs[0][3, 3]
