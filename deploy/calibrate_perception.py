@@ -63,6 +63,7 @@ class Sample:
     along: float  # m, error along the ground ray
     across: float  # m
     nis: float  # e^T Sigma^-1 e under the covariance the pipeline stated
+    score: float = 1.0  # the detector's score
 
 
 def _scenario(width: int, height: int, robot_pose, object_pose, legs):
@@ -94,7 +95,7 @@ def _sample(perception: Perception, frame, truth, dt: float, sequence: int, inde
     along = float(error @ ray)
     across = float(error @ np.array([-ray[1], ray[0]]))
     nis = float(error @ np.linalg.solve(m.covariance, error))
-    return Sample(sequence, index, m.range_m, m.condition, along, across, nis), result
+    return Sample(sequence, index, m.range_m, m.condition, along, across, nis, m.score), result
 
 
 def _intrinsics(scenario):
