@@ -39,7 +39,10 @@ class TrackerConfig:
     share 0.7, 20 Hz, the generator's object) 0.5 s gives a 5-D NEES of 5.0 (unbounded window, C1: 1.7; as if
     white: 21.5). Replaying the rendered episodes of seeds 1-4 (``deploy/replay_estimator.py``, never the held-out
     500s) with 0.3 / 0.6 / 1 / 2 s gave NEES 3.7-8.9 / 2.5-8.1 / 2.0-7.8 / 1.6-7.6: shorter windows lift the low
-    ones, and the one near 8 is held there by its speed and turn-rate errors, not by the measurements.
+    ones, and the one near 8 is held there by its speed and turn-rate errors, not by the measurements. Closed
+    loop, rendered, seeds 1-8: NEES in [2.5, 8] in 7 of 8 episodes (median 4.8), against 1 of 8 (median 18) with
+    the calibrated table but ``correlated_r`` off. What is left above 8 comes from heading and turn rate after
+    the object's sudden leg changes and re-acquisitions (the random-walk process noise), not from R.
 
     The NEES of the 10 Hz 3 cm generator runs above (434-870) came from two runs of ten whose tracks settled on
     the negative-speed branch (heading pi off, positions right); the output now takes the non-negative branch
