@@ -40,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from services.common.camera import Intrinsics
 from services.common.config import load_scenario, with_overrides
 from services.perception import calibration
 from services.perception.camera_model import pan_tilt_towards
@@ -98,9 +99,7 @@ def _sample(perception: Perception, frame, truth, dt: float, sequence: int, inde
     return Sample(sequence, index, m.range_m, m.condition, along, across, nis, m.score), result
 
 
-def _intrinsics(scenario):
-    from services.common.camera import Intrinsics
-
+def _intrinsics(scenario) -> Intrinsics:
     return Intrinsics.from_fov(scenario.camera.width, scenario.camera.height, scenario.camera_fov)
 
 
@@ -109,12 +108,11 @@ def grid_samples(width: int, height: int, detector: str, seed: int, frames: int,
     from sim.world import World
 
     rng = np.random.default_rng(seed)
+    g = load_scenario().geometry
     out: list[Sample] = []
     for range_m in GRID_RANGES_M:
         for _ in range(frames):
             bearing = float(rng.uniform(-math.pi, math.pi))
-            sc = _scenario(width, height, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), [(1000.0, 0.0, 0.0)])
-            g = sc.geometry
             # the camera rides on the pan axis; aim from the head so the range is the camera's
             xy = (g.mast_x + range_m * math.cos(bearing), range_m * math.sin(bearing))
             sc = _scenario(width, height, (0.0, 0.0, 0.0), (*xy, float(rng.uniform(0, 90))), [(1000.0, 0.0, 0.0)])
