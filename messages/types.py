@@ -211,6 +211,10 @@ class Detection(Message, kw_only=True):
     """One per camera frame, found or not; ``stamp`` is the frame's exposure time.
 
     The ground-plane position comes whole: ``x`` and ``y`` together, ``cov`` only with them.
+    ``flags``: conditions under which the measurement is less trustworthy, its covariance already inflated for
+    them (``"edge"``: the object is cut by the image border). ``corr_time_s`` / ``corr_share``: ``corr_share`` of
+    ``cov`` is an error correlated over ``corr_time_s`` (perception's calibration); 0 when it is white. Defaults
+    keep older payloads decoding.
     """
 
     found: bool
@@ -221,6 +225,9 @@ class Detection(Message, kw_only=True):
     x: float | None = None  # ground-plane position of the object's centre
     y: float | None = None
     cov: Mat2 | None = None  # 2x2 covariance of (x, y), row-major
+    flags: Annotated[list[Name], msgspec.Meta(max_length=8)] = []
+    corr_time_s: Annotated[float, msgspec.Meta(ge=0, le=MAX_REAL)] = 0.0
+    corr_share: Annotated[float, msgspec.Meta(ge=0, le=1)] = 0.0
 
     _bounds: ClassVar[dict[str, float]] = {"cov": MAX_VARIANCE}
 

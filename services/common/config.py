@@ -113,6 +113,9 @@ ChoiceName = Annotated[str, msgspec.Meta(pattern=r"^[a-z][a-z0-9_]*$")]
 class PerceptionSection(_Section):
     detector: ChoiceName = "blocks"
     pixel_sigma_px: PosPixels = 0.5  # pixel noise assumed when propagating to the ground plane
+    # render mode: state each detection's covariance from the calibration table (services/perception/
+    # calibration.json) with its correlation time; off by default (docs/estimator.md, "Correlated measurement error")
+    calibrated_covariance: bool = False
 
 
 _Pos = Annotated[float, msgspec.Meta(gt=0, le=1e300)]  # the upper bound refuses inf (a bound refuses NaN)
@@ -136,6 +139,8 @@ class EstimatorSection(_Section):
     adaptive_r: bool | None = None
     adaptive_r_memory: Annotated[int, msgspec.Meta(ge=1)] | None = None
     adaptive_r_max: Annotated[float, msgspec.Meta(ge=1, le=1e300)] | None = None
+    correlated_r: bool | None = None
+    corr_window_s: _Pos | None = None  # s
     init_strategy: Literal["least_squares", "two_point"] | None = None
     init_min_points: Annotated[int, msgspec.Meta(ge=2)] | None = None
     init_min_span_s: _NonNeg | None = None

@@ -18,6 +18,9 @@ class TrackerConfig:
     Process noise of the turn-rate filters is tuned on the bench's object class (``deploy/tune_estimator.py``, on
     seeds the published figures do not use); the tables and why the paper's object wants other values:
     docs/estimator.md, "Tuning".
+
+    ``corr_window_s`` (correlation.py, eq. C2) was chosen on replays and AR(1) data: docs/estimator.md,
+    "Correlated measurement error".
     """
 
     filter: str = "ekf"
@@ -30,6 +33,8 @@ class TrackerConfig:
     adaptive_r: bool = True  # scale R by the noise the innovations show (adaptive.py, eq. A1-A3)
     adaptive_r_memory: int = 20  # updates averaged by the scale's moving average (N of eq. A3)
     adaptive_r_max: float = 100.0  # largest scale applied to R
+    correlated_r: bool = True  # scale R for the error's stated correlation time (correlation.py, eq. C2)
+    corr_window_s: float = 0.5  # s, the filter's averaging time in (C2), see below
     init_strategy: str = "least_squares"  # or "two_point" (first and last tentative point)
     init_min_points: int = 3  # tentative measurements needed before the track starts
     init_min_span_s: float = 0.4  # and the time they must span (a short baseline gives a poor heading)
@@ -45,6 +50,7 @@ class TrackerConfig:
         _choice(self, "init_strategy", INIT_STRATEGIES)
         for name in ("q_speed", "q_turn_rate", "q_accel", "init_turn_rate_std", "max_speed", "max_pos_std"):
             _positive(self, name)
+        _positive(self, "corr_window_s")
         for name in ("init_min_span_s", "history_s"):
             _non_negative(self, name)
         _positive(self, "path_dt")
@@ -52,7 +58,7 @@ class TrackerConfig:
             raise ValueError(f"gate_inflation must be a finite number >= 1, got {self.gate_inflation!r}")
         _integer(self, "init_min_points", minimum=2)
         _integer(self, "max_misses", minimum=0)
-        for name in ("delay_compensation", "adaptive_r"):
+        for name in ("delay_compensation", "adaptive_r", "correlated_r"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         _integer(self, "adaptive_r_memory", minimum=1)

@@ -18,6 +18,9 @@
 - adaptive R (``adaptive_r``): each measurement's R is scaled by lambda, estimated from the accepted
   innovations (``adaptive``, eq. A1-A3), before the gate and the correction; the running mean travels in the
   track (``r_scale_mean``), so replays reproduce it.
+- correlated error (``correlated_r``): a measurement whose error is stated as correlated over time (its
+  ``corr_time_s``, ``corr_share``) has its R scaled for the interval since the last one applied (``correlation``,
+  eq. C1) before the adaptive scale, the gate and the correction.
 - coasting: misses (frames without a detection, and gated-out detections) only predict. More than
   ``max_misses`` in a row, or a position std above ``max_pos_std``, and the track is lost: its filter state is
   dropped and the next measurement starts a new tentative track.
@@ -32,7 +35,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import adaptive
+from . import adaptive, correlation
 from .config import TrackerConfig
 from .filters import MEAS_DIM, position_std
 from .initiation import Point, fit_position_velocity, span
@@ -44,6 +47,8 @@ class Measurement(NamedTuple):
     stamp: float
     z: np.ndarray  # (2,) ground position, m
     R: np.ndarray  # (2, 2) its covariance, m^2
+    corr_time_s: float = 0.0  # share corr_share of R is correlated over this time (correlation.py)
+    corr_share: float = 0.0
 
 
 class Miss(NamedTuple):
@@ -108,8 +113,9 @@ class TrackLogic:
         if track.status in (NONE, LOST):
             return self._start(track, m), UpdateResult(True, None, "tentative")
         cfg = self.config
+        stated = self.correlated_R(m, track.last_measurement_stamp)
         scale = self.r_scale(track)
-        R = m.R * scale if scale != 1.0 else m.R
+        R = stated * scale if scale != 1.0 else stated
         value = innovation_nis(m.z, R, track.x, track.P)
         if value > self.gate:
             # an outlier, or the model no longer fits (a sudden change of speed or turn rate): widening P lets
@@ -120,11 +126,19 @@ class TrackLogic:
         mean = track.r_scale_mean
         if cfg.adaptive_r:
             y0, y1 = m.z.item(0) - track.x.item(0), m.z.item(1) - track.x.item(1)
-            mean = adaptive.smoothed(mean, adaptive.scale_sample(y0, y1, m.R, track.P), cfg.adaptive_r_memory)
+            mean = adaptive.smoothed(mean, adaptive.scale_sample(y0, y1, stated, track.P), cfg.adaptive_r_memory)
         track = track._replace(
             status=TRACKING, x=x, P=P, misses_in_row=0, nis=value, last_measurement_stamp=m.stamp, r_scale_mean=mean
         )
         return track, UpdateResult(True, value, "updated")
+
+    def correlated_R(self, m: Measurement, last_stamp: float | None) -> np.ndarray:
+        """The stated R scaled for its correlation with the measurement applied at ``last_stamp`` (eq. C2)."""
+        cfg = self.config
+        if not cfg.correlated_r or m.corr_share <= 0.0:
+            return m.R
+        dt = None if last_stamp is None else m.stamp - last_stamp
+        return m.R * correlation.r_scale(dt, m.corr_time_s, m.corr_share, cfg.corr_window_s)
 
     def r_scale(self, track: Track) -> float:
         """The scale applied to the stated R (eq. A4; 1 without ``adaptive_r``)."""
@@ -164,10 +178,11 @@ class TrackLogic:
     def _extend(self, track: Track, m: Measurement) -> tuple[Track, UpdateResult]:
         """Add a tentative point if it is reachable from the last one; initialise once there are enough."""
         stamp0, z0, R0 = track.candidates[-1]
+        R = self.correlated_R(m, stamp0)  # the tentative points are as correlated as the tracked ones
         reach = self.config.max_speed * (m.stamp - stamp0)
-        if nis(m.z - z0, R0 + m.R + reach * reach * np.eye(MEAS_DIM)) > self.gate:
+        if nis(m.z - z0, R0 + R + reach * reach * np.eye(MEAS_DIM)) > self.gate:
             return self._start(track, m), UpdateResult(True, None, "tentative_reset")
-        points = (*track.candidates, (m.stamp, m.z, m.R))
+        points = (*track.candidates, (m.stamp, m.z, R))
         track = track._replace(candidates=points, misses_in_row=0, last_measurement_stamp=m.stamp)
         cfg = self.config
         if len(points) < cfg.init_min_points or span(points) < cfg.init_min_span_s:

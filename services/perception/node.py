@@ -22,6 +22,7 @@ from services.common.camera import Intrinsics
 from services.common.forecast import CONFIRMED_STATUSES, ObjectPath, TargetForecast
 from services.runtime.node import Inbox, Latest, RunContext, run_service
 
+from . import calibration
 from .pipeline import Perception, PerceptionConfig, PerceptionResult
 
 log = logging.getLogger("capture.perception")
@@ -43,7 +44,10 @@ class PerceptionStep:
         self.source = ctx.service
         self.geometry = sc.geometry
         self.config = PerceptionConfig(
-            camera_mode=sc.camera.mode, detector=sc.perception.detector, pixel_sigma=sc.perception.pixel_sigma_px
+            camera_mode=sc.camera.mode,
+            detector=sc.perception.detector,
+            pixel_sigma=sc.perception.pixel_sigma_px,
+            calibration=str(calibration.DEFAULT_PATH) if sc.perception.calibrated_covariance else None,
         )
         self.pipeline: Perception | None = None
         self.intrinsics: Intrinsics | None = None
@@ -104,7 +108,9 @@ class PerceptionStep:
             return Detection(found=False, score=float(d.score), **common)
         return Detection(
             found=True, score=float(m.score), u=float(m.pixel[0]), v=float(m.pixel[1]), x=float(m.xy[0]),
-            y=float(m.xy[1]), cov=[float(c) for c in np.asarray(m.covariance).ravel()], **common,
+            y=float(m.xy[1]), cov=[float(c) for c in np.asarray(m.covariance).ravel()],
+            flags=[] if m.condition == "clean" else [m.condition], corr_time_s=float(m.corr_time_s),
+            corr_share=float(m.corr_share), **common,
         )  # fmt: skip
 
 
