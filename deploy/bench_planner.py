@@ -1,6 +1,7 @@
 """Closed-loop success rates and time ratios of the planners on seeded random feasible scenarios.
 
     .venv/bin/python -m deploy.bench_planner [--n 100] [--planners paper,pursuit,pn,intercept]
+    .venv/bin/python -m deploy.bench_planner --planners intercept --command-delay 0.25 [--no-compensation]
 
 Each episode runs in the small simulator of deploy/evaluation/closed_loop.py (commands applied exactly; the
 forecast perfect, or with ``--forecast model`` the true state extrapolated so that changes of leg come unforeseen);
@@ -26,13 +27,14 @@ from services.common.geometry import RobotGeometry
 from services.planner.registry import PLANNERS, make_planner
 
 
-def episode(planner: str, seed: int, forecast: str = "legs", with_optimum: bool = True) -> dict:
+def episode(planner: str, seed: int, forecast: str = "legs", with_optimum: bool = True, command_delay: float = 0.0,
+            compensation: bool = True) -> dict:  # fmt: skip
     """One seeded episode: captured, capture time, oracle bound, time ratio, optimum, base gap, violation."""
     geometry = RobotGeometry()
     scenario = random_scenario(seed)
     start = time.perf_counter()
     ep = run_episode(make_planner(planner, PAPER_LIMITS, geometry), scenario, geometry, forecast=forecast,
-                     record=with_optimum)  # fmt: skip
+                     record=with_optimum, command_delay=command_delay, compensation=compensation)  # fmt: skip
     wall = time.perf_counter() - start
     opt = _optimum(scenario, ep, geometry) if with_optimum else None
     t = np.arange(0.0, scenario.time_limit + DT / 2, DT)
@@ -88,7 +90,7 @@ def _ordered(r: dict) -> bool:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=100, help="episodes per planner (seeds 0..n-1)")
+    ap.add_argument("--n", type=int, default=100, help="episodes per planner (seeds --seed.. --seed + n - 1)")
     ap.add_argument("--planners", default=",".join(PLANNERS), help="comma-separated planner names")
     ap.add_argument(
         "--forecast",
@@ -98,15 +100,22 @@ def main(argv: list[str] | None = None) -> None:
     )
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--no-optimum", action="store_true", help="skip the computed optimum (~1 s per episode)")
+    ap.add_argument("--seed", type=int, default=0, help="first seed")
+    ap.add_argument("--command-delay", type=float, default=0.0, metavar="S", help="wheel commands this much late")
+    ap.add_argument("--no-compensation", action="store_true", help="plan without the command-latency compensation")
     args = ap.parse_args(argv)
     names = [p for p in args.planners.split(",") if p]
     for name in names:
         if name not in PLANNERS:
             raise SystemExit(f"unknown planner {name!r}; known: {', '.join(PLANNERS)}")
-    tasks = [(name, seed, args.forecast, not args.no_optimum) for name in names for seed in range(args.n)]
+    seeds = range(args.seed, args.seed + args.n)
+    tasks = [(name, seed, args.forecast, not args.no_optimum, args.command_delay, not args.no_compensation)
+             for name in names for seed in seeds]  # fmt: skip
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = list(pool.map(episode, *zip(*tasks)))
-    print(f"{args.n} seeded feasible scenarios per planner (closed_loop.random_scenario), forecast: {args.forecast}")
+    print(f"{args.n} seeded feasible scenarios per planner (closed_loop.random_scenario, seeds {seeds.start}-"
+          f"{seeds.stop - 1}), forecast: {args.forecast}, wheel commands {args.command_delay * 1000:g} ms late, "
+          f"compensation {'off' if args.no_compensation else 'on'}")  # fmt: skip
     print(summary(rows))
 
 
