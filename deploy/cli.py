@@ -25,7 +25,7 @@ from services.common.config import (
 from services.runtime.graph import GRAPH_FILE, Graph, GraphError, load_graph
 from services.runtime.session import TlsFiles, ZenohSettings
 
-from .choices import check_choices, names
+from .choices import REGISTRIES, check_choices, names
 from .generator import GENERATORS
 
 EXIT_BAD_INPUT = 2
@@ -60,7 +60,8 @@ def main(argv: list[str] | None = None) -> int:
 # ---------------------------------------------------------------- shared flag handling -------------------------
 
 
-def _scenario(args) -> Scenario:
+def _scenario(args, choices=tuple(REGISTRIES)) -> Scenario:
+    """The scenario with the flags' overrides, its named ``choices`` checked against their registries."""
     try:
         scenario = load_scenario(args.scenario)
         overrides = {
@@ -74,7 +75,7 @@ def _scenario(args) -> Scenario:
         }
         overrides = {k: v for k, v in overrides.items() if v is not None}
         scenario = with_overrides(scenario, **overrides) if overrides else scenario
-        check_choices(scenario, str(args.scenario or PAPER_SCENARIO))
+        check_choices(scenario, str(args.scenario or PAPER_SCENARIO), choices)
         return scenario
     except ScenarioError as exc:
         raise BadInput(str(exc)) from None
@@ -216,7 +217,9 @@ def _print_summary(report: dict, result) -> None:
 def cmd_service(args) -> int:
     from services.runtime.node import RunContext
 
-    scenario = _scenario(args)
+    # one service checks only the choice it owns, in the section named after it (it imports that registry anyway;
+    # the world owns none): the launcher has checked them all before starting anything
+    scenario = _scenario(args, tuple(k for k in REGISTRIES if k.split(".")[0] == args.name))
     graph = _graph(args, scenario)
     if args.name not in graph.services:
         raise BadInput(f"unknown service {args.name!r}; the graph has {', '.join(graph.services)}")

@@ -96,7 +96,7 @@ def tail_time(now: float, robot: RobotSnapshot, path: ObjectPath, limits: RobotL
     if path.still or dist < 1e-9 or float(vel @ los) / dist < RECEDING * speed:
         return np.inf
     bearing_error = abs(float(wrap(np.arctan2(los[1], los[0]) - robot.heading)))
-    t_turn = bearing_error / (limits.v_max / limits.half_track)
+    t_turn = bearing_error / limits.turn_rate_max
     gap = np.hypot(*(path.xy - axle).T) - tail_grasp_offset(geometry)
     ok = np.flatnonzero(gap <= limits.v_max * np.maximum(path.t - now - t_turn, 0.0))
     return float(path.t[ok[0]]) if len(ok) else np.inf

@@ -54,5 +54,5 @@ class SearchTurn:
 
     def command(self, robot: RobotSnapshot, dt: float) -> PlanCommand:
         """Brake the linear speed and turn on the spot at the full rate the wheels allow."""
-        omega = self.direction(robot) * self.limits.v_max / self.limits.half_track
+        omega = self.direction(robot) * self.limits.turn_rate_max
         return command("search", 0.0, omega, robot, self.limits, dt)
