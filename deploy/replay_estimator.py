@@ -3,10 +3,11 @@
 The estimator's input in an episode is only its detections, so feeding the recorded ones (in tick order, each at
 its exposure stamp, misses as misses) to an ``ObjectTracker`` gives the estimates the episode would have had with
 other settings, without the loop's feedback (the camera still points where the recorded run's estimates sent it).
-With the episode's own settings it reproduces the report's estimator figures exactly. Per episode: mean 5-D NEES,
-position RMSE, the mean per-state e_i^2 / P_ii, and the detections' own NIS against their stated covariance
-(mean and median, 2 for a calibrated perception) and the lag-10 autocorrelation of their x error (0 for white
-measurement noise, as the filters assume).
+With the episode's own settings it reproduces the report's estimator figures exactly. Per episode: mean 5-D NEES
+(over all estimates, and over free motion only as ``metrics.free_motion_ticks`` picks it), position RMSE, the
+mean per-state e_i^2 / P_ii, and the detections' own NIS against their stated covariance (mean and median, 2 for
+a calibrated perception) and the lag-10 autocorrelation of their x error (0 for white measurement noise, as the
+filters assume).
 
     .venv/bin/python deploy/replay_estimator.py runs/bench/episodes/intercept/gen-0000{1,2} [--set q_speed=1e-4 ...]
 """
@@ -21,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from deploy.evaluation import synthetic_tracks as synthetic
+from deploy.evaluation.metrics import free_motion_ticks
 from deploy.recorder import Recording
 from services.estimator import ObjectTracker, TrackerConfig
 
@@ -28,7 +30,9 @@ from services.estimator import ObjectTracker, TrackerConfig
 def replay(episode: Path, cfg: TrackerConfig) -> dict:
     rec = Recording(episode / "recording.mcap", skip=("camera",))
     truth = {t.tick: t for t in rec["truth"]}
-    tracker, nees, pos, parts, meas, err_x = ObjectTracker(cfg), [], [], [], [], []
+    last = max(truth.values(), key=lambda t: t.tick, default=None)
+    free = free_motion_ticks(truth, last.stamp / last.tick) if last is not None and last.tick else set()
+    tracker, nees, nees_free, pos, parts, meas, err_x = ObjectTracker(cfg), [], [], [], [], [], []
     for d in sorted(rec["detection"], key=lambda d: d.tick):
         t = truth.get(d.tick)
         if d.found and d.x is not None:
@@ -46,12 +50,15 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
         truth_state = np.array([t.object_x, t.object_y, t.object_heading, t.object_speed, t.object_turn_rate])
         err = synthetic.state_error(e.state, truth_state)
         nees.append(synthetic.nees(e.state, e.cov, truth_state))
+        if d.tick in free:
+            nees_free.append(nees[-1])
         parts.append(err**2 / np.diag(e.cov))
         pos.append(float(np.hypot(err[0], err[1])))
     lag = 10
     autocorr = float(np.corrcoef(err_x[:-lag], err_x[lag:])[0, 1]) if len(err_x) > 3 * lag else None
     return {
         "nees_mean": float(np.mean(nees)) if nees else None,
+        "nees_mean_free": float(np.mean(nees_free)) if nees_free else None,
         "pos_rmse_m": float(np.sqrt(np.mean(np.square(pos)))) if pos else None,
         "nees_per_state": np.mean(parts, axis=0).round(2).tolist() if parts else None,
         "measurement_nis_mean": float(np.mean(meas)) if meas else None,

@@ -192,6 +192,7 @@ class Truth(Message, kw_only=True):
     wheel_right: float
     captured: bool
     object_pixel: Pixel | None = None  # segmentation-mask centroid (render) or exact projection (model)
+    object_contact: bool = False  # the robot (any link) touches the object at the end of this tick
 
 
 class Event(Message, kw_only=True):

@@ -411,6 +411,7 @@ class World:
             **common, object_x=ox, object_y=oy, object_heading=oh, object_speed=speed, object_turn_rate=turn,
             robot_x=x, robot_y=y, robot_heading=h, robot_v=v, robot_omega=w, wheel_left=left, wheel_right=right,
             captured=self.captured, object_pixel=list(pixel) if pixel is not None else None,
+            object_contact=bool(self._p.getContactPoints(self._object, self._robot)),
         )  # fmt: skip
 
     def _object_truth(self) -> tuple[float, float, float, float, float]:

@@ -13,6 +13,9 @@ lockstep run with the same seed gives the same figures.
 - estimator (over estimates whose status is tracking or coasting): ``pos_rmse_m`` position error at the
   estimate's stamp; ``pred1s_rmse_m`` error of the predicted path 1 s ahead (interpolated) against the truth 1 s
   later; ``nees_mean`` mean of e^T P^-1 e over the 5-state [x, y, heading, speed, turn_rate] (heading wrapped);
+  ``nees_mean_free`` the same over the estimates of free motion only: no contact between the robot and the
+  object (``Truth.object_contact``) within the last ``CONTACT_MEMORY_S``, the time a push takes to leave the
+  track (a pushed object follows no motion model the filter has; ``contact_s`` says how long it was touched);
   ``counters`` the estimator's own totals at its last estimate (``gated_out``: measurements the NIS gate
   refused; ``filter_errors``, ``node_errors``: errors caught, each re-initiating the track; ``refused``: bad input).
 - latency: exposure of the camera frame behind the applied wheel command to the sim time the world applied it,
@@ -65,6 +68,21 @@ def perception_metrics(detections, truth: dict[int, Truth]) -> dict:
     }
 
 
+CONTACT_MEMORY_S = 1.0  # s after a contact during which the track is still settling from the push
+
+
+def free_motion_ticks(truth: dict[int, Truth], tick_s: float) -> set[int]:
+    """Ticks with no robot-object contact in the last ``CONTACT_MEMORY_S`` (the object moved only by its motor)."""
+    memory = round(CONTACT_MEMORY_S / tick_s)
+    free, last_contact = set(), None
+    for tick in sorted(truth):
+        if truth[tick].object_contact or truth[tick].captured:
+            last_contact = tick
+        elif last_contact is None or tick - last_contact > memory:
+            free.add(tick)
+    return free
+
+
 def _truth_state(t: Truth) -> np.ndarray:
     return np.array([t.object_x, t.object_y, t.object_heading, t.object_speed, t.object_turn_rate])
 
@@ -86,8 +104,9 @@ def predicted_position(e: Estimate, when: float) -> np.ndarray:
 
 
 def estimator_metrics(estimates: list[Estimate], truth: dict[int, Truth], tick_s: float) -> dict:
-    pos, pred, nees = [], [], []
+    pos, pred, nees, nees_free = [], [], [], []
     ahead = round(1.0 / tick_s)
+    free = free_motion_ticks(truth, tick_s)
     for e in estimates:
         if e.status not in CONFIRMED_STATUSES or e.tick not in truth:
             continue
@@ -95,6 +114,8 @@ def estimator_metrics(estimates: list[Estimate], truth: dict[int, Truth], tick_s
         pos.append(math.hypot(e.state[0] - t.object_x, e.state[1] - t.object_y))
         if (n := _nees(e, t)) is not None:
             nees.append(n)
+            if e.tick in free:
+                nees_free.append(n)
         later = truth.get(e.tick + ahead)
         if later is not None:
             p = predicted_position(e, later.stamp)
@@ -103,6 +124,8 @@ def estimator_metrics(estimates: list[Estimate], truth: dict[int, Truth], tick_s
         "pos_rmse_m": _rms(pos),
         "pred1s_rmse_m": _rms(pred),
         "nees_mean": float(np.mean(nees)) if nees else None,
+        "nees_mean_free": float(np.mean(nees_free)) if nees_free else None,
+        "contact_s": sum(t.object_contact for t in truth.values()) * tick_s,
         "tracked_ticks": len(pos),
         "counters": dict(max(estimates, key=lambda e: e.tick).counters) if estimates else {},
     }

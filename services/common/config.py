@@ -139,6 +139,10 @@ class EstimatorSection(_Section):
     adaptive_r: bool | None = None
     adaptive_r_memory: Annotated[int, msgspec.Meta(ge=1)] | None = None
     adaptive_r_max: Annotated[float, msgspec.Meta(ge=1, le=1e300)] | None = None
+    manoeuvre_q: bool | None = None
+    manoeuvre_memory: Annotated[float, msgspec.Meta(gt=0, lt=1)] | None = None
+    manoeuvre_probability: Annotated[float, msgspec.Meta(gt=0, lt=1)] | None = None
+    manoeuvre_q_max: Annotated[float, msgspec.Meta(ge=1, le=1e300)] | None = None
     correlated_r: bool | None = None
     corr_window_s: _Pos | None = None  # s
     init_strategy: Literal["least_squares", "two_point"] | None = None

@@ -33,6 +33,10 @@ class TrackerConfig:
     adaptive_r: bool = True  # scale R by the noise the innovations show (adaptive.py, eq. A1-A3)
     adaptive_r_memory: int = 20  # updates averaged by the scale's moving average (N of eq. A3)
     adaptive_r_max: float = 100.0  # largest scale applied to R
+    manoeuvre_q: bool = True  # scale Q while the innovations are biased (manoeuvre.py, eq. M1-M3)
+    manoeuvre_memory: float = 0.8  # fading factor alpha of the innovations' mean (eq. M1), in (0, 1)
+    manoeuvre_probability: float = 0.99  # chi-square quantile (2 dof) of the bias statistic that declares one
+    manoeuvre_q_max: float = 50.0  # largest scale applied to Q (eq. M3)
     correlated_r: bool = True  # scale R for the error's stated correlation time (correlation.py, eq. C2)
     corr_window_s: float = 0.5  # s, the filter's averaging time in (C2), see below
     init_strategy: str = "least_squares"  # or "two_point" (first and last tentative point)
@@ -58,7 +62,13 @@ class TrackerConfig:
             raise ValueError(f"gate_inflation must be a finite number >= 1, got {self.gate_inflation!r}")
         _integer(self, "init_min_points", minimum=2)
         _integer(self, "max_misses", minimum=0)
-        for name in ("delay_compensation", "adaptive_r", "correlated_r"):
+        for name in ("manoeuvre_memory", "manoeuvre_probability"):
+            value = getattr(self, name)
+            if not (_is_real(value) and 0.0 < value < 1.0):
+                raise ValueError(f"{name} must be in (0, 1), got {value!r}")
+        if not (_is_real(self.manoeuvre_q_max) and self.manoeuvre_q_max >= 1.0):
+            raise ValueError(f"manoeuvre_q_max must be a finite number >= 1, got {self.manoeuvre_q_max!r}")
+        for name in ("delay_compensation", "adaptive_r", "correlated_r", "manoeuvre_q"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         _integer(self, "adaptive_r_memory", minimum=1)
@@ -82,6 +92,12 @@ class TrackerConfig:
     def gate_threshold(self) -> float:
         """NIS gate: the chi-square quantile at ``gate_probability`` for 2 dof, closed form -2 ln(1 - p)."""
         return -2.0 * math.log1p(-self.gate_probability)
+
+    @property
+    def manoeuvre_threshold(self) -> float:
+        """The bias statistic (manoeuvre.py, eq. M2) above which Q is scaled: 2-dof quantile at
+        ``manoeuvre_probability``."""
+        return -2.0 * math.log1p(-self.manoeuvre_probability)
 
 
 def _is_real(value) -> bool:

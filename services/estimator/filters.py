@@ -205,15 +205,15 @@ class CtrvEKF(_CtrvFilter):
         self._kf = _linear_kf(STATE_DIM, use_filterpy)
         self._lean = not use_filterpy
 
-    def predict(self, x: np.ndarray, P: np.ndarray, dt: float):
-        """eq. 17-18: x <- f(x, dt) exactly, P <- Phi P Phi^T + Q(dt) with Phi = df/dx at x."""
+    def predict(self, x: np.ndarray, P: np.ndarray, dt: float, q_scale: float = 1.0):
+        """eq. 17-18: x <- f(x, dt) exactly, P <- Phi P Phi^T + q_scale Q(dt) with Phi = df/dx at x."""
         if self._lean:
             # filterpy's predict bypassed (see _LeanKF: same products, without its per-call overhead); mean,
             # Jacobian and noise from one evaluation of their shared terms
-            x_new, Phi, Q = ctrv_step(x, dt, self.q_speed, self.q_turn_rate)
+            x_new, Phi, Q = ctrv_step(x, dt, self.q_speed * q_scale, self.q_turn_rate * q_scale)
             return guarded(x_new, self._kf.predict_cov(P, Phi, Q))
         # filterpy's predict also forms Phi x, the linearised mean; the exact mean replaces it
-        _, P = self._kf.predict(x, P, ctrv_jacobian(x, dt), self.Q(x, dt))
+        _, P = self._kf.predict(x, P, ctrv_jacobian(x, dt), q_scale * self.Q(x, dt))
         return guarded(ctrv_predict(x, dt), P)
 
     def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
@@ -290,10 +290,10 @@ class CtrvUKF(_CtrvFilter):
             residual_x=_state_residual,
         )
 
-    def predict(self, x: np.ndarray, P: np.ndarray, dt: float):
+    def predict(self, x: np.ndarray, P: np.ndarray, dt: float, q_scale: float = 1.0):
         kf = self._kf
         kf.x, kf.P = x, P
-        kf.Q = self.Q(x, dt)
+        kf.Q = q_scale * self.Q(x, dt)
         kf.predict(dt=dt, UT=_unscented_transform)
         return guarded(kf.x, symmetric(kf.P))
 
@@ -325,8 +325,8 @@ class CvKF:
     def initial(self, x_cv: np.ndarray, P_cv: np.ndarray, turn_rate_var: float):
         return guarded(x_cv, symmetric(P_cv))
 
-    def predict(self, x: np.ndarray, P: np.ndarray, dt: float):
-        return self._kf.predict(x, P, cv_transition(dt), cv_process_noise(dt, self.q_accel))
+    def predict(self, x: np.ndarray, P: np.ndarray, dt: float, q_scale: float = 1.0):
+        return self._kf.predict(x, P, cv_transition(dt), cv_process_noise(dt, self.q_accel * q_scale))
 
     def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
         return self._kf.correct(x, P, z, R)

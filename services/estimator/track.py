@@ -35,7 +35,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import adaptive, correlation
+from . import adaptive, correlation, manoeuvre
 from .config import TrackerConfig
 from .filters import MEAS_DIM, position_std
 from .initiation import Point, fit_position_velocity, span
@@ -72,6 +72,8 @@ class Track(NamedTuple):
     last_measurement_stamp: float | None = None
     ever_tracked: bool = False
     r_scale_mean: float = 1.0  # running mean of the measurement-noise scale (adaptive.smoothed)
+    innovation_bias: tuple[float, float] = (0.0, 0.0)  # fading mean of the whitened innovations (manoeuvre, M1)
+    q_scale: float = 1.0  # the process-noise scale it sets for the next predictions (manoeuvre, M3)
 
 
 def nis(y: np.ndarray, S: np.ndarray) -> float:
@@ -123,14 +125,28 @@ class TrackLogic:
             track = track._replace(P=track.P * self.config.gate_inflation)
             return self._missed(track), UpdateResult(False, value, "gated_out")
         x, P = self.filter.correct(track.x, track.P, m.z, R)
+        y0, y1 = m.z.item(0) - track.x.item(0), m.z.item(1) - track.x.item(1)
         mean = track.r_scale_mean
         if cfg.adaptive_r:
-            y0, y1 = m.z.item(0) - track.x.item(0), m.z.item(1) - track.x.item(1)
             mean = adaptive.smoothed(mean, adaptive.scale_sample(y0, y1, stated, track.P), cfg.adaptive_r_memory)
+        bias, q_scale = self._manoeuvre(track, y0, y1, R)
         track = track._replace(
-            status=TRACKING, x=x, P=P, misses_in_row=0, nis=value, last_measurement_stamp=m.stamp, r_scale_mean=mean
-        )
+            status=TRACKING, x=x, P=P, misses_in_row=0, nis=value, last_measurement_stamp=m.stamp,
+            r_scale_mean=mean, innovation_bias=bias, q_scale=q_scale,
+        )  # fmt: skip
         return track, UpdateResult(True, value, "updated")
+
+    def _manoeuvre(self, track: Track, y0: float, y1: float, R: np.ndarray) -> tuple[tuple[float, float], float]:
+        """The innovations' bias after (y0, y1) and the process-noise scale it sets (eq. M1-M3)."""
+        cfg = self.config
+        if not cfg.manoeuvre_q:
+            return track.innovation_bias, 1.0
+        P = track.P
+        w = manoeuvre.whitened(y0, y1, P.item(0, 0) + R.item(0, 0), P.item(0, 1) + R.item(0, 1),
+                               P.item(1, 1) + R.item(1, 1))  # fmt: skip
+        bias = manoeuvre.smoothed(track.innovation_bias, w, cfg.manoeuvre_memory)
+        statistic = manoeuvre.bias_statistic(bias, cfg.manoeuvre_memory)
+        return bias, manoeuvre.q_scale(statistic, cfg.manoeuvre_threshold, cfg.manoeuvre_q_max)
 
     def correlated_R(self, m: Measurement, last_stamp: float | None) -> np.ndarray:
         """The stated R scaled for its correlation with the measurement applied at ``last_stamp`` (eq. C2)."""
@@ -159,7 +175,7 @@ class TrackLogic:
         dt = stamp - track.t
         if dt <= 0.0:
             return track
-        x, P = self.filter.predict(track.x, track.P, dt)
+        x, P = self.filter.predict(track.x, track.P, dt, track.q_scale)
         if position_std(P) > self.config.max_pos_std:
             return _lose(track)
         return track._replace(t=stamp, x=x, P=P)
@@ -196,4 +212,6 @@ class TrackLogic:
 def _lose(track: Track) -> Track:
     """Drop the estimate; a track that never got past tentative goes back to "none"."""
     status = LOST if track.ever_tracked else NONE
-    return track._replace(status=status, t=None, x=None, P=None, candidates=(), misses_in_row=0)
+    return track._replace(
+        status=status, t=None, x=None, P=None, candidates=(), misses_in_row=0, innovation_bias=(0.0, 0.0), q_scale=1.0
+    )

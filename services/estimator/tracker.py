@@ -63,6 +63,7 @@ class TrackCounters:
     misses: int = 0  # frames reported without a detection
     too_old: int = 0  # late measurements beyond history_s, dropped
     filter_errors: int = 0  # estimator errors caught (the track was re-initiated each time)
+    manoeuvre_updates: int = 0  # accepted updates after which the innovations' bias scaled Q (manoeuvre.py)
 
 
 #: The filters by name (``[estimator] filter``, ``--filter``): the one list of them.
@@ -118,6 +119,7 @@ class ObjectTracker:
         result = self._add(placed, Measurement(placed, z, R, corr_time_s, corr_share))
         self.counters.accepted += result.accepted
         self.counters.gated_out += result.reason == "gated_out"
+        self.counters.manoeuvre_updates += result.reason == "updated" and self._history.latest.q_scale > 1.0
         return result
 
     def miss(self, stamp: float, arrival: float | None = None) -> None:
@@ -187,7 +189,10 @@ class ObjectTracker:
         if track.x is None:
             return self._empty_estimate(track, now)
         now = max(now, track.t)
-        x, P = (track.x, track.P) if now == track.t else self._filter.predict(track.x, track.P, now - track.t)
+        if now == track.t:
+            x, P = track.x, track.P
+        else:
+            x, P = self._filter.predict(track.x, track.P, now - track.t, track.q_scale)
         state, cov = self._filter.output(x, P)
         xy, std = self._filter.path(x, P, self._path_dts)
         # the filter has not seen the evidence yet, but a prediction this uncertain is no longer a track
