@@ -53,6 +53,7 @@ from .models import (
 )
 
 MEAS_DIM = 2
+BRANCH_NEGLIGIBLE = 1e-12  # probability of the other speed branch below which (O2) is left out
 
 
 def symmetric(P: np.ndarray) -> np.ndarray:
@@ -174,15 +175,28 @@ class _CtrvFilter:
         the thousands against the truth). The output takes the non-negative one, an exact change of variables
 
             h' = h + pi,  v' = -v,  P' = T P T^T,  T = diag(1, 1, 1, -1, 1)                        (O1)
+
+        That picks one branch; the other is still possible while the speed is not clearly away from zero (a slow
+        or stopped object, whose course no position shows). With p = P(true v' < 0) = Phi(-|v| / sigma_v), the
+        output heading is h' with probability 1 - p and h' + pi with p, and its variance is moment-matched to
+        that two-point mixture,
+
+            P'_hh += p (1 - p) pi^2                                                                     (O2)
+
+        which is nothing once |v| > 4 sigma_v, and up to pi^2 / 4 (a heading known only up to a half turn) at
+        v = 0. Without it a slow object's heading was reported to 5 deg while 150 deg off.
         """
-        if x.item(SPEED) >= 0.0:
+        v, var_v = x.item(SPEED), P.item(SPEED, SPEED)
+        p = 0.5 * math.erfc(abs(v) / math.sqrt(2.0 * var_v)) if var_v > 0.0 else 0.0
+        if v >= 0.0 and p < BRANCH_NEGLIGIBLE:
             return x, P
-        x = x.copy()
-        x[HEADING] += math.pi
-        x[SPEED] = -x[SPEED]
-        P = P.copy()
-        P[SPEED, :] *= -1.0
-        P[:, SPEED] *= -1.0
+        x, P = x.copy(), P.copy()
+        if v < 0.0:
+            x[HEADING] += math.pi
+            x[SPEED] = -v
+            P[SPEED, :] *= -1.0
+            P[:, SPEED] *= -1.0
+        P[HEADING, HEADING] += p * (1.0 - p) * math.pi**2
         return x, P
 
     def path(self, x: np.ndarray, P: np.ndarray, dts: np.ndarray):
