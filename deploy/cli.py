@@ -92,16 +92,26 @@ def _graph(args, scenario: Scenario) -> Graph:
     return graph
 
 
-def _zenoh(args) -> ZenohSettings:
+def _zenoh(args, name: str | None = None) -> ZenohSettings:
+    """Session flags; TLS files (``--tls-dir`` or the three ``--tls-*``) checked at the edge: the certificate
+    ``name`` (a service's) must carry as its common name, none for ``echo`` (deploy/user_credentials.py)."""
+    from .user_credentials import check_files, files_in
+
     tls_files = (args.tls_ca, args.tls_cert, args.tls_key)
     if any(tls_files) and not all(tls_files):
         raise BadInput("--tls-ca, --tls-cert and --tls-key come together")
+    tls = TlsFiles(*tls_files) if all(tls_files) else None
+    if getattr(args, "tls_dir", None):
+        if tls is not None:
+            raise BadInput("--tls-dir or --tls-ca/--tls-cert/--tls-key, not both")
+        tls = files_in(Path(args.tls_dir), name)
     try:
+        if tls is not None:
+            check_files(tls, name, [])
         return ZenohSettings(
-            mode=args.mode, connect=tuple(args.connect), listen=tuple(args.listen), multicast=args.multicast,
-            tls=TlsFiles(*tls_files) if all(tls_files) else None,
+            mode=args.mode, connect=tuple(args.connect), listen=tuple(args.listen), multicast=args.multicast, tls=tls
         )  # fmt: skip
-    except ValueError as exc:
+    except ValueError as exc:  # CredentialError among them
         raise BadInput(str(exc)) from None
 
 
@@ -186,9 +196,10 @@ def cmd_run(args) -> int:
         if service not in graph.services:
             raise BadInput(f"--place {text!r}: unknown service {service!r}")
         placement[service] = place
-    secure = args.secure if args.secure is not None else bool(placement or args.router_listen)  # across hosts: on
-    opts = RunOptions(out=out, gui=args.gui, record_images=not args.no_images,
-                      router_listen=tuple(args.router_listen), placement=placement, secure=secure)  # fmt: skip
+    secure = args.secure if args.secure is not None else bool(placement or args.router_listen or args.tls_dir)
+    credentials = _user_credentials(args, graph, out, placement) if args.tls_dir else None
+    opts = RunOptions(out=out, gui=args.gui, record_images=not args.no_images, router_listen=tuple(args.router_listen),
+                      placement=placement, secure=secure, credentials=credentials)  # fmt: skip
     if cleared := prepare_out(out):
         print(f"capture: {out} held a previous run; cleared its {len(cleared)} outputs", file=sys.stderr)
     signal.signal(signal.SIGTERM, raise_terminated)  # like Ctrl-C: stop the children, write the partial report
@@ -196,6 +207,25 @@ def cmd_run(args) -> int:
     report = finish_run(scenario, result, optimum=not args.no_optimum)
     _print_summary(report, result)
     return result.status
+
+
+def _user_credentials(args, graph: Graph, out: Path, placement: dict):
+    """``--tls-dir``: the user's CA and certificates for the run, checked before anything starts; the router's
+    must name every address a service dials (loopback and the hosts of --router-listen and --place)."""
+    from .security import san_hosts
+    from .user_credentials import CredentialError, load_run_credentials
+
+    if args.secure is False:
+        raise BadInput("--tls-dir: certificates are for secured mode, but --no-secure was given")
+    folder = Path(args.tls_dir)
+    if folder.resolve() == (out / "tls").resolve():
+        raise BadInput(f"--tls-dir {folder}: is the run's own tls/ folder, which a run clears; keep them elsewhere")
+    dialled = [*args.router_listen, *(p.connect for p in placement.values())]
+    hosts = [h for h in san_hosts(dialled) if h != "localhost"]  # loopback is dialled by address
+    try:
+        return load_run_credentials(folder, list(graph.services), hosts)
+    except CredentialError as exc:
+        raise BadInput(str(exc)) from None
 
 
 def _print_summary(report: dict, result) -> None:
@@ -227,10 +257,11 @@ def cmd_service(args) -> int:
         run_id=args.run_id,
         service=args.name,
         scenario=scenario,
-        zenoh=_zenoh(args),
+        zenoh=_zenoh(args, args.name),
         graph=graph,
         artifacts=Path(args.artifacts) if args.artifacts else None,
         gui=args.gui,
+        rejoin=args.rejoin,
     )
     logging.basicConfig(
         level=logging.INFO, format=f"%(asctime)s {args.name} %(levelname)s %(message)s", stream=sys.stderr
@@ -349,6 +380,12 @@ def _parser() -> argparse.ArgumentParser:
         metavar="SERVICE=NETNS@ENDPOINT",
         help="start SERVICE inside network namespace NETNS, connecting to the router at ENDPOINT",
     )
+    run.add_argument(
+        "--tls-dir",
+        metavar="DIR",
+        help="secured mode with your certificates: DIR/ca.pem and <name>.pem/.key for capture-router and every "
+        "service (common name = the service; checked before the run)",
+    )
     _add_scenario_flags(run)
     run.set_defaults(func=cmd_run)
 
@@ -358,8 +395,13 @@ def _parser() -> argparse.ArgumentParser:
     svc.add_argument("--scenario", help="scenario file (.toml or a run folder's scenario.json)")
     svc.add_argument("--artifacts", help="folder for the service's files (world: overview images)")
     svc.add_argument("--gui", action="store_true")
+    svc.add_argument(
+        "--rejoin", action="store_true",
+        help="a restart into a running lockstep episode: answer the world's current tick, then join the next",
+    )  # fmt: skip
     _add_scenario_flags(svc)
     _add_zenoh_flags(svc, default_mode="peer")
+    svc.add_argument("--tls-dir", metavar="DIR", help="mutual TLS from DIR/ca.pem, DIR/NAME.pem and DIR/NAME.key")
     svc.set_defaults(func=cmd_service)
 
     echo = sub.add_parser("echo", help="decode and print live messages")

@@ -70,6 +70,7 @@ class RunOptions:
     router_listen: tuple[str, ...] = ()  # extra router endpoints (multi-host); loopback is always there
     placement: dict[str, Placement] = field(default_factory=dict)  # services started in other namespaces
     secure: bool = False  # mutual TLS on every link and the graph's access control at the router
+    credentials: Credentials | None = None  # secured with the user's certificates (--tls-dir), already checked
 
 
 @dataclass
@@ -151,7 +152,7 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     result = RunResult(1, "", run_id, out, publishers=graph.publishers, secure=opts.secure)
     try:
         procs, start = _start(graph, run_id, scenario_path, endpoint, out, opts, credentials)
-        restarts = _Restarts(graph, start, realtime=scenario.clock.mode == "realtime")
+        restarts = _Restarts(graph, start)
         result.restarts = restarts.report
         result.status, result.reason = _supervise(graph, scenario, procs, watch, opts, t0, recorder, restarts)
         if result.status == 0:
@@ -159,6 +160,7 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
             result.stats = _collect_stats(session, run_id, graph, lockstep, skip=restarts.restarted)
         else:
             result.stats = _query(session, run_id, graph)
+        restarts.note_rejoins(result.stats)
     except Terminated:
         result.status, result.reason = 143, "terminated (SIGTERM)"
     except KeyboardInterrupt:
@@ -185,7 +187,7 @@ def _router_settings(graph: Graph, run_id: str, opts: RunOptions) -> tuple[Zenoh
     if not opts.secure:
         return ZenohSettings(mode="router", listen=(f"tcp/127.0.0.1:{port}", *opts.router_listen)), None
     dialled = [*opts.router_listen, *(p.connect for p in opts.placement.values())]
-    credentials = make_credentials(opts.out / "tls", list(graph.services), san_hosts(dialled))
+    credentials = opts.credentials or make_credentials(opts.out / "tls", list(graph.services), san_hosts(dialled))
     listen = (f"tls/127.0.0.1:{port}", *(as_tls(e) for e in opts.router_listen))
     policy = json.dumps(access_control(graph, run_id))
     return ZenohSettings(mode="router", listen=listen, tls=credentials.router, access_control=policy), credentials
@@ -196,7 +198,7 @@ def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: P
     """Start every service (or those ``names``); returns the processes and the function that starts one again
     (restarts)."""
 
-    def start(name: str) -> subprocess.Popen:
+    def start(name: str, rejoin: bool = False) -> subprocess.Popen:
         place = opts.placement.get(name)
         prefix = ["ip", "netns", "exec", place.netns] if place else []  # exec keeps the PID: we stop it by PID
         connect = place.connect if place else endpoint
@@ -211,6 +213,8 @@ def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: P
             cmd += ["--tls-ca", tls.ca, "--tls-cert", tls.cert, "--tls-key", tls.key]
         if opts.gui and name == "world":
             cmd.append("--gui")
+        if rejoin:  # a restart: in lockstep it answers the tick the world holds, then joins the next
+            cmd.append("--rejoin")
         with (out / "logs" / f"{name}.log").open("ab") as logf:  # a restarted service's log goes on
             return subprocess.Popen(
                 cmd, stdout=logf, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent
@@ -238,11 +242,15 @@ def _dead(procs: dict[str, subprocess.Popen], skip=()) -> tuple[str, str] | None
 
 
 class _Restarts:
-    """The graph's restart policies at work (realtime only): restart budgets, pending starts, the time lost."""
+    """The graph's restart policies at work: restart budgets, pending starts, the time lost.
 
-    def __init__(self, graph: Graph, start, realtime: bool):
+    Both pacings: in realtime the new process steps on its next trigger; in lockstep the world holds its tick
+    (up to ``clock.tick_timeout_s``) and the new process rejoins at it (``--rejoin``, services/runtime/node.py).
+    """
+
+    def __init__(self, graph: Graph, start):
         self.start = start
-        self.budgets = {n: RestartBudget(s.restart) for n, s in graph.services.items()} if realtime else {}
+        self.budgets = {n: RestartBudget(s.restart) for n, s in graph.services.items()}
         self.pending: dict[str, float] = {}  # name -> monotonic time to start it again
         self.down: dict[str, float] = {}  # name -> when it was found dead (until its token is back)
         self.report: dict[str, dict] = {}  # name -> {"count", "lost_s"}
@@ -264,10 +272,16 @@ class _Restarts:
         row["count"] += 1
         return True
 
+    def note_rejoins(self, stats: dict[str, NodeStats]) -> None:
+        """Lockstep: the tick the last new process of each restarted service answered without inputs."""
+        for name, row in self.report.items():
+            if name in stats and stats[name].rejoined_at >= 0:
+                row["rejoined_at_tick"] = stats[name].rejoined_at
+
     def tick(self, now: float, procs: dict, watch: _Watch) -> None:
         for name, due in list(self.pending.items()):
             if now >= due:
-                procs[name] = self.start(name)
+                procs[name] = self.start(name, rejoin=True)
                 del self.pending[name]
         for name, since in list(self.down.items()):
             if name not in self.pending and name in watch.alive:  # its new token: it hears again
@@ -324,13 +338,15 @@ def _settled(graph: Graph, stats: dict[str, NodeStats], lockstep: bool = True, s
         return False
     clock_from = graph.publisher_of("clock")
     ticks = stats[clock_from].published.get("clock", 0)
-    if lockstep and any(st.steps < ticks for name, st in stats.items() if name != clock_from):
+    stepped = {n: st.tick + 1 if n in skip else st.steps for n, st in stats.items()}  # a restart: its last tick
+    if lockstep and any(stepped[name] < ticks for name in stats if name != clock_from):
         return False
     for name, spec in graph.services.items():
         for inp in spec.subscribes:
             if name in skip or inp.publisher in skip:  # a restarted process counts only since its restart
                 continue
-            got = stats[name].received.get(inp.topic, 0) + stats[name].rejected.get(inp.topic, 0)
+            st = stats[name]
+            got = sum(c.get(inp.topic, 0) for c in (st.received, st.rejected, st.shed, st.stale))
             if got < stats[inp.publisher].published.get(inp.topic, 0):  # >=: strangers may publish too
                 return False
     return True

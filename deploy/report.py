@@ -153,8 +153,10 @@ def _limit_check(scenario: Scenario, truth) -> dict:
 
 def _message_totals(result: RunResult) -> dict:
     """Sums of the services' counters. ``rejected`` adds what failed to decode, the steps that raised and the
-    inputs the algorithms refused (``refused``, also apart); ``shed`` what bounded queues dropped."""
-    totals = {"published": 0, "received": 0, "rejected": 0, "dropped_by_faults": 0, "refused": 0, "shed": 0}
+    inputs the algorithms refused (``refused``, also apart); ``shed`` what bounded queues dropped; ``stale``
+    lockstep messages for a tick already stepped (a restart's, a duplicate, a stranger's)."""
+    totals = {"published": 0, "received": 0, "rejected": 0, "dropped_by_faults": 0, "refused": 0, "shed": 0,
+              "stale": 0}  # fmt: skip
     per_service = {}
     for name, s in result.stats.items():
         refused = sum(s.refused.values())
@@ -165,13 +167,16 @@ def _message_totals(result: RunResult) -> dict:
             "dropped_by_faults": sum(s.dropped_by_faults.values()),
             "refused": refused,
             "shed": sum(s.shed.values()),
+            "stale": sum(s.stale.values()),
         }
         per_service[name] = row | {
             "by_topic": {
+                "published": s.published,
                 "received": s.received,
                 "rejected": s.rejected,
                 "refused": s.refused,
                 "shed": s.shed,
+                "stale": s.stale,
                 "dropped_by_faults": s.dropped_by_faults,
                 "delayed_by_faults": s.delayed_by_faults,
             },

@@ -10,8 +10,9 @@
 - **Access control.** The router (the launcher's own session) enforces a policy derived from the graph with
   zenoh's ``access_control``, subjects by ``cert_common_names``, default deny: a service may put only on its own
   topics, subscribe to (and be sent) only its declared inputs and its clock, declare its own liveliness token
-  and stats queryable and answer queries on it; the world may also query and watch the services' liveliness
-  (it waits for them before tick 0). Everything else a client sends is dropped at the router, before it is
+  and stats queryable and answer queries on it, and ask the world's stats queryable its tick (a restarted
+  lockstep service rejoins there); the world may also query and watch the services' liveliness (it waits for
+  them before tick 0). Everything else a client sends is dropped at the router, before it is
   routed or recorded. The launcher's session is local to the router and is not subject to the policy.
 """
 
@@ -165,6 +166,10 @@ def access_control(graph: Graph, run_id: str) -> dict:
         if inputs:
             granted.append(allow(f"{name}-inputs", ["ingress"], ["declare_subscriber"], inputs))
             granted.append(allow(f"{name}-inputs-data", ["egress"], ["put"], inputs))
+        world_stats = [stats_key(run_id, graph.publisher_of("clock"))]
+        if name != graph.publisher_of("clock"):  # a restarted lockstep service asks the world its tick (rejoin)
+            granted.append(allow(f"{name}-world-tick", ["ingress"], ["query"], world_stats))
+            granted.append(allow(f"{name}-world-tick-reply", ["egress"], ["reply"], world_stats))
         if name == graph.publisher_of("clock"):  # the world waits for every service's token before tick 0
             alive = [alive_pattern(run_id)]
             granted.append(allow(f"{name}-liveliness", ["ingress"],

@@ -323,7 +323,10 @@ class NodeStats(Message, kw_only=True):
     ``rejected`` counts per input topic the payloads that did not decode or validate, and under ``step`` the steps
     that raised; ``rejected_from`` counts every reject by ``<topic> from <sender>`` (the sender the payload
     claims, or ``?``); ``shed`` counts per topic messages dropped because a bounded queue was full (future ticks
-    beyond the join window, the fault gates' held messages, the raw arrival queue).
+    beyond the join window, the fault gates' held messages, the raw arrival queue); ``stale`` counts per topic
+    lockstep messages for a tick the service had already stepped (never in a fault-free run: a duplicate, a
+    restarted upstream's answer for a tick already past, or a stranger's). ``rejoined_at`` is the tick a
+    restarted lockstep process answered without inputs before joining the next one (-1: it started with the run).
     """
 
     published: dict[str, int]
@@ -335,4 +338,6 @@ class NodeStats(Message, kw_only=True):
     rejected_from: dict[str, int] = {}
     shed: dict[str, int] = {}
     refused: dict[str, int] = {}
+    stale: dict[str, int] = {}
     steps: int = 0
+    rejoined_at: Annotated[int, msgspec.Meta(ge=-1, le=MAX_TICK)] = -1

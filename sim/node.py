@@ -9,7 +9,9 @@ Realtime: tick k is published at wall time t0 + k * tick_s / rate; the commands 
 interval are applied from tick k+1 on (a fixed-rate controller cannot act on a command before it has it, so the
 exposure-to-actuation latency is at least one tick); a wheel watchdog stops the robot when commands stop coming.
 
-Before tick 0 the world waits for every service's liveliness token, so nobody misses the start.
+Before tick 0 the world waits for every service's liveliness token, so nobody misses the start. In lockstep a
+service that dies is restarted by the launcher and rejoins at the tick the world holds (services/runtime/node.py):
+the world just waits, up to ``clock.tick_timeout_s``, as for any late command.
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ def _liveliness(node: Node, ctx: RunContext):
 
 def _publish_tick(ctx: RunContext, node: Node, world: World) -> bool:
     """Publish the current tick's outputs; True when the episode has ended."""
+    node.last_tick = world.tick  # first: a restarted service that reads it will hear everything of this tick
     robot, frame, truth = world.observe()
     sc = ctx.scenario
     node.publish(
@@ -79,7 +82,6 @@ def _publish_tick(ctx: RunContext, node: Node, world: World) -> bool:
     for event in world.events():
         node.publish("event", event)
         _save_overview(ctx, world, event)
-    node.last_tick = world.tick
     return world.done
 
 

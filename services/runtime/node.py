@@ -15,6 +15,14 @@ Pacing (docs/architecture.md, "Clocks"):
 - realtime: :meth:`Node.serve` steps whenever the service's trigger input is released, with everything released
   since the last step; the current sim time is extrapolated from the world's last clock message.
 
+Rejoining (lockstep, a process the launcher restarted: ``RunContext.rejoin``): the inputs of the tick the world
+holds were sent before this process could hear them, so it asks the world (its stats queryable) which tick that
+is, answers it with the step's reply to no inputs (the planner stands still, the estimator has no track yet) and
+joins the next tick. The world's ``tick`` is set before it publishes that tick, and this process has declared its
+subscriptions before it asks, so every input of the next tick, sent after the world moves on, reaches it; only a
+feedback input (lagged: the answer to the held tick) may have gone out before, so that one tick does without it.
+Messages for a tick already stepped (the old process's answers, duplicates) are dropped and counted as ``stale``.
+
 No message stops a service (issue 17). A payload that does not decode is counted in ``rejected`` (with its sender
 in ``rejected_from``) and logged once per topic and sender. A step that raises is counted under ``rejected["step"]``,
 logged once per exception type, and the service still publishes for that tick (lockstep needs one output per topic
@@ -68,6 +76,7 @@ class RunContext:
     graph: Graph
     artifacts: Path | None = None  # where the service may write files (the world's overview images)
     gui: bool = False
+    rejoin: bool = False  # a restarted process: lockstep rejoins at the world's current tick
 
     @property
     def spec(self) -> ServiceSpec:
@@ -108,6 +117,7 @@ class Node:
         self._lag = {i.topic: i.lag for i in self.spec.subscribes}
         self._logged_rejects: set[tuple[str, str]] = set()
         self._joining = 0  # lockstep: the tick being joined (messages beyond it + JOIN_WINDOW are shed)
+        self._first = 0  # lockstep: the first tick this process joins (after a rejoin, the one after it answered)
         self._last_outputs: dict[str, Message] = {}
         self._clock: tuple[float, float] | None = None  # (stamp, monotonic arrival) of the last clock
         self.last_tick = -1
@@ -118,6 +128,8 @@ class Node:
         self.rejected: dict[str, int] = dict.fromkeys(self._inputs, 0)
         self.rejected_from: dict[str, int] = defaultdict(int)
         self.shed: dict[str, int] = defaultdict(int)
+        self.stale: dict[str, int] = defaultdict(int)
+        self.rejoined_at = -1
         self.gates = {i.topic: self._gate(i.topic) for i in self.spec.subscribes}
         self.session = open_session(ctx.zenoh)
         self._declare()
@@ -195,7 +207,9 @@ class Node:
             rejected_from=dict(self.rejected_from),
             shed=dict(self.shed),
             refused=self.refused(),
+            stale=dict(self.stale),
             steps=self.steps,
+            rejoined_at=self.rejoined_at,
         )
 
     # ------------------------------------------------------------------ publishing ---------------------------
@@ -226,6 +240,9 @@ class Node:
             due = msg.tick + self._lag[topic]  # the step this message belongs to (feedback edges: the next one)
             if due > self._joining + JOIN_WINDOW:
                 self.shed[topic] += 1  # far in the future: never joined, and would be held for ever
+                return True
+            if due < self._joining:
+                self.stale[topic] += 1  # that step is done: it can no longer take it (module docstring)
                 return True
             self.received[topic] += 1
             self._arrived[due].add(topic)
@@ -261,8 +278,9 @@ class Node:
         return dict(inbox)
 
     def _required(self, k: int) -> set[str]:
-        """The inputs step k joins: a feedback input has nothing to give before its first lagged tick."""
-        return {t for t in self._inputs if k >= self._lag[t]}
+        """The inputs step k joins: a feedback input has nothing to give before its first lagged tick (counted
+        from this process's first tick: after a rejoin the previous tick's answers may have gone out unheard)."""
+        return {t for t in self._inputs if k >= self._first + self._lag[t]}
 
     def missing(self, k: int) -> list[str]:
         """Inputs whose raw message for tick k has not arrived yet (for timeout messages)."""
@@ -330,12 +348,36 @@ class Node:
     def _serve_lockstep(self, step: Step) -> None:
         k = 0
         try:
+            if self.ctx.rejoin:
+                k = self._rejoin(step)
             while True:
                 inbox = self.wait_tick(k)
                 self._step(step, k, k * self.tick_s, inbox)
                 k += 1
         except StopRequested:
             return
+
+    def _rejoin(self, step: Step) -> int:
+        """A restarted lockstep process: answer the tick the world holds without inputs; the next one to join."""
+        k = self._world_tick()
+        self._joining = k
+        self._step(step, k, k * self.tick_s, {})
+        self.rejoined_at, self._first = k, k + 1
+        log.warning("%s: restarted; answered tick %d without inputs, joining tick %d", self.ctx.service, k, k + 1)
+        return k + 1
+
+    def _world_tick(self) -> int:
+        """The tick the world (the clock's publisher) is at, from its stats queryable; waits until it answers."""
+        world = self.ctx.graph.publisher_of("clock")
+        while not self.stop.is_set():
+            for reply in self.session.get(stats_key(self.ctx.run_id, world), timeout=1.0):
+                if reply.ok is not None:
+                    try:
+                        return msgspec.msgpack.decode(reply.ok.payload.to_bytes(), type=NodeStats).tick
+                    except (msgspec.DecodeError, msgspec.ValidationError) as exc:
+                        log.warning("%s: unreadable stats from %s: %s", self.ctx.service, world, exc)
+            time.sleep(0.05)
+        raise StopRequested
 
     def _serve_realtime(self, step: Step) -> None:
         trigger = self.spec.trigger.topic if self.spec.trigger else None

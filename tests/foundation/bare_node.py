@@ -17,10 +17,11 @@ def bare_node(topics: tuple[str, ...], lockstep: bool = False, service: str = "w
     node.stop, node.lockstep, node.tick_s = threading.Event(), lockstep, tick_s
     node.ctx = SimpleNamespace(service=service)
     node._queue, node._held, node._seq = queue.Queue(maxsize=MAX_QUEUED), [], itertools.count()
-    node._arrived, node._joining = defaultdict(set), 0
+    node._arrived, node._joining, node._first = defaultdict(set), 0, 0
     node._inputs, node._lag = set(topics), dict.fromkeys(topics, 0)
     node.received, node.rejected = dict.fromkeys(topics, 0), dict.fromkeys(topics, 0)
-    node.rejected_from, node.shed = defaultdict(int), defaultdict(int)
+    node.rejected_from, node.shed, node.stale = defaultdict(int), defaultdict(int), defaultdict(int)
+    node.rejoined_at = -1
     node.gates = {t: FaultGate(0, service, t) for t in topics}
     node._logged_rejects = set()
     node._last_outputs, node.published, node.last_tick, node.steps = {}, {}, -1, 0

@@ -108,3 +108,32 @@ def test_the_held_heap_and_the_raw_queue_are_bounded(monkeypatch):
     for _ in range(node_module.MAX_QUEUED + 7):
         callback(Sample)
     assert node._queue.qsize() == node_module.MAX_QUEUED and node.shed["wheel_cmd"] == 3 + 7
+
+
+def test_a_message_for_a_tick_already_stepped_is_counted_stale_and_not_delivered():
+    node = bare_node(("wheel_cmd",), lockstep=True)
+    for k in (0, 1):
+        node._queue.put(("planner", "wheel_cmd", encode(_wheel(k)), time.monotonic()))
+        assert [m.tick for m in node.wait_tick(k, timeout=1.0)["wheel_cmd"]] == [k]
+    for k in (0, 1, 2):  # a restarted planner's answer for tick 0, a duplicate of 1, then the real 2
+        node._queue.put(("planner", "wheel_cmd", encode(_wheel(k)), time.monotonic()))
+    assert [m.tick for m in node.wait_tick(2, timeout=1.0)["wheel_cmd"]] == [2]
+    assert node.stale["wheel_cmd"] == 2 and node.received["wheel_cmd"] == 3
+
+
+def test_a_rejoined_node_answers_the_held_tick_without_inputs_then_joins_the_next(monkeypatch):
+    """The restart of a lockstep service: it answers the world's tick 7 with its step's reply to nothing, joins 8
+    without its feedback input (the answer to 7 may have gone out before it listened), and 9 with everything."""
+    node = _publishing_node(topics=("camera", "estimate"))
+    node._lag["estimate"] = 1
+    monkeypatch.setattr(node, "_world_tick", lambda: 7)
+    seen = []
+
+    def step(tick, now, inbox):
+        seen.append((tick, now, inbox))
+        return {"wheel_cmd": _wheel(tick)}
+
+    assert node._rejoin(step) == 8
+    assert seen == [(7, 7 * 0.05, {})] and node.rejoined_at == 7
+    assert [msgpack.unpackb(p)["tick"] for p in node._pubs["wheel_cmd"].sent] == [7]
+    assert node._required(8) == {"camera"} and node._required(9) == {"camera", "estimate"}

@@ -8,7 +8,7 @@ import pytest
 import zenoh
 
 from deploy.security import access_control, as_tls, make_credentials, san_hosts
-from messages import topic_key
+from messages import stats_key, topic_key
 from services.runtime.graph import load_graph
 from services.runtime.session import TlsFiles, ZenohSettings, free_tcp_port, open_session
 
@@ -104,3 +104,21 @@ def test_host_names_and_endpoints():
     assert as_tls("tcp/0.0.0.0:7447") == "tls/0.0.0.0:7447" and as_tls("tls/1.2.3.4:5") == "tls/1.2.3.4:5"
     assert san_hosts(["tls/0.0.0.0:7447", "tcp/10.201.1.1:7448", "tls/[::1]:1"]) == [
         "127.0.0.1", "localhost", "10.201.1.1", "::1"]  # fmt: skip
+
+
+def test_a_service_may_ask_the_worlds_tick_but_not_anothers_counters(secured):
+    """A restarted lockstep service rejoins at the tick the world's stats queryable names (services/runtime); the
+    router's own session answers on both keys here, so only the policy tells them apart."""
+    router, endpoint, creds = secured
+    answer = lambda q: q.reply(q.key_expr, b"counters")  # noqa: E731
+    queryables = [router.declare_queryable(stats_key(RUN, name), answer) for name in ("world", "estimator")]
+    planner = _client(endpoint, creds.services["planner"])
+    try:
+        time.sleep(0.3)
+        replies = [r.ok.payload.to_bytes() for r in planner.get(stats_key(RUN, "world"), timeout=2.0) if r.ok]
+        assert replies == [b"counters"]
+        assert not [r for r in planner.get(stats_key(RUN, "estimator"), timeout=1.0) if r.ok]
+    finally:
+        planner.close()
+        for q in queryables:
+            q.undeclare()

@@ -17,6 +17,7 @@ from deploy.launcher import decode_stats
 from messages import alive_pattern, stats_key, topic_key
 from services.runtime.session import ZenohSettings, free_tcp_port, open_session
 
+from ..foundation.test_user_credentials import Authority
 from .conftest import ROOT, capture_cmd, processes_with, scenario_file
 
 pytestmark = pytest.mark.slow
@@ -61,17 +62,56 @@ def _interrupt_running(tmp_path, interrupt, replace: dict | None = None) -> tupl
     return proc.returncode, stderr, out
 
 
-def test_killed_service_ends_the_run_with_status_1_and_its_name(tmp_path):
-    """Lockstep (this scenario's clock) never restarts: the inputs of the tick the world waits on are gone."""
+def test_killed_world_ends_the_run_with_status_1_and_its_name(tmp_path):
+    """The world never restarts (graph.toml: it owns sim time and the physics)."""
 
-    def kill_perception(out, _proc):
-        victim = _service_pid(str(out), "perception")
+    def kill_world(out, _proc):
+        victim = _service_pid(str(out), "world")
         assert victim is not None
         os.kill(victim, signal.SIGKILL)
 
-    status, stderr, _ = _interrupt_running(tmp_path, kill_perception)
+    status, stderr, _ = _interrupt_running(tmp_path, kill_world)
     assert status == 1
-    assert "perception" in stderr and "exited" in stderr
+    assert "world" in stderr and "exited" in stderr
+
+
+def test_lockstep_services_killed_in_turn_rejoin_and_the_episode_still_captures(tmp_path):
+    """kill -9 of perception and planner, then of estimator and capture, in a lockstep episode: the world holds
+    its tick, each new process answers it without inputs and joins the next (its log says which), and the episode
+    still ends in a capture; the report counts the restarts, the time lost and the rejoin tick. (Two at a time:
+    every service is restarted once, at half the wall time of four rounds.)
+
+    Secured, on the user's own certificates (``--tls-dir``, no run CA made): the new processes connect with them
+    and the router's policy lets them ask the world its tick."""
+    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'})
+    out = tmp_path / "run"
+    tls = Authority("user CA").folder(tmp_path / "my-tls")
+    cmd = capture_cmd("run", str(path), "--out", str(out), "--no-images", "--no-optimum", "--tls-dir", str(tls))
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    victims = ("perception", "estimator", "planner", "capture")
+    try:
+        recording = out / "recording.mcap"
+        _wait_for(lambda: recording.exists() and recording.stat().st_size > 20_000, 60, "the episode to be going")
+        for pair in (("perception", "planner"), ("estimator", "capture")):
+            for name in pair:
+                os.kill(_service_pid(str(out), name), signal.SIGKILL)
+            for name in pair:
+                log = out / "logs" / f"{name}.log"
+                _wait_for(lambda log=log: "joining tick" in log.read_text(), 30, f"{name} to rejoin")
+        _, stderr = proc.communicate(timeout=150)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["captured"], report["why_not_captured"]
+    assert report["secure"] and not (out / "tls").exists()
+    assert {n: r["count"] for n, r in report["restarts"].items()} == dict.fromkeys(victims, 1)
+    assert all(0 < r["lost_s"] < 30 for r in report["restarts"].values())
+    ticks = [report["restarts"][n]["rejoined_at_tick"] for n in ("perception", "planner", "estimator", "capture")]
+    assert ticks == sorted(ticks) and 0 < ticks[0] < report["ticks"], ticks  # killed in turn, mid-episode
+    assert not processes_with(str(out))
 
 
 def test_malformed_message_on_a_live_topic_is_counted_and_survived(tmp_path):
