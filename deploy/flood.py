@@ -5,8 +5,9 @@ tests/integration/test_hostile_messages.py) and sends ``--rate`` messages a seco
 topic some service subscribes to, cycling through six kinds per topic:
 
 - well-formed copies of the episode's own messages (as heard on the bus) re-ticked to a past tick (``stale``
-  at the receiver), to a tick a little ahead (``received``: joined and processed at that tick, or ``stale`` if
-  the receiver has passed it by then) and beyond the lockstep join window (``shed``);
+  at the receiver), to a tick up to ``--ahead`` ticks ahead (``received``: held and joined at that tick, or
+  ``shed`` when ``MAX_HELD`` are held already, or ``stale`` if the receiver has passed it by then) and beyond the
+  lockstep join window (``shed``);
 - malformed: random bytes, the copy cut short, the copy with a string for its tick (``rejected``).
 
 Afterwards, per receiver and input topic, received + rejected + shed + stale minus what the topic's publisher
@@ -113,7 +114,7 @@ def _wait(predicate, timeout: float, what: str):
     raise RuntimeError(f"flood: timed out waiting for {what}")
 
 
-def _payloads(template: bytes, rng: random.Random, n: int) -> list[bytes]:
+def _payloads(template: bytes, rng: random.Random, n: int, ahead: int) -> list[bytes]:
     """``n`` flood payloads from one real message: the six kinds in turn (module docstring)."""
     real = msgpack.unpackb(template)
     tick = int(real["tick"])
@@ -127,7 +128,7 @@ def _payloads(template: bytes, rng: random.Random, n: int) -> list[bytes]:
         if kind == "past":
             out.append(reticked(tick - 1 - rng.randrange(tick) if tick else 0))
         elif kind == "ahead":
-            out.append(reticked(tick + 2 + rng.randrange(20)))
+            out.append(reticked(tick + 2 + rng.randrange(ahead)))
         elif kind == "beyond_window":
             out.append(reticked(tick + JOIN_WINDOW + 100 + rng.randrange(10_000)))
         elif kind == "garbage":
@@ -140,7 +141,7 @@ def _payloads(template: bytes, rng: random.Random, n: int) -> list[bytes]:
 
 
 def flood_episode(out: Path, rate: float = 10_000, seconds: float = 2.0, time_limit: float = 14.0,
-                  scenario: str | None = None) -> FloodResult:  # fmt: skip
+                  scenario: str | None = None, ahead: int = 20) -> FloodResult:  # fmt: skip
     """Run one lockstep episode (model camera) and flood it from a foreign session (module docstring)."""
     graph = load_graph()
     topics = receivers(graph)
@@ -168,7 +169,7 @@ def flood_episode(out: Path, rate: float = 10_000, seconds: float = 2.0, time_li
         _wait(lambda: set(topics) <= set(templates), 60, "a message on every input topic")
         sub.undeclare()
         rss_before = _rss_mb(world_pid)
-        sent, took = _flood(session, run_id, topics, templates, rate, seconds)
+        sent, took = _flood(session, run_id, topics, templates, rate, seconds, ahead)
         rss_after = _rss_mb(world_pid)
         _, stderr = launcher.communicate(timeout=time_limit * 6 + 120)
     finally:
@@ -186,12 +187,13 @@ def flood_episode(out: Path, rate: float = 10_000, seconds: float = 2.0, time_li
                        sum(sent.values()) / took, (rss_before, rss_after), report)  # fmt: skip
 
 
-def _flood(session, run_id: str, topics, templates, rate: float, seconds: float) -> tuple[dict[str, int], float]:
+def _flood(session, run_id: str, topics, templates, rate: float, seconds: float,
+           ahead: int) -> tuple[dict[str, int], float]:  # fmt: skip
     """Send round-robin over the topics, paced to ``rate`` in 10 ms batches; returns per-topic counts, seconds."""
     rng = random.Random(17)
     n = int(rate * seconds)
     per_topic = -(-n // len(topics))
-    queues = {t: _payloads(templates[t], rng, per_topic) for t in topics}
+    queues = {t: _payloads(templates[t], rng, per_topic, ahead) for t in topics}
     keys = {t: f"capture/{run_id}/{publisher}/{t}" for t, (publisher, _) in topics.items()}
     order = [(t, p) for i in range(per_topic) for t in topics for p in [queues[t][i]]][:n]
     sent: Counter = Counter()
@@ -232,10 +234,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rate", type=float, default=10_000, help="messages per second")
     p.add_argument("--seconds", type=float, default=2.0)
     p.add_argument("--time-limit", type=float, default=14.0, help="the episode's (sim s); it outlasts the flood")
+    p.add_argument("--ahead", type=int, default=20,
+                   help="'ahead' messages are 2 to 2 + AHEAD ticks ahead (up to the join window: held)")  # fmt: skip
     p.add_argument("--scenario", help="scenario file (default: the paper's case)")
     p.add_argument("--out", default="runs/flood")
     args = p.parse_args(argv)
-    result = flood_episode(Path(args.out), args.rate, args.seconds, args.time_limit, args.scenario)
+    result = flood_episode(Path(args.out), args.rate, args.seconds, args.time_limit, args.scenario, args.ahead)
     print("\n".join(result.lines()))
     return 0 if result.status == 0 and not any(result.uncounted.values()) else 1
 

@@ -354,15 +354,20 @@ def _settled(graph: Graph, stats: dict[str, NodeStats], lockstep: bool = True, s
 
 def _collect_stats(session, run_id: str, graph: Graph, lockstep: bool, timeout: float = 10.0,
                    skip=frozenset()) -> dict[str, NodeStats]:  # fmt: skip
-    """Counters once the last messages of the episode have landed, so same-seed runs report the same numbers.
+    """Counters once the last messages of the episode have landed, so same-seed runs report the same numbers:
+    settled (``_settled``) and unchanged since the previous query, since a stranger's messages also count towards
+    "received at least what was published" while the episode's own last ones may still be on their way.
     A restarted service (``skip``) counts only since its restart: its edges are not waited for."""
     deadline = time.monotonic() + timeout
+    previous = None
     while True:
         stats = _query(session, run_id, graph)
-        if _settled(graph, stats, lockstep, skip) or time.monotonic() > deadline:
-            if not _settled(graph, stats, lockstep, skip):
+        done = stats == previous and _settled(graph, stats, lockstep, skip)
+        if done or time.monotonic() > deadline:
+            if not done:
                 log.warning("message counters did not settle within %g s", timeout)
             return stats
+        previous = stats
         time.sleep(0.05)
 
 
