@@ -64,6 +64,8 @@ class FloodResult:
                 shares = ", ".join(f"{k} {v}" for k, v in counts.items())
                 gap = self.uncounted[f"{receiver}/{topic}"]
                 out.append(f"  {receiver:<10} {topic:<13} sent {self.sent[topic]:>5}: {shares}; uncounted {gap}")
+        heard = sum(self.recorded.values())
+        out.append(f"router heard {heard} messages on these topics (the flood's and the episode's own)")
         out.append(f"episode: status {self.status}, captured {self.report.get('captured')}, "
                    f"ticks {self.report.get('ticks')}")  # fmt: skip
         return out
@@ -141,7 +143,7 @@ def _payloads(template: bytes, rng: random.Random, n: int, ahead: int) -> list[b
 
 
 def flood_episode(out: Path, rate: float = 10_000, seconds: float = 2.0, time_limit: float = 14.0,
-                  scenario: str | None = None, ahead: int = 20) -> FloodResult:  # fmt: skip
+                  scenario: str | None = None, ahead: int = 20, block: bool = True) -> FloodResult:  # fmt: skip
     """Run one lockstep episode (model camera) and flood it from a foreign session (module docstring)."""
     graph = load_graph()
     topics = receivers(graph)
@@ -169,7 +171,7 @@ def flood_episode(out: Path, rate: float = 10_000, seconds: float = 2.0, time_li
         _wait(lambda: set(topics) <= set(templates), 60, "a message on every input topic")
         sub.undeclare()
         rss_before = _rss_mb(world_pid)
-        sent, took = _flood(session, run_id, topics, templates, rate, seconds, ahead)
+        sent, took = _flood(session, run_id, topics, templates, rate, seconds, ahead, block)
         rss_after = _rss_mb(world_pid)
         _, stderr = launcher.communicate(timeout=time_limit * 6 + 120)
     finally:
@@ -187,9 +189,11 @@ def flood_episode(out: Path, rate: float = 10_000, seconds: float = 2.0, time_li
                        sum(sent.values()) / took, (rss_before, rss_after), report)  # fmt: skip
 
 
-def _flood(session, run_id: str, topics, templates, rate: float, seconds: float,
-           ahead: int) -> tuple[dict[str, int], float]:  # fmt: skip
-    """Send round-robin over the topics, paced to ``rate`` in 10 ms batches; returns per-topic counts, seconds."""
+def _flood(session, run_id: str, topics, templates, rate: float, seconds: float, ahead: int,
+           block: bool) -> tuple[dict[str, int], float]:  # fmt: skip
+    """Send round-robin over the topics, paced to ``rate`` in 10 ms batches; returns per-topic counts, seconds.
+    ``block``: congestion control BLOCK (what is counted as sent left this session) or zenoh's default DROP."""
+    congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
     rng = random.Random(17)
     n = int(rate * seconds)
     per_topic = -(-n // len(topics))
@@ -201,7 +205,7 @@ def _flood(session, run_id: str, topics, templates, rate: float, seconds: float,
     batch = max(1, int(rate / 100))
     for i in range(0, len(order), batch):
         for topic, payload in order[i : i + batch]:
-            session.put(keys[topic], payload, congestion_control=zenoh.CongestionControl.BLOCK)
+            session.put(keys[topic], payload, congestion_control=congestion)
             sent[topic] += 1
         ahead = start + (i + batch) / rate - time.monotonic()
         if ahead > 0:
@@ -236,10 +240,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--time-limit", type=float, default=14.0, help="the episode's (sim s); it outlasts the flood")
     p.add_argument("--ahead", type=int, default=20,
                    help="'ahead' messages are 2 to 2 + AHEAD ticks ahead (up to the join window: held)")  # fmt: skip
+    p.add_argument("--drop", action="store_true", help="send with congestion control DROP (zenoh's default)")
     p.add_argument("--scenario", help="scenario file (default: the paper's case)")
     p.add_argument("--out", default="runs/flood")
     args = p.parse_args(argv)
-    result = flood_episode(Path(args.out), args.rate, args.seconds, args.time_limit, args.scenario, args.ahead)
+    result = flood_episode(Path(args.out), args.rate, args.seconds, args.time_limit, args.scenario, args.ahead,
+                           block=not args.drop)  # fmt: skip
     print("\n".join(result.lines()))
     return 0 if result.status == 0 and not any(result.uncounted.values()) else 1
 
