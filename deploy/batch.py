@@ -1,19 +1,36 @@
-"""Many episodes at once: each a `capture run` in its own process group of six processes, a few in parallel.
+"""Many episodes at once: each a `capture run` in its own process group of six processes, on an executor.
 
 Every episode is an ordinary run folder (report.json, logs, plot), so a bench's episodes can be opened one by
-one. A progress line on stderr counts finished episodes and their outcome.
+one. An episode task carries its scenario's text (a cluster worker need not see the client's files) and is
+idempotent: it runs in a fresh sibling folder and only a finished run replaces the episode's folder, by renames,
+so a retried task overwrites the same folder whole and never mixes two attempts. Its own router is the
+launcher's (a free loopback port on the machine it runs on). Executors: deploy/executors.py; progress:
+deploy/progress.py.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import shutil
+import signal
 import subprocess
 import sys
+import tempfile
+import threading
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from .executors import Executor, LocalExecutor
+from .progress import EpisodeProgress
+from .supervision import die_with_parent
+
+STOP_GRACE_S = 10.0  # the launcher's own grace (5 s) to stop its services, and some
+_RUNNING: set[subprocess.Popen] = set()  # the episodes this process runs now (their group leaders)
+_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True)
@@ -24,49 +41,109 @@ class Episode:
     label: dict = field(default_factory=dict)  # what the summary groups by (planner, delay, ...)
 
 
-def default_jobs() -> int:
-    """Each episode keeps about two cores busy in bursts (world render + the chain): one per two cores, >= 1."""
-    return max(1, (os.cpu_count() or 2) // 2)
-
-
-def run_episode_process(ep: Episode, timeout: float = 1800.0) -> dict:
-    cmd = [sys.executable, "-m", "deploy.cli", "run", str(ep.scenario), "--out", str(ep.out), "--no-images",
-           *ep.flags]  # fmt: skip
+def run_episode_process(ep: Episode, scenario_text: str, timeout: float = 1800.0) -> dict:
+    """Run one episode into ``ep.out`` (replaced whole on success or failure alike); its report with the batch's
+    fields: label, exit status, stderr tail, episode folder, wall time."""
     t0 = time.monotonic()
+    out = Path(ep.out)
+    part = out.with_name(f".{out.name}.part-{uuid.uuid4().hex[:8]}")
+    report = {}
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-        status, stderr = proc.returncode, proc.stderr
-    except subprocess.TimeoutExpired:
-        status, stderr = 1, f"episode timed out after {timeout:g} s"
-    report_path = ep.out / "report.json"
-    report = json.loads(report_path.read_text()) if report_path.exists() else {}
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(prefix="capture-episode-") as tmp:
+            scenario = Path(tmp) / Path(ep.scenario).name
+            scenario.write_text(scenario_text)
+            status, stderr = _run_in_group(_run_cmd(scenario, part, ep.flags), timeout)
+        if (part / "report.json").exists():
+            report = json.loads((part / "report.json").read_text())
+        replace_folder(part, out)
+    except OSError as exc:
+        shutil.rmtree(part, ignore_errors=True)
+        report, status, stderr = {}, 1, f"episode folder {out}: {exc.strerror or exc}"
     return report | {"label": ep.label, "exit_status": status, "stderr_tail": stderr[-500:],
-                     "episode_dir": str(ep.out), "batch_wall_s": time.monotonic() - t0}  # fmt: skip
+                     "episode_dir": str(out), "batch_wall_s": time.monotonic() - t0}  # fmt: skip
 
 
-def run_all(episodes: list[Episode], jobs: int | None = None, progress: bool = True) -> list[dict]:
-    jobs = jobs or default_jobs()
-    results: list[dict] = [{} for _ in episodes]
-    done = caught = failed = 0
-    t0 = time.monotonic()
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(run_episode_process, ep): i for i, ep in enumerate(episodes)}
-        for fut in as_completed(futures):
-            r = results[futures[fut]] = fut.result()
-            done += 1
-            caught += bool(r.get("captured"))
-            failed += r["exit_status"] != 0
-            if progress:
-                _bar(done, len(episodes), caught, failed, time.monotonic() - t0)
-    if progress:
-        print(file=sys.stderr)
-    return results
+def _run_cmd(scenario: Path, out: Path, flags: tuple[str, ...]) -> list[str]:
+    return [sys.executable, "-m", "deploy.cli", "run", str(scenario), "--out", str(out), "--no-images", *flags]
 
 
-def _bar(done: int, total: int, caught: int, failed: int, elapsed: float) -> None:
-    width = 30
-    filled = int(width * done / total)
-    eta = elapsed / done * (total - done)
-    line = (f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} captured {caught} failed {failed} "
-            f"elapsed {elapsed:5.0f} s eta {eta:5.0f} s")  # fmt: skip
-    print(line, end="", file=sys.stderr, flush=True)
+def _run_in_group(cmd: list[str], timeout: float) -> tuple[int, str]:
+    """Run ``cmd`` as the leader of a new process group (its services join it) and, whatever happens, stop the
+    whole group before returning: SIGTERM (the launcher then stops its services and writes its partial report),
+    SIGKILL to whatever is left after the grace."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+                            text=True, start_new_session=True, preexec_fn=die_with_parent)  # fmt: skip
+    with _LOCK:
+        _RUNNING.add(proc)
+    try:
+        _, stderr = proc.communicate(timeout=timeout)
+        return proc.returncode, stderr
+    except subprocess.TimeoutExpired:
+        return 1, f"episode timed out after {timeout:g} s"
+    finally:
+        _stop_group(proc)
+        with _LOCK:
+            _RUNNING.discard(proc)
+
+
+def stop_running() -> None:
+    """SIGTERM to every episode this process is running (a bench interrupted): in their own sessions they do not
+    get the terminal's Ctrl-C. Each task's ``finally`` then finishes the job."""
+    with _LOCK:
+        for proc in _RUNNING:
+            _signal_group(proc.pid, signal.SIGTERM)
+
+
+def _stop_group(proc: subprocess.Popen) -> None:
+    pgid = proc.pid  # a session leader's group id is its pid
+    if proc.poll() is None:
+        _signal_group(pgid, signal.SIGTERM)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.communicate(timeout=STOP_GRACE_S)
+    _signal_group(pgid, signal.SIGKILL)  # stragglers of the group, even when the leader has exited
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        proc.communicate(timeout=STOP_GRACE_S)
+
+
+def _signal_group(pgid: int, sig: int) -> None:
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(pgid, sig)
+
+
+def replace_folder(new: Path, out: Path) -> None:
+    """Put folder ``new`` at ``out`` by renames: a reader sees the old folder or the new one, never a mix (a
+    concurrent attempt that got there first is moved aside and removed)."""
+    for _ in range(3):
+        if out.exists():
+            old = out.with_name(f".{out.name}.old-{uuid.uuid4().hex[:8]}")
+            with contextlib.suppress(FileNotFoundError):
+                out.rename(old)
+            shutil.rmtree(old, ignore_errors=True)
+        try:
+            new.rename(out)
+            return
+        except OSError:  # another attempt renamed its folder in between: move that one aside too
+            if not out.exists():
+                raise
+    raise OSError(f"cannot move {new} to {out}: another attempt keeps replacing it")
+
+
+def run_all(episodes: list[Episode], executor: Executor | None = None, progress: bool = True,
+            per_episode: bool = False) -> list[dict]:  # fmt: skip
+    """Every episode's result, in order. ``per_episode``: the progress shows a line per running episode."""
+    executor = executor or LocalExecutor()
+    tasks = [(Episode(ep.scenario, Path(ep.out).resolve(), ep.flags, ep.label), Path(ep.scenario).read_text())
+             for ep in episodes]  # fmt: skip
+    names = [_name(ep) for ep in episodes]
+    with EpisodeProgress(names, enabled=progress, per_episode=per_episode) as bar:
+        try:
+            return executor.map(run_episode_process, tasks, bar.started, bar.finished)
+        except BaseException:
+            stop_running()
+            raise
+
+
+def _name(ep: Episode) -> str:
+    """The episode's folder below the batch's episodes/ folder, e.g. ``intercept/hard-0003``."""
+    return f"{Path(ep.out).parent.name}/{Path(ep.out).name}"

@@ -22,7 +22,11 @@ from pathlib import Path
 from deploy.evaluation.stats import mean, quantile, wilson_interval
 
 from .batch import Episode, run_all
+from .executors import executor_for
 from .generator import ranges_for, write_scenarios
+
+#: summary keys measured in wall-clock time: the rest is the same for the same seeds, on any executor
+SUMMARY_WALL_CLOCK_KEYS = ("optimum_wall_s_mean", "wall_s_mean")
 
 
 def planner_summary(results: list[dict]) -> dict:
@@ -148,6 +152,7 @@ def _pair(values) -> tuple[float, float] | None:
 
 
 def bench(args) -> int:
+    executor = executor_for(args.jobs, args.scheduler)  # its flags checked before any file is written
     out = Path(args.out)
     planners = [p.strip() for p in args.planners.split(",") if p.strip()]
     if args.folder:
@@ -164,7 +169,7 @@ def bench(args) -> int:
         Episode(s, out / "episodes" / p / s.stem, ("--planner", p, *_optimum_flag(args)), {"planner": p})
         for s in scenarios for p in planners
     ]  # fmt: skip
-    results = run_all(episodes, jobs=args.jobs, progress=not args.quiet)
+    results = run_all(episodes, executor, progress=not args.quiet)
     summary = summarise(results, planners)
     (out / "summary.json").write_text(json.dumps({"planners": summary, "episodes": len(scenarios)}, indent=2) + "\n")
     print_table(summary)

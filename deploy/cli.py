@@ -305,7 +305,9 @@ def _add_batch_flags(p: argparse.ArgumentParser, default_out: str, time_limit_he
     else:
         p.add_argument("--time-limit", type=float, metavar="S", help=time_limit_help)
     p.add_argument("--camera-mode", choices=literal_choices("camera.mode"), default="render")
-    p.add_argument("--jobs", type=int, help="episodes in parallel (default: one per two cores)")
+    p.add_argument("--jobs", type=int, help="episodes in parallel here (default: one per two cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the episodes on a Dask cluster, e.g. tcp://HOST:8786 (the cluster extra)")  # fmt: skip
     p.add_argument("--out", default=default_out)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-optimum", action="store_true", help="skip each episode's computed optimum (~1 s each)")

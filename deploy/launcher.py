@@ -13,7 +13,6 @@ interrupted: 130 for SIGINT, 143 for SIGTERM, both with the partial report.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import json
 import logging
 import signal
@@ -34,7 +33,7 @@ from services.runtime.session import ZenohSettings, free_tcp_port, open_session
 
 from .recorder import RECORDING, Recorder
 from .security import Credentials, access_control, as_tls, make_credentials, san_hosts
-from .supervision import RestartBudget
+from .supervision import RestartBudget, die_with_parent
 
 log = logging.getLogger("capture.launcher")
 
@@ -213,19 +212,10 @@ def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: P
             cmd.append("--gui")
         with (out / "logs" / f"{name}.log").open("ab") as logf:  # a restarted service's log goes on
             return subprocess.Popen(
-                cmd, stdout=logf, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent
+                cmd, stdout=logf, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, preexec_fn=die_with_parent
             )
 
     return {name: start(name) for name in (graph.services if names is None else names)}, start
-
-
-def _die_with_parent() -> None:
-    """In the child: get SIGTERM if the launcher dies, so no service outlives its run."""
-    try:
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
 
 
 def _dead(procs: dict[str, subprocess.Popen], skip=()) -> tuple[str, str] | None:

@@ -25,6 +25,7 @@ from services.runtime.graph import load_graph
 
 from .batch import Episode, run_all
 from .bench import _f, _optimum_flag, planner_summary
+from .executors import executor_for
 from .generator import GeneratorRanges, write_scenarios
 from .stress_plan import HANDLING, LINKS, Run, Setting, from_file, grid, plan, sweep
 from .toml_out import to_toml
@@ -68,6 +69,7 @@ def scenario_for(base: Path, folder: Path, run: Run) -> Path:
 
 
 def stress(args) -> int:
+    executor = executor_for(args.jobs, args.scheduler)  # its flags checked before any file is written
     out = Path(args.out)
     ranges = GeneratorRanges(time_limit_s=args.time_limit, camera_mode=args.camera_mode)
     bases = write_scenarios(out / "scenarios" / "base", range(args.seed, args.seed + args.episodes), ranges)
@@ -78,7 +80,7 @@ def stress(args) -> int:
                         {"run": r.tag}) for r in runs for b in bases]  # fmt: skip
     print(f"stress: {len(settings)} settings x {len(args.handling)} handlings -> {len(runs)} runs "
           f"({len(runs) - 1} + the baseline) x {len(bases)} episodes = {len(episodes)}")  # fmt: skip
-    results = run_all(episodes, jobs=args.jobs, progress=not args.quiet)
+    results = run_all(episodes, executor, progress=not args.quiet, per_episode=True)
     summary = {r.tag: planner_summary([x for x in results if x["label"]["run"] == r.tag]) for r in runs}
     rows = [_row(s, h, answer[(s.name, h)], summary) for s in settings for h in args.handling]
     rows.insert(0, _row(Setting("baseline", ()), "all", Run((), ()), summary))

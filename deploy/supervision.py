@@ -1,7 +1,10 @@
-"""The launcher's restart budget: pure (told the times, answers what to do), per the graph's restart policies."""
+"""Supervising child processes: the launcher's restart budget, pure (told the times, answers what to do), per the
+graph's restart policies; and the child's side of "no process outlives its parent"."""
 
 from __future__ import annotations
 
+import ctypes
+import signal
 from dataclasses import dataclass, field
 
 from services.runtime.graph import RestartPolicy
@@ -28,3 +31,13 @@ class RestartBudget:
     @property
     def count(self) -> int:
         return len(self.times)
+
+
+def die_with_parent() -> None:
+    """In the child (a ``preexec_fn``): get SIGTERM when the thread that started it ends (its parent died), so no
+    service outlives its run and no episode outlives its bench or its Dask worker."""
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
