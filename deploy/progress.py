@@ -27,12 +27,13 @@ from rich.progress import (
 
 
 class EpisodeProgress:
-    def __init__(self, names: list[str], enabled: bool = True, per_episode: bool = False, stream=None):
+    def __init__(self, names: list[str], enabled: bool = True, per_episode: bool = False,
+                 console: Console | None = None):  # fmt: skip
         self.names = names
         self.enabled = enabled
         self.per_episode = per_episode
-        self.stream = stream or sys.stderr
-        self.console = Console(file=self.stream)
+        self.console = console or Console(file=sys.stderr)
+        self.stream = self.console.file
         self.live = enabled and self.console.is_terminal
         self.done = self.caught = self.failed = 0
         self.running: dict[int, TaskID] = {}
