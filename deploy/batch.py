@@ -54,14 +54,26 @@ def run_episode_process(ep: Episode, scenario_text: str, timeout: float = 1800.0
             scenario = Path(tmp) / Path(ep.scenario).name
             scenario.write_text(scenario_text)
             status, stderr = _run_in_group(_run_cmd(scenario, part, ep.flags), timeout)
-        if (part / "report.json").exists():
-            report = json.loads((part / "report.json").read_text())
+        report = _read_report(part / "report.json")
         replace_folder(part, out)
     except OSError as exc:
         shutil.rmtree(part, ignore_errors=True)
         report, status, stderr = {}, 1, f"episode folder {out}: {exc.strerror or exc}"
-    return report | {"label": ep.label, "exit_status": status, "stderr_tail": stderr[-500:],
-                     "episode_dir": str(out), "batch_wall_s": time.monotonic() - t0}  # fmt: skip
+    return report | batch_fields(ep, status, stderr, time.monotonic() - t0)
+
+
+def batch_fields(ep: Episode, status: int, stderr: str, wall_s: float) -> dict:
+    """What the batch adds to an episode's report (all of a failed task's result)."""
+    return {"label": ep.label, "exit_status": status, "stderr_tail": stderr[-500:], "episode_dir": str(ep.out),
+            "batch_wall_s": wall_s}  # fmt: skip
+
+
+def _read_report(path: Path) -> dict:
+    """The run's report; none when the run wrote none (or, killed mid-write, a cut one)."""
+    try:
+        return json.loads(path.read_text())
+    except (FileNotFoundError, ValueError):
+        return {}
 
 
 def _run_cmd(scenario: Path, out: Path, flags: tuple[str, ...]) -> list[str]:
@@ -138,7 +150,13 @@ def run_all(episodes: list[Episode], executor: Executor | None = None, progress:
     names = [_name(ep) for ep in episodes]
     with EpisodeProgress(names, enabled=progress, per_episode=per_episode) as bar:
         try:
-            return executor.map(run_episode_process, tasks, bar.started, bar.finished)
+            return executor.map(
+                run_episode_process,
+                tasks,
+                bar.started,
+                bar.finished,
+                lambda i, exc: batch_fields(tasks[i][0], 1, f"episode task failed: {exc!r}", 0.0),
+            )
         except BaseException:
             stop_running()
             raise

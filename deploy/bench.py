@@ -29,6 +29,11 @@ from .generator import ranges_for, write_scenarios
 SUMMARY_WALL_CLOCK_KEYS = ("optimum_wall_s_mean", "wall_s_mean")
 
 
+def without_wall_clock(summary: dict) -> dict:
+    """summary.json's per-planner figures less the wall-clock ones: equal for the same seeds on any executor."""
+    return {p: {k: v for k, v in s.items() if k not in SUMMARY_WALL_CLOCK_KEYS} for p, s in summary["planners"].items()}
+
+
 def planner_summary(results: list[dict]) -> dict:
     feasible = [r for r in results if "infeasible" not in r.get("scenario", "")]
     infeasible = [r for r in results if "infeasible" in r.get("scenario", "")]

@@ -3,9 +3,11 @@
 
 An executor maps one task function over a list of argument tuples and returns the results in order. It says when
 each task starts (``started(i, where)``: local, or the worker's address) and when it ends (``finished(i, result)``),
-for the progress display. The task itself (deploy/batch.py, ``run_episode_process``) is the same everywhere: its own
-router, its own process group killed in a ``finally``, its run folder replaced atomically, so a task that a cluster
-runs twice (a worker lost mid-episode is rescheduled) leaves one complete folder and the same report.
+for the progress display; a task that raised (on Dask also: its workers kept dying) gets ``failed(i, exc)`` as its
+result, so one lost episode does not lose the batch. The task itself (deploy/batch.py, ``run_episode_process``)
+is the same everywhere: its own router, its own process group killed in a ``finally``, its run folder replaced
+atomically, so a task that a cluster runs twice (a worker lost mid-episode is rescheduled) leaves one complete
+folder and the same report.
 """
 
 from __future__ import annotations
@@ -18,10 +20,19 @@ from typing import Protocol
 
 Started = Callable[[int, str], None]
 Finished = Callable[[int, object], None]
+Failed = Callable[[int, Exception], object]
 
 
 class Executor(Protocol):
-    def map(self, fn: Callable, tasks: Sequence[tuple], started: Started, finished: Finished) -> list: ...
+    def map(self, fn: Callable, tasks: Sequence[tuple], started: Started, finished: Finished,
+            failed: Failed) -> list: ...  # fmt: skip
+
+
+def _result(fut, i: int, failed: Failed):
+    try:
+        return fut.result()
+    except Exception as exc:  # the task's own failure, not the client's (Ctrl-C is no Exception)
+        return failed(i, exc)
 
 
 def default_jobs() -> int:
@@ -35,7 +46,8 @@ class LocalExecutor:
     def __init__(self, jobs: int | None = None):
         self.jobs = jobs or default_jobs()
 
-    def map(self, fn: Callable, tasks: Sequence[tuple], started: Started, finished: Finished) -> list:
+    def map(self, fn: Callable, tasks: Sequence[tuple], started: Started, finished: Finished,
+            failed: Failed) -> list:  # fmt: skip
         results: list = [None] * len(tasks)
 
         def one(i: int, args: tuple):
@@ -47,7 +59,7 @@ class LocalExecutor:
         try:
             for fut in as_completed(futures):
                 i = futures[fut]
-                results[i] = fut.result()
+                results[i] = _result(fut, i, failed)
                 finished(i, results[i])
         except BaseException:  # Ctrl-C: nothing new starts, and the caller stops the running tasks
             pool.shutdown(wait=False, cancel_futures=True)
@@ -64,7 +76,8 @@ class DaskExecutor:
         self.address = address
         self.connect_timeout_s = connect_timeout_s
 
-    def map(self, fn: Callable, tasks: Sequence[tuple], started: Started, finished: Finished) -> list:
+    def map(self, fn: Callable, tasks: Sequence[tuple], started: Started, finished: Finished,
+            failed: Failed) -> list:  # fmt: skip
         distributed = import_distributed()
         try:
             client = distributed.Client(self.address, timeout=self.connect_timeout_s, set_as_default=False)
@@ -81,7 +94,7 @@ class DaskExecutor:
             try:
                 for fut in distributed.as_completed(futures, loop=client.loop):
                     i = index[fut.key]
-                    results[i] = fut.result()
+                    results[i] = _result(fut, i, failed)
                     finished(i, results[i])
             except BaseException:  # queued episodes are dropped; running ones end on their workers (wall-capped)
                 client.cancel(futures)

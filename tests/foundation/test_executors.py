@@ -26,15 +26,22 @@ def test_a_replaced_folder_holds_the_new_attempt_only_and_nothing_is_left_beside
     assert [p.name for p in tmp_path.iterdir()] == ["episode"]
 
 
-def test_the_local_executor_keeps_the_order_and_reports_every_start_and_end():
+def _square(x: int) -> int:
+    time.sleep(0.01 * (5 - x))  # the later tasks end first
+    if x == 3:
+        raise RuntimeError("episode 3 broke")
+    return x * x
+
+
+def test_the_local_executor_keeps_the_order_reports_every_start_and_end_and_survives_a_failed_task():
     started, finished = [], []
     results = LocalExecutor(jobs=3).map(
-        lambda x: (time.sleep(0.01 * (5 - x)), x * x)[1], [(i,) for i in range(5)],
-        lambda i, where: started.append((i, where)), lambda i, r: finished.append((i, r)),
+        _square, [(i,) for i in range(5)], lambda i, where: started.append((i, where)),
+        lambda i, r: finished.append((i, r)), lambda i, exc: f"failed {i}: {exc}",
     )  # fmt: skip
-    assert results == [0, 1, 4, 9, 16]
+    assert results == [0, 1, 4, "failed 3: episode 3 broke", 16]
     assert sorted(started) == [(i, "local") for i in range(5)]
-    assert sorted(finished) == [(i, i * i) for i in range(5)]
+    assert sorted(finished) == list(enumerate(results))
 
 
 def test_jobs_and_scheduler_do_not_go_together(tmp_path, capsys):

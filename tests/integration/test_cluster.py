@@ -11,7 +11,7 @@ import psutil  # distributed's own dependency
 import pytest
 
 from deploy.batch import Episode, run_episode_process
-from deploy.bench import SUMMARY_WALL_CLOCK_KEYS
+from deploy.bench import without_wall_clock
 from deploy.executors import DaskExecutor
 from deploy.report import WALL_CLOCK_KEYS
 
@@ -29,10 +29,6 @@ def _bench(out: Path, *flags: str) -> dict:
     assert proc.returncode == 0, proc.stderr + proc.stdout
     assert "\x1b" not in proc.stderr and "\r" not in proc.stderr  # not a terminal: plain lines
     return json.loads((out / "summary.json").read_text())
-
-
-def _deterministic(summary: dict) -> dict:
-    return {p: {k: v for k, v in s.items() if k not in SUMMARY_WALL_CLOCK_KEYS} for p, s in summary["planners"].items()}
 
 
 def _report(folder: Path) -> dict:
@@ -53,10 +49,11 @@ def test_a_dask_cluster_gives_the_local_summary_and_a_retried_episode_is_harmles
         ep = Episode(scenario, folder, ("--planner", "intercept", "--no-optimum"), {"planner": "intercept"})
         seen = []
         [again] = DaskExecutor(cluster.scheduler_address).map(
-            run_episode_process, [(ep, scenario.read_text())], lambda i, where: seen.append(where), lambda i, r: None
-        )
+            run_episode_process, [(ep, scenario.read_text())], lambda i, where: seen.append(where),
+            lambda i, r: None, lambda i, exc: pytest.fail(f"the task raised {exc!r}"),
+        )  # fmt: skip
     assert dask["episodes"] == local["episodes"] == 2
-    assert _deterministic(dask) == _deterministic(local)
+    assert without_wall_clock(dask) == without_wall_clock(local)
     assert dask["planners"]["intercept"]["failures"] == []
     for name in ("hard-00003", "hard-00004"):
         a, b = (tmp_path / run / "episodes" / "intercept" / name for run in ("local", "dask"))
