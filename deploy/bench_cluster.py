@@ -1,7 +1,7 @@
 """One bench on the local executor and on a Dask LocalCluster of as many single-threaded workers: wall times, and
 whether the two summaries agree (they must: same seeds, lockstep).
 
-    python -m deploy.bench_cluster --episodes 4 --workers 2 --time-limit 10
+    python -m deploy.bench_cluster --episodes 4 --workers 2 --time-limit 10 --rounds 2
 
 The cluster's start-up is timed apart from its bench. On one machine the cluster cannot be faster than the same
 number of local jobs; what it shows is the executor's overhead, before the cluster spreads over machines.
@@ -32,23 +32,31 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2, help="local jobs, and the cluster's workers")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--time-limit", type=float, default=10.0, metavar="S")
+    p.add_argument("--rounds", type=int, default=2, help="runs of each executor, in ABBA order")
     p.add_argument("--out", default="runs/bench_cluster")
     args = p.parse_args(argv)
     distributed = import_distributed()
     out = Path(args.out)
     flags = ["bench", "--episodes", str(args.episodes), "--seed", str(args.seed), "--planners", "intercept",
              "--camera-mode", "model", "--time-limit", str(args.time_limit), "--no-optimum", "--quiet"]  # fmt: skip
-    local_s = _bench(flags, out / "local", "--jobs", str(args.workers))
+    walls: dict[str, list[float]] = {"local": [], "dask": []}
     t0 = time.monotonic()
     with distributed.LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:  # fmt: skip
         start_s = time.monotonic() - t0
-        dask_s = _bench(flags, out / "dask", "--scheduler", cluster.scheduler_address)
-    same = without_wall_clock(_summary(out / "local")) == without_wall_clock(_summary(out / "dask"))
+        executor = {"local": ("--jobs", str(args.workers)), "dask": ("--scheduler", cluster.scheduler_address)}
+        # ABBA order: a load that drifts during the measurement weighs on both executors alike
+        for k in range(args.rounds):
+            for name in ("local", "dask") if k % 2 == 0 else ("dask", "local"):
+                walls[name].append(_bench(flags, out / f"{name}{k}", *executor[name]))
+    summaries = [without_wall_clock(_summary(out / f"{name}{k}")) for name in walls for k in range(args.rounds)]
+    same = all(s == summaries[0] for s in summaries)
     print(f"{args.episodes} episodes, {args.workers} in parallel, model camera, {args.time_limit:g} s limit")
-    print(f"local executor  --jobs {args.workers}:        {local_s:6.1f} s")
-    print(f"Dask LocalCluster {args.workers} workers:    {dask_s:6.1f} s  (+ {start_s:.1f} s cluster start-up)")
-    print(f"same summary (less wall-clock figures): {'yes' if same else 'NO'}")
+    for name, label in (("local", f"local executor --jobs {args.workers}"), ("dask", f"Dask {args.workers} workers")):
+        each = ", ".join(f"{w:.1f}" for w in walls[name])
+        print(f"{label:<26} mean {sum(walls[name]) / len(walls[name]):6.1f} s  ({each})")
+    print(f"cluster start-up {start_s:.1f} s; dask / local {sum(walls['dask']) / sum(walls['local']):.2f}")
+    print(f"same summary on every run (less wall-clock figures): {'yes' if same else 'NO'}")
     return 0 if same else 1
 
 

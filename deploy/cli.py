@@ -282,19 +282,28 @@ def cmd_replay(args) -> int:
 def cmd_bench(args) -> int:
     from .bench import bench
 
-    try:
-        return bench(args)
-    except ValueError as exc:
-        raise BadInput(str(exc)) from None
+    return _batch(bench, args)
 
 
 def cmd_stress(args) -> int:
     from .stress import stress
 
+    return _batch(stress, args)
+
+
+def _batch(verb, args) -> int:
+    """A bench or stress: bad flags exit 2; Ctrl-C or SIGTERM stop the running episodes (each in its own process
+    group, out of the terminal's reach) and exit 130 or 143."""
+    from .launcher import Terminated, raise_terminated
+
+    signal.signal(signal.SIGTERM, raise_terminated)
     try:
-        return stress(args)
+        return verb(args)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
+    except KeyboardInterrupt as exc:
+        print(f"capture {args.verb}: interrupted; the running episodes were stopped", file=sys.stderr)
+        return 143 if isinstance(exc, Terminated) else 130
 
 
 def _add_batch_flags(p: argparse.ArgumentParser, default_out: str, time_limit_help: str | None = None) -> None:

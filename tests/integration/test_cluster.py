@@ -65,3 +65,27 @@ def test_a_dask_cluster_gives_the_local_summary_and_a_retried_episode_is_harmles
     assert not processes_with(str(tmp_path))
     left = [p.cmdline() for p in psutil.Process().children(recursive=True) if p.pid not in before]
     assert not [c for c in left if "resource_tracker" not in " ".join(c)], left  # the workers are gone too
+
+
+def test_an_interrupted_bench_stops_its_running_episodes(tmp_path):
+    """Ctrl-C: the episodes, each in its own process group out of the terminal's reach, are stopped all the same."""
+    import signal
+    import time
+
+    out = tmp_path / "bench"
+    proc = subprocess.Popen(capture_cmd(*BENCH, "--out", str(out), "--jobs", "2"), cwd=ROOT, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while not list((out / "episodes").glob("*/.*.part-*/logs/world.log")) and time.monotonic() < deadline:
+            time.sleep(0.2)  # until an episode's services are starting
+        assert processes_with(str(out)), "no episode started"
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert proc.returncode == 130, stderr
+    assert "interrupted; the running episodes were stopped" in stderr
+    assert not processes_with(str(out))
+    assert not (out / "summary.json").exists()
