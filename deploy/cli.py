@@ -302,7 +302,8 @@ def _batch(verb, args) -> int:
     except ValueError as exc:
         raise BadInput(str(exc)) from None
     except KeyboardInterrupt as exc:
-        print(f"capture {args.verb}: interrupted; the running episodes were stopped", file=sys.stderr)
+        where = "; on the cluster the running ones end on their workers" if getattr(args, "scheduler", None) else ""
+        print(f"capture {args.verb}: interrupted; its local episodes were stopped{where}", file=sys.stderr)
         return 143 if isinstance(exc, Terminated) else 130
 
 

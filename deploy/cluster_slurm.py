@@ -18,7 +18,7 @@ import argparse
 import time
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--jobs", type=int, default=2, help="Slurm jobs (nodes) to start")
     p.add_argument("--cpus", type=int, default=16, help="cores per job; one worker per two")
@@ -28,7 +28,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--account", help="Slurm account")
     p.add_argument("--interface", help="network interface the workers reach the scheduler on, e.g. ib0")
     p.add_argument("capture", nargs=argparse.REMAINDER, help="after --: a capture bench/stress command to run on it")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
     from dask_jobqueue import SLURMCluster  # the slurm extra
 
     workers = max(1, args.cpus // 2)

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 from pathlib import Path
 
-import distributed
-import psutil  # distributed's own dependency
 import pytest
+
+if os.environ.get("CI"):  # CI installs the cluster extra (make test): there the test must run, never skip
+    import distributed
+else:
+    distributed = pytest.importorskip("distributed", reason="the cluster extra: pip install -e '.[cluster]'")
+import psutil  # distributed's own dependency
 
 from deploy.batch import Episode, run_episode_process
 from deploy.bench import without_wall_clock
@@ -86,6 +91,6 @@ def test_an_interrupted_bench_stops_its_running_episodes(tmp_path):
         proc.kill()
         proc.wait()
     assert proc.returncode == 130, stderr
-    assert "interrupted; the running episodes were stopped" in stderr
+    assert "interrupted; its local episodes were stopped" in stderr
     assert not processes_with(str(out))
     assert not (out / "summary.json").exists()
