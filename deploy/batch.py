@@ -11,6 +11,7 @@ deploy/progress.py.
 from __future__ import annotations
 
 import contextlib
+import glob
 import json
 import os
 import shutil
@@ -148,18 +149,26 @@ def run_all(episodes: list[Episode], executor: Executor | None = None, progress:
     tasks = [(Episode(ep.scenario, Path(ep.out).resolve(), ep.flags, ep.label), Path(ep.scenario).read_text())
              for ep in episodes]  # fmt: skip
     names = [_name(ep) for ep in episodes]
+
+    def failed(i: int, exc: Exception) -> dict:
+        return batch_fields(tasks[i][0], 1, f"episode task failed: {exc!r}", 0.0)
+
     with EpisodeProgress(names, enabled=progress, per_episode=per_episode) as bar:
         try:
-            return executor.map(
-                run_episode_process,
-                tasks,
-                bar.started,
-                bar.finished,
-                lambda i, exc: batch_fields(tasks[i][0], 1, f"episode task failed: {exc!r}", 0.0),
-            )
+            results = executor.map(run_episode_process, tasks, bar.started, bar.finished, failed)
         except BaseException:
             stop_running()
             raise
+    for ep, _ in tasks:
+        remove_attempts(ep.out)
+    return results
+
+
+def remove_attempts(out: Path) -> None:
+    """Remove what unfinished attempts left beside ``out`` (a task whose worker died mid-episode): once every
+    result is in, no attempt is still writing there."""
+    for stale in out.parent.glob(f".{glob.escape(out.name)}.part-*"):
+        shutil.rmtree(stale, ignore_errors=True)
 
 
 def _name(ep: Episode) -> str:

@@ -8,7 +8,7 @@ import time
 import pytest
 from rich.console import Console
 
-from deploy.batch import Episode, _run_in_group, replace_folder, run_episode_process
+from deploy.batch import Episode, _run_in_group, remove_attempts, replace_folder, run_episode_process
 from deploy.cli import main
 from deploy.executors import LocalExecutor, executor_for
 from deploy.progress import EpisodeProgress
@@ -24,6 +24,10 @@ def test_a_replaced_folder_holds_the_new_attempt_only_and_nothing_is_left_beside
         replace_folder(new, out)
     assert sorted(p.name for p in out.rglob("*")) == ["logs", "second.json"]
     assert [p.name for p in tmp_path.iterdir()] == ["episode"]
+    (tmp_path / ".episode.part-lost").mkdir()  # an attempt whose worker died
+    (tmp_path / ".other.part-running").mkdir()  # another episode's: not this one's to remove
+    remove_attempts(out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".other.part-running", "episode"]
 
 
 def _square(x: int) -> int:
