@@ -29,7 +29,7 @@ from .executors import Executor, LocalExecutor
 from .progress import EpisodeProgress
 from .supervision import die_with_parent
 
-STOP_GRACE_S = 10.0  # the launcher's own grace (5 s) to stop its services, and some
+GUARD_GRACE_S = 10.0  # SIGTERM to SIGKILL: the launcher's own grace (5 s) to stop its services, and some
 _RUNNING: set[subprocess.Popen] = set()  # the episodes this process runs now (their group leaders)
 _LOCK = threading.Lock()
 
@@ -78,13 +78,15 @@ def _read_report(path: Path) -> dict:
 
 
 def _run_cmd(scenario: Path, out: Path, flags: tuple[str, ...]) -> list[str]:
-    return [sys.executable, "-m", "deploy.cli", "run", str(scenario), "--out", str(out), "--no-images", *flags]
+    """`capture run` under the episode's guard (deploy/episode_guard.py), the leader of its process group."""
+    run = [sys.executable, "-m", "deploy.cli", "run", str(scenario), "--out", str(out), "--no-images", *flags]
+    return [sys.executable, "-m", "deploy.episode_guard", "--grace", f"{GUARD_GRACE_S:g}", "--", *run]
 
 
 def _run_in_group(cmd: list[str], timeout: float) -> tuple[int, str]:
-    """Run ``cmd`` as the leader of a new process group (its services join it) and, whatever happens, stop the
-    whole group before returning: SIGTERM (the launcher then stops its services and writes its partial report),
-    SIGKILL to whatever is left after the grace."""
+    """Run ``cmd`` as the leader of a new process group (all it starts joins it) and, whatever happens, stop the
+    whole group before returning. The leader gets SIGTERM when this thread ends (a worker lost mid-episode), so
+    the guard stops the group even when no ``finally`` here runs."""
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
                             text=True, start_new_session=True, preexec_fn=die_with_parent)  # fmt: skip
     with _LOCK:
@@ -102,26 +104,28 @@ def _run_in_group(cmd: list[str], timeout: float) -> tuple[int, str]:
 
 def stop_running() -> None:
     """SIGTERM to every episode this process is running (a bench interrupted): in their own sessions they do not
-    get the terminal's Ctrl-C. Each task's ``finally`` then finishes the job."""
+    get the terminal's Ctrl-C. Each guard stops its group, and each task's ``finally`` makes sure of it."""
     with _LOCK:
         for proc in _RUNNING:
-            _signal_group(proc.pid, signal.SIGTERM)
+            _signal_leader(proc, signal.SIGTERM)
 
 
 def _stop_group(proc: subprocess.Popen) -> None:
-    pgid = proc.pid  # a session leader's group id is its pid
+    """SIGTERM to the leader alone (the guard passes one SIGTERM to the group, then SIGKILL after its grace), then
+    SIGKILL to the group here too: stragglers, even when the leader has exited."""
     if proc.poll() is None:
-        _signal_group(pgid, signal.SIGTERM)
+        _signal_leader(proc, signal.SIGTERM)
         with contextlib.suppress(subprocess.TimeoutExpired):
-            proc.communicate(timeout=STOP_GRACE_S)
-    _signal_group(pgid, signal.SIGKILL)  # stragglers of the group, even when the leader has exited
-    with contextlib.suppress(subprocess.TimeoutExpired):
-        proc.communicate(timeout=STOP_GRACE_S)
-
-
-def _signal_group(pgid: int, sig: int) -> None:
+            proc.communicate(timeout=GUARD_GRACE_S + 5.0)
     with contextlib.suppress(ProcessLookupError, PermissionError):
-        os.killpg(pgid, sig)
+        os.killpg(proc.pid, signal.SIGKILL)  # a session leader's group id is its pid
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        proc.communicate(timeout=5.0)
+
+
+def _signal_leader(proc: subprocess.Popen, sig: int) -> None:
+    with contextlib.suppress(ProcessLookupError):
+        proc.send_signal(sig)
 
 
 def replace_folder(new: Path, out: Path) -> None:

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import io
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 from rich.console import Console
@@ -12,7 +15,7 @@ from deploy.batch import Episode, _run_in_group, remove_attempts, replace_folder
 from deploy.cli import main
 from deploy.executors import LocalExecutor, executor_for
 from deploy.progress import EpisodeProgress
-from tests.integration.conftest import processes_with
+from tests.integration.conftest import ROOT, processes_with
 
 
 def test_a_replaced_folder_holds_the_new_attempt_only_and_nothing_is_left_beside_it(tmp_path):
@@ -65,11 +68,44 @@ def test_an_episode_whose_folder_cannot_be_made_fails_with_the_reason(tmp_path):
     assert result["label"] == {"planner": "x"} and "captured" not in result
 
 
+def _sleeps(marker: str) -> list[int]:
+    """PIDs of the ``sleep MARKER`` processes themselves (not the command lines that mention them)."""
+    return [pid for pid in processes_with(f"sleep {marker}")
+            if Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")[0] == b"sleep"]  # fmt: skip
+
+
+def _guarded(marker: str) -> list[str]:
+    """The guard over a group that ignores SIGTERM (as a hung launcher would): only SIGKILL ends it."""
+    stubborn = f"trap '' TERM; sleep {marker} & sleep {marker}"
+    return [sys.executable, "-m", "deploy.episode_guard", "--grace", "0.5", "--", "sh", "-c", stubborn]
+
+
 def test_an_episode_s_whole_process_group_is_stopped_when_it_times_out():
     marker = "61.2345"  # a duration no other process uses: how the test finds the group's processes
-    status, reason = _run_in_group(["sh", "-c", f"sleep {marker} & sleep {marker}"], timeout=0.5)
+    status, reason = _run_in_group(_guarded(marker), timeout=1.0)
     assert status == 1 and "timed out" in reason
-    assert not processes_with(f"sleep {marker}")
+    assert not processes_with(marker)
+
+
+def test_the_guard_stops_its_group_when_whoever_started_it_dies():
+    """A Dask worker killed mid-episode runs no ``finally``: the guard, told by PR_SET_PDEATHSIG, stops the group."""
+    marker = "61.3456"
+    parent = subprocess.Popen([sys.executable, "-c", (
+        "import subprocess, sys, time; from deploy.supervision import die_with_parent; "
+        f"subprocess.Popen({_guarded(marker)!r}, start_new_session=True, preexec_fn=die_with_parent); time.sleep(60)"
+    )], cwd=ROOT)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 30
+        while len(_sleeps(marker)) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert len(_sleeps(marker)) == 2
+    finally:
+        parent.kill()
+        parent.wait()
+    deadline = time.monotonic() + 30
+    while processes_with(marker) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not processes_with(marker)  # the sleeps, their shell and the guard
 
 
 def _results():
