@@ -18,7 +18,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 import uuid
@@ -48,18 +47,19 @@ def run_episode_process(ep: Episode, scenario_text: str, timeout: float = 1800.0
     t0 = time.monotonic()
     out = Path(ep.out)
     part = out.with_name(f".{out.name}.part-{uuid.uuid4().hex[:8]}")
-    report = {}
+    scenario = part.with_name(part.name + ".toml")  # beside the attempt: a lost one's is swept with it
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(prefix="capture-episode-") as tmp:
-            scenario = Path(tmp) / Path(ep.scenario).name
-            scenario.write_text(scenario_text)
-            status, stderr = _run_in_group(_run_cmd(scenario, part, ep.flags), timeout)
+        scenario.write_text(scenario_text)
+        status, stderr = _run_in_group(_run_cmd(scenario, part, ep.flags), timeout)
         report = _read_report(part / "report.json")
         replace_folder(part, out)
     except OSError as exc:
         shutil.rmtree(part, ignore_errors=True)
         report, status, stderr = {}, 1, f"episode folder {out}: {exc.strerror or exc}"
+    finally:
+        with contextlib.suppress(OSError):
+            scenario.unlink(missing_ok=True)
     return report | batch_fields(ep, status, stderr, time.monotonic() - t0)
 
 
@@ -172,7 +172,10 @@ def remove_attempts(out: Path) -> None:
     """Remove what unfinished attempts left beside ``out`` (a task whose worker died mid-episode): once every
     result is in, no attempt is still writing there."""
     for stale in out.parent.glob(f".{glob.escape(out.name)}.part-*"):
-        shutil.rmtree(stale, ignore_errors=True)
+        if stale.is_dir():
+            shutil.rmtree(stale, ignore_errors=True)
+        else:
+            stale.unlink(missing_ok=True)
 
 
 def _name(ep: Episode) -> str:

@@ -27,7 +27,8 @@ def test_a_replaced_folder_holds_the_new_attempt_only_and_nothing_is_left_beside
         replace_folder(new, out)
     assert sorted(p.name for p in out.rglob("*")) == ["logs", "second.json"]
     assert [p.name for p in tmp_path.iterdir()] == ["episode"]
-    (tmp_path / ".episode.part-lost").mkdir()  # an attempt whose worker died
+    (tmp_path / ".episode.part-lost").mkdir()  # an attempt whose worker died, and its scenario
+    (tmp_path / ".episode.part-lost.toml").write_text("")
     (tmp_path / ".other.part-running").mkdir()  # another episode's: not this one's to remove
     remove_attempts(out)
     assert sorted(p.name for p in tmp_path.iterdir()) == [".other.part-running", "episode"]
