@@ -313,19 +313,29 @@ def cmd_replay(args) -> int:
 def cmd_bench(args) -> int:
     from .bench import bench
 
-    try:
-        return bench(args)
-    except ValueError as exc:
-        raise BadInput(str(exc)) from None
+    return _batch(bench, args)
 
 
 def cmd_stress(args) -> int:
     from .stress import stress
 
+    return _batch(stress, args)
+
+
+def _batch(verb, args) -> int:
+    """A bench or stress: bad flags exit 2; Ctrl-C or SIGTERM stop the running episodes (each in its own process
+    group, out of the terminal's reach) and exit 130 or 143."""
+    from .launcher import Terminated, raise_terminated
+
+    signal.signal(signal.SIGTERM, raise_terminated)
     try:
-        return stress(args)
+        return verb(args)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
+    except KeyboardInterrupt as exc:
+        where = "; on the cluster the running ones end on their workers" if getattr(args, "scheduler", None) else ""
+        print(f"capture {args.verb}: interrupted; its local episodes were stopped{where}", file=sys.stderr)
+        return 143 if isinstance(exc, Terminated) else 130
 
 
 def _add_batch_flags(p: argparse.ArgumentParser, default_out: str, time_limit_help: str | None = None) -> None:
@@ -336,7 +346,9 @@ def _add_batch_flags(p: argparse.ArgumentParser, default_out: str, time_limit_he
     else:
         p.add_argument("--time-limit", type=float, metavar="S", help=time_limit_help)
     p.add_argument("--camera-mode", choices=literal_choices("camera.mode"), default="render")
-    p.add_argument("--jobs", type=int, help="episodes in parallel (default: one per two cores)")
+    p.add_argument("--jobs", type=int, help="episodes in parallel here (default: one per two cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the episodes on a Dask cluster, e.g. tcp://HOST:8786 (the cluster extra)")  # fmt: skip
     p.add_argument("--out", default=default_out)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-optimum", action="store_true", help="skip each episode's computed optimum (~1 s each)")
