@@ -49,7 +49,7 @@ from scipy.stats import chi2
 
 from deploy import bench_peers
 from deploy.evaluation import synthetic_tracks as synthetic
-from deploy.generator import GeneratorRanges
+from deploy.generator import CLASSIC, HARD, GeneratorRanges
 from services.estimator import ObjectTracker, TrackerConfig
 
 SPEED = 0.16  # m/s
@@ -96,20 +96,24 @@ def measured_run(seed: int, duration: float, rate_hz: float, sigma: float = SIGM
 
 
 def truth_run(seed: int, duration: float, objects: str = "paper"):
-    """``objects`` "paper": the bench's object (16 cm/s, +-12 deg/s); "generator": the closed-loop episodes' class
-    (``deploy.generator.GeneratorRanges``: speed and turn rate change at every leg)."""
+    """``objects`` "paper": the bench's object (16 cm/s, +-12 deg/s); "generator" and "hard": the closed-loop
+    episodes' classes (``deploy.generator.CLASSIC`` and ``HARD``: speed and turn rate change at every leg)."""
     rng = np.random.default_rng(seed)
-    if objects == "generator":
-        legs = generator_legs(rng, duration + AHEAD_S + 1.0)
+    if objects in EPISODE_OBJECTS:
+        legs = generator_legs(rng, duration + AHEAD_S + 1.0, EPISODE_OBJECTS[objects])
     else:
         legs = synthetic.random_legs(rng, duration + AHEAD_S + 1.0, SPEED, MAX_TURN_RATE)
     pose0 = [rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-np.pi, np.pi)]
     return rng, synthetic.leg_truth(pose0, legs, duration + AHEAD_S + 1.0, GRID_DT)
 
 
-def generator_legs(rng, duration: float) -> list:
-    """Legs of the closed-loop generator's ranges (speed m/s, turn rate rad/s), covering ``duration``."""
-    g = GeneratorRanges()
+#: ``objects`` names of the closed-loop generators' object classes
+EPISODE_OBJECTS = {"generator": CLASSIC, "hard": HARD}
+OBJECTS = ("paper", *EPISODE_OBJECTS)
+
+
+def generator_legs(rng, duration: float, g: GeneratorRanges = CLASSIC) -> list:
+    """Legs of a closed-loop generator's ranges (speed m/s, turn rate rad/s), covering ``duration``."""
     legs, total = [], 0.0
     while total < duration:
         length = float(rng.uniform(*g.leg_duration))

@@ -35,6 +35,8 @@ GRIDS = {
     "cv": [(3e-4, 0.0), (1e-4, 0.0), (1e-3, 0.0)],
     "ss-ct-ukf": [(1e-4, 4e-3), *itertools.product(_SPEEDS, _TURNS)],
 }
+# the closed-loop episodes' objects change speed at every leg, so their grid sits higher (docs/estimator.md)
+EPISODE_GRID = [(3e-4, 1.6e-2), *itertools.product((1e-4, 3e-4, 1e-3), (8e-3, 1.6e-2, 3.2e-2, 6.4e-2))]
 
 
 def evaluate(name, q, runs: int, duration: float, seed0: int, objects: str = "paper") -> list[dict]:
@@ -60,10 +62,12 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--seed0", type=int, default=1000)
-    ap.add_argument("--objects", default="paper", choices=["paper", "generator"], help="object class (see bench)")
+    ap.add_argument("--objects", default="paper", choices=bench.OBJECTS, help="object class (see bench)")
     args = ap.parse_args(argv)
     ref, best = None, None
-    for q in dict.fromkeys(GRIDS[args.filter]):  # the reference once
+    episodes = args.objects in bench.EPISODE_OBJECTS and args.filter in ("ekf", "ukf")
+    grid = EPISODE_GRID if episodes else GRIDS[args.filter]
+    for q in dict.fromkeys(grid):  # the reference once
         res = evaluate(args.filter, q, args.runs, args.duration, args.seed0, args.objects)
         ref = ref or res
         score = sum(

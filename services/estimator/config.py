@@ -24,8 +24,8 @@ class TrackerConfig:
     """
 
     filter: str = "ekf"
-    q_speed: float = 3e-4  # m^2/s^3, speed random walk (xi_v)
-    q_turn_rate: float = 1.6e-2  # rad^2/s^3, turn-rate random walk (xi_w)
+    q_speed: float = 1e-3  # m^2/s^3, speed random walk (xi_v)
+    q_turn_rate: float = 3.2e-2  # rad^2/s^3, turn-rate random walk (xi_w)
     q_accel: float = 3e-4  # m^2/s^3, white acceleration of the CV baseline (filters.CvKF)
     init_turn_rate_std: float = 0.2  # rad/s, prior on the turn rate at initialisation
     gate_probability: float = 0.999  # chi-square gate on the NIS, 2 dof
