@@ -150,7 +150,7 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     procs: dict[str, subprocess.Popen] = {}
     result = RunResult(1, "", run_id, out, publishers=graph.publishers, secure=opts.secure)
     try:
-        procs, start = _start(graph, run_id, scenario_path, endpoint, out, opts, credentials)
+        start = _start(graph, run_id, scenario_path, endpoint, out, opts, credentials, procs)
         restarts = _Restarts(graph, start)
         result.restarts = restarts.report
         result.status, result.reason = _supervise(graph, scenario, procs, watch, opts, t0, recorder, restarts)
@@ -193,8 +193,9 @@ def _router_settings(graph: Graph, run_id: str, opts: RunOptions) -> tuple[Zenoh
 
 
 def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: Path, opts: RunOptions,
-           credentials: Credentials | None = None, names=None):  # fmt: skip
-    """Start every service (or those ``names``); returns the processes and the function that starts one again
+           credentials: Credentials | None, procs: dict[str, subprocess.Popen], names=None):  # fmt: skip
+    """Start every service (or those ``names``) into ``procs``, each as soon as it runs, so a signal during the
+    start-up still finds the ones already started to stop; returns the function that starts one again
     (restarts)."""
 
     def start(name: str, rejoin: bool = False) -> subprocess.Popen:
@@ -219,7 +220,9 @@ def _start(graph: Graph, run_id: str, scenario_path: Path, endpoint: str, out: P
                 cmd, stdout=logf, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, preexec_fn=die_with_parent
             )
 
-    return {name: start(name) for name in (graph.services if names is None else names)}, start
+    for name in graph.services if names is None else names:
+        procs[name] = start(name)
+    return start
 
 
 def _dead(procs: dict[str, subprocess.Popen], skip=()) -> tuple[str, str] | None:

@@ -135,7 +135,7 @@ def replay(recording: Path, scenario: Scenario, graph: Graph, live: set[str], ou
     procs: dict = {}
     status, reason = 0, "replayed"
     try:
-        procs, _ = _start(graph, run_id, scenario_path, endpoint, out, RunOptions(out=out), names=sorted(live))
+        _start(graph, run_id, scenario_path, endpoint, out, RunOptions(out=out), None, procs, names=sorted(live))
         if not _wait_alive(session, run_id, live, procs):
             return ReplayResult(1, "start-up timed out: no liveliness token from the live services", out, comparison)
         timeout = scenario.clock.tick_timeout_s
