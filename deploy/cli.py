@@ -29,6 +29,7 @@ from .choices import REGISTRIES, check_choices, names
 from .generator import GENERATORS
 
 EXIT_BAD_INPUT = 2
+FOXGLOVE_PORT = 8765  # Foxglove's default for a WebSocket connection
 
 BENCH_DESCRIPTION = """\
 Every planner runs every scenario: generated from seeds (--generator) or the *.toml files of --folder.
@@ -191,11 +192,37 @@ def cmd_run(args) -> int:
                       router_listen=tuple(args.router_listen), placement=placement, secure=secure)  # fmt: skip
     if cleared := prepare_out(out):
         print(f"capture: {out} held a previous run; cleared its {len(cleared)} outputs", file=sys.stderr)
+    opts.live = _live_view(args)
     signal.signal(signal.SIGTERM, raise_terminated)  # like Ctrl-C: stop the children, write the partial report
-    result = run_episode(scenario, graph, opts)
+    try:
+        result = run_episode(scenario, graph, opts)
+    finally:
+        if opts.live is not None:
+            opts.live.close()
     report = finish_run(scenario, result, optimum=not args.no_optimum)
     _print_summary(report, result)
     return result.status
+
+
+def _live_view(args):
+    """The --foxglove server, started before anything else (a taken port is bad input, exit 2)."""
+    if args.foxglove is None:
+        return None
+    from .live_view import LiveView, LiveViewError
+
+    try:
+        live = LiveView(args.foxglove_host, args.foxglove)
+    except LiveViewError as exc:
+        raise BadInput(str(exc)) from None
+    print(f"capture: live view on ws://{args.foxglove_host}:{live.port} (Foxglove: Open connection)", file=sys.stderr)
+    return live
+
+
+def _port(text: str) -> int:
+    port = int(text)
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is not a TCP port (0-65535; 0: any free port)")
+    return port
 
 
 def _print_summary(report: dict, result) -> None:
@@ -348,6 +375,20 @@ def _parser() -> argparse.ArgumentParser:
         default=[],
         metavar="SERVICE=NETNS@ENDPOINT",
         help="start SERVICE inside network namespace NETNS, connecting to the router at ENDPOINT",
+    )
+    run.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=_port,
+        const=FOXGLOVE_PORT,
+        metavar="PORT",
+        help=f"serve the run live over the Foxglove WebSocket protocol (port {FOXGLOVE_PORT}; 0: any free one)",
+    )
+    run.add_argument(
+        "--foxglove-host",
+        default="127.0.0.1",
+        metavar="ADDR",
+        help="address the --foxglove server binds (default 127.0.0.1; 0.0.0.0: every interface)",
     )
     _add_scenario_flags(run)
     run.set_defaults(func=cmd_run)

@@ -32,6 +32,7 @@ from services.common.config import Scenario, dump_scenario
 from services.runtime.graph import Graph
 from services.runtime.session import ZenohSettings, free_tcp_port, open_session
 
+from .channels import Channels
 from .recorder import RECORDING, Recorder
 from .security import Credentials, access_control, as_tls, make_credentials, san_hosts
 from .supervision import RestartBudget
@@ -70,6 +71,7 @@ class RunOptions:
     router_listen: tuple[str, ...] = ()  # extra router endpoints (multi-host); loopback is always there
     placement: dict[str, Placement] = field(default_factory=dict)  # services started in other namespaces
     secure: bool = False  # mutual TLS on every link and the graph's access control at the router
+    live: object | None = None  # a deploy.live_view.LiveView fed every recorded channel message (--foxglove)
 
 
 @dataclass
@@ -144,7 +146,8 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     endpoint = router.listen[0]
     session = open_session(router)
     watch = _Watch(graph.publishers)
-    recorder = Recorder(session, run_id, out / RECORDING, opts.record_images, watch.on_message)
+    channels = Channels(scenario.geometry, graph.publishers)
+    recorder = Recorder(session, run_id, out / RECORDING, opts.record_images, watch.on_message, channels, opts.live)
     alive_sub = session.liveliness().declare_subscriber(alive_pattern(run_id), watch.on_alive, history=True)
     t0 = time.monotonic()
     procs: dict[str, subprocess.Popen] = {}

@@ -1,14 +1,10 @@
 """The recording of a run: every message of the run, with the wall time it reached the launcher, as MCAP.
 
-File (``recording.mcap``, one source of truth: the report reads it back). Per bus key
-``capture/<run>/<service>/<topic>`` three kinds of channel, each with the key in its metadata (``key``):
-
-- ``/<service>/<topic>``: message encoding ``json``, schema encoding ``jsonschema`` generated from the topic's
-  msgspec type (``msgspec.json.schema``; bytes fields are base64 strings, ``contentEncoding: base64``), so
-  Foxglove decodes it;
-- ``/<service>/<topic>/msgpack``: message encoding ``msgpack``, the payload exactly as it travelled (replay and
-  the report read these, so they are exact);
-- ``/<service>/camera/image``: camera frames with pixels also as ``foxglove.RawImage`` (JSON, ``rgb8``).
+File (``recording.mcap``, one source of truth: the report reads it back). The channels are deploy/channels.py's
+(the live view serves the same): per bus key ``capture/<run>/<service>/<topic>`` its raw MessagePack channel
+``/<service>/<topic>/msgpack`` (exact: replay and the report read these), its JSON channel ``/<service>/<topic>``
+(schema generated from the msgspec type, so Foxglove decodes it), rendered frames as ``foxglove.RawImage``; and
+the 3D scene (``/tf``, ``/scene/robot``, ``/scene/object``, ``/scene/estimate``, ``/scene/plan``).
 
 Log time is the wall time of arrival (ns since the epoch), publish time the message's sim ``stamp`` in ns, and the
 sequence number counts per channel from 1. Metadata ``capture`` holds the run id and the wall origin ``t0_ns``.
@@ -16,17 +12,16 @@ Camera images are the bulk of the traffic; unless images are asked for, camera f
 ``image`` emptied (everything else about the frame is kept).
 
 Everything that reached the run's keys is recorded, strangers' messages included: they are evidence (a payload
-that does not decode goes on its msgpack channel only). Reading it back, :class:`Recording` keeps only messages
-that decode and come from the topic's publisher in the graph; the rest is counted (``undecodable``, ``foreign``),
-never raised, so no payload can cost a run its report. A run killed mid-write leaves a file without its summary;
-:func:`read_recording` reads it linearly and stops at the cut.
+that does not decode goes on its msgpack channel only; only the graph's publishers move the scene). Reading it
+back, :class:`Recording` keeps only messages that decode and come from the topic's publisher in the graph; the
+rest is counted (``undecodable``, ``foreign``), never raised, so no payload can cost a run its report. A run
+killed mid-write leaves a file without its summary; :func:`read_recording` reads it linearly and stops at the cut.
 """
 
 from __future__ import annotations
 
-import base64
 import contextlib
-import json
+import logging
 import threading
 import time
 from collections import defaultdict
@@ -41,128 +36,76 @@ from mcap.writer import CompressionType, Writer
 
 from messages import TOPICS, Message, MessageError, decode, encode, parse_key, run_keys
 
+from .channels import Channels, ChannelSpec
+
 RECORDING = "recording.mcap"
-MSGPACK_SUFFIX = "/msgpack"
-IMAGE_SUFFIX = "/image"
+log = logging.getLogger("capture.recorder")
+
 CHUNK_BYTES = 256 * 1024  # what a killed run can lose at most; a disk-full error shows within a chunk
-
-#: Foxglove's RawImage schema (https://docs.foxglove.dev/docs/sdk/schemas/raw-image), JSON flavour
-RAW_IMAGE_SCHEMA = {
-    "title": "foxglove.RawImage",
-    "type": "object",
-    "properties": {
-        "timestamp": {
-            "type": "object",
-            "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}},
-        },
-        "frame_id": {"type": "string"},
-        "width": {"type": "integer", "minimum": 0},
-        "height": {"type": "integer", "minimum": 0},
-        "encoding": {"type": "string"},
-        "step": {"type": "integer", "minimum": 0},
-        "data": {"type": "string", "contentEncoding": "base64"},
-    },
-    "required": ["timestamp", "frame_id", "width", "height", "encoding", "step", "data"],
-}
-
-
-def json_schema(kind: type) -> dict:
-    """The JSON schema of a msgspec type with the type itself at the top (Foxglove reads the top-level
-    ``properties``), other definitions kept under ``$defs``."""
-    full = msgspec.json.schema(kind)
-    defs = dict(full.get("$defs", {}))
-    top = defs.pop(kind.__name__, full)
-    return {**top, **({"$defs": defs} if defs else {})}
-
-
-def stamp_ns(stamp: float) -> int:
-    return max(0, round(stamp * 1e9))
-
-
-def raw_image(frame) -> dict:
-    """A rendered CameraFrame as a foxglove.RawImage message (``frame_id`` camera, rgb8 rows of width * 3)."""
-    ns = stamp_ns(frame.stamp)
-    return {
-        "timestamp": {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000},
-        "frame_id": "camera",
-        "width": frame.width,
-        "height": frame.height,
-        "encoding": "rgb8",
-        "step": frame.width * 3,
-        "data": base64.b64encode(frame.image).decode("ascii"),
-    }
 
 
 class McapSink:
-    """Writes bus messages into an MCAP file; not thread-safe (the Recorder holds its lock around it)."""
+    """Writes bus messages, as their channels' messages, into an MCAP file; not thread-safe (the Recorder holds
+    its lock around it). ``live``: also handed every channel message (the live view)."""
 
-    def __init__(self, stream, run_id: str, t0_ns: int, compression: CompressionType = CompressionType.LZ4):
+    def __init__(self, stream, run_id: str, t0_ns: int, compression: CompressionType = CompressionType.LZ4,
+                 channels: Channels | None = None, live=None):  # fmt: skip
         self.t0_ns = t0_ns
+        self.channels = channels or Channels()
+        self.live = live
         self._writer = Writer(stream, chunk_size=CHUNK_BYTES, compression=compression)
         self._writer.start(profile="", library="capture")
         self._writer.add_metadata("capture", {"run_id": run_id, "t0_ns": str(t0_ns)})
-        self._schemas: dict[str, int] = {}
-        self._channels: dict[tuple[str, str], int] = {}  # (key, kind) -> channel id
+        self._schemas: dict[str, int] = {"": 0}  # name -> id; 0: schemaless (msgpack)
+        self._ids: dict[str, int] = {}  # channel topic -> id
         self._seq: dict[int, int] = defaultdict(int)
         self.written: dict[str, int] = defaultdict(int)  # key -> messages written on its msgpack channel
 
-    def _schema(self, name: str, schema: dict | None) -> int:
-        if name not in self._schemas:
-            if schema is None:
-                self._schemas[name] = 0  # schemaless (msgpack)
-            else:
-                data = json.dumps(schema).encode()
-                self._schemas[name] = self._writer.register_schema(name, "jsonschema", data)
-        return self._schemas[name]
-
-    def _channel(self, key: str, kind: str) -> int:
-        cid = self._channels.get((key, kind))
+    def _channel(self, spec: ChannelSpec) -> int:
+        cid = self._ids.get(spec.topic)
         if cid is None:
-            _, service, topic = parse_key(key)
-            base = f"/{service}/{topic}"
-            if kind == "msgpack":
-                topic_name, encoding, schema_id = base + MSGPACK_SUFFIX, "msgpack", self._schema("", None)
-            elif kind == "image":
-                schema_id = self._schema("foxglove.RawImage", RAW_IMAGE_SCHEMA)
-                topic_name, encoding = base + IMAGE_SUFFIX, "json"
-            else:
-                kind_type = TOPICS[topic]
-                topic_name, encoding = base, "json"
-                schema_id = self._schema(f"capture.{kind_type.__name__}", json_schema(kind_type))
-            cid = self._writer.register_channel(topic_name, encoding, schema_id, {"key": key})
-            self._channels[(key, kind)] = cid
+            if spec.schema_name not in self._schemas:
+                self._schemas[spec.schema_name] = self._writer.register_schema(
+                    spec.schema_name, "jsonschema", spec.schema
+                )
+            schema_id = self._schemas[spec.schema_name]
+            cid = self._writer.register_channel(spec.topic, spec.encoding, schema_id, dict(spec.metadata))
+            self._ids[spec.topic] = cid
         return cid
 
-    def _put(self, key: str, kind: str, log_ns: int, pub_ns: int, data: bytes) -> None:
-        cid = self._channel(key, kind)
-        self._seq[cid] += 1
-        self._writer.add_message(cid, log_time=log_ns, data=data, publish_time=pub_ns, sequence=self._seq[cid])
-
     def write(self, wall_s: float, key: str, payload: bytes, msg: Message | None) -> None:
-        """One bus message: its raw bytes, and when it decoded (``msg``) its JSON and, for frames, its image."""
+        """One bus message: its raw bytes, and when it decoded (``msg``) its JSON, image and scene."""
         log_ns = self.t0_ns + round(wall_s * 1e9)
-        pub_ns = stamp_ns(msg.stamp) if msg is not None else log_ns
-        self._put(key, "msgpack", log_ns, pub_ns, payload)
+        for spec, pub_ns, data in self.channels.messages(key, payload, msg, log_ns):
+            cid = self._channel(spec)
+            self._seq[cid] += 1
+            self._writer.add_message(cid, log_time=log_ns, data=data, publish_time=pub_ns, sequence=self._seq[cid])
+            if self.live is not None:
+                self._show(spec, log_ns, data)
         self.written[key] += 1
-        if msg is None:
-            return
-        self._put(key, "json", log_ns, pub_ns, msgspec.json.encode(msg))
-        if getattr(msg, "encoding", None) == "rgb8" and msg.image:
-            self._put(key, "image", log_ns, pub_ns, json.dumps(raw_image(msg)).encode())
+
+    def _show(self, spec: ChannelSpec, log_ns: int, data: bytes) -> None:
+        try:
+            self.live.put(spec, log_ns, data)
+        except Exception as exc:  # a viewer must never cost the run its recording
+            log.warning("live view stopped: %s", exc)
+            self.live = None
 
     def finish(self) -> None:
         self._writer.finish()
 
 
 class Recorder:
-    def __init__(self, session, run_id: str, path: Path, images: bool, on_message: Callable | None = None):
+    def __init__(self, session, run_id: str, path: Path, images: bool, on_message: Callable | None = None,
+                 channels: Channels | None = None, live=None):  # fmt: skip
+        """``channels``: the channel maker (the run's geometry and publishers); ``live``: a LiveView to feed."""
         self.path = Path(path)
         self.images = images
         self.on_message = on_message
         self._lock = threading.Lock()
         self._file = self.path.open("wb")
         self.t0 = time.monotonic()
-        self._sink = McapSink(self._file, run_id, time.time_ns())
+        self._sink = McapSink(self._file, run_id, time.time_ns(), channels=channels, live=live)
         self.failure: str | None = None  # set once the recording cannot be written (disk full, gone read-only)
         self._sub = session.declare_subscriber(run_keys(run_id), self._record)
 

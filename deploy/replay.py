@@ -25,6 +25,7 @@ from services.common.config import Scenario, dump_scenario
 from services.runtime.graph import Graph
 from services.runtime.session import ZenohSettings, free_tcp_port, open_session
 
+from .channels import Channels
 from .launcher import STARTUP_TIMEOUT_S, RunOptions, _start, _stop
 from .recorder import RECORDING, Recorder, read_recording
 
@@ -124,7 +125,9 @@ def replay(recording: Path, scenario: Scenario, graph: Graph, live: set[str], ou
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     session = open_session(ZenohSettings(mode="router", listen=(endpoint,)))
     arrivals = _Arrivals()
-    recorder = Recorder(session, run_id, out / RECORDING, images=True, on_message=arrivals.on_message)
+    channels = Channels(scenario.geometry, graph.publishers)
+    recorder = Recorder(session, run_id, out / RECORDING, images=True, on_message=arrivals.on_message,
+                        channels=channels)  # fmt: skip
     pubs = {
         (spec.name, t): session.declare_publisher(topic_key(run_id, spec.name, t))
         for spec in graph.services.values()
