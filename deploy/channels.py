@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import msgspec
 
-from messages import TOPICS, Message, parse_key
+from messages import TOPICS, Message, parse_key, topic_key
 from services.common.geometry import RobotGeometry
 
 from .foxglove_schemas import SCHEMAS
@@ -109,6 +109,17 @@ class Channels:
             found = ChannelSpec(channel, "json", name, _schema_text(SCHEMAS[name]), (("from", ",".join(topics)),))
             self._specs[channel, "scene"] = found
         return found
+
+    def expected(self, run_id: str, images: bool) -> list[ChannelSpec]:
+        """Every channel a run of the graph's publishers fills (the image channel with ``images``), so a live
+        view can advertise them all before the first message."""
+        if self.publishers is None:
+            raise ValueError("the expected channels need the graph's publishers")
+        keys = {topic: topic_key(run_id, service, topic) for topic, service in self.publishers.items()}
+        specs = [self.spec(key, kind) for key in keys.values() for kind in ("msgpack", "json")]
+        if images and "camera" in keys:
+            specs.append(self.spec(keys["camera"], "image"))
+        return specs + [self.scene_spec(channel) for channel in SCENE_CHANNELS]
 
     def messages(self, key: str, payload: bytes, msg: Message | None, log_ns: int):
         """The channel messages of one bus message: its raw bytes first, then (decoded) its JSON, its image,

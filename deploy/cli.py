@@ -172,7 +172,7 @@ def prepare_out(out: Path) -> list[str]:
 
 
 def cmd_run(args) -> int:
-    from .launcher import Placement, RunOptions, raise_terminated, run_episode
+    from .launcher import Placement, RunOptions, new_run_id, raise_terminated, run_episode
     from .report import finish_run
 
     scenario = _scenario(args)
@@ -188,11 +188,11 @@ def cmd_run(args) -> int:
             raise BadInput(f"--place {text!r}: unknown service {service!r}")
         placement[service] = place
     secure = args.secure if args.secure is not None else bool(placement or args.router_listen)  # across hosts: on
-    opts = RunOptions(out=out, gui=args.gui, record_images=not args.no_images,
+    opts = RunOptions(out=out, gui=args.gui, record_images=not args.no_images, run_id=new_run_id(),
                       router_listen=tuple(args.router_listen), placement=placement, secure=secure)  # fmt: skip
     if cleared := prepare_out(out):
         print(f"capture: {out} held a previous run; cleared its {len(cleared)} outputs", file=sys.stderr)
-    opts.live = _live_view(args)
+    opts.live = _live_view(args, scenario, graph, opts)
     signal.signal(signal.SIGTERM, raise_terminated)  # like Ctrl-C: stop the children, write the partial report
     try:
         result = run_episode(scenario, graph, opts)
@@ -204,16 +204,20 @@ def cmd_run(args) -> int:
     return result.status
 
 
-def _live_view(args):
-    """The --foxglove server, started before anything else (a taken port is bad input, exit 2)."""
+def _live_view(args, scenario: Scenario, graph: Graph, opts):
+    """The --foxglove server, started before anything else (a taken port is bad input, exit 2), with every
+    channel the run will fill advertised at once."""
     if args.foxglove is None:
         return None
+    from .channels import Channels
+    from .launcher import records_images
     from .live_view import LiveView, LiveViewError
 
     try:
         live = LiveView(args.foxglove_host, args.foxglove)
     except LiveViewError as exc:
         raise BadInput(str(exc)) from None
+    live.advertise(Channels(scenario.geometry, graph.publishers).expected(opts.run_id, records_images(scenario, opts)))
     print(f"capture: live view on ws://{args.foxglove_host}:{live.port} (Foxglove: Open connection)", file=sys.stderr)
     return live
 

@@ -72,6 +72,7 @@ class RunOptions:
     placement: dict[str, Placement] = field(default_factory=dict)  # services started in other namespaces
     secure: bool = False  # mutual TLS on every link and the graph's access control at the router
     live: object | None = None  # a deploy.live_view.LiveView fed every recorded channel message (--foxglove)
+    run_id: str | None = None  # None: a fresh one (new_run_id)
 
 
 @dataclass
@@ -131,8 +132,17 @@ class _Watch:
             self.alive.discard(name)
 
 
+def new_run_id() -> str:
+    return "r" + uuid.uuid4().hex[:12]
+
+
+def records_images(scenario: Scenario, opts: RunOptions) -> bool:
+    """Whether the recording holds camera pixels (and so an image channel)."""
+    return opts.record_images and scenario.camera.mode == "render"
+
+
 def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult:
-    run_id = "r" + uuid.uuid4().hex[:12]
+    run_id = opts.run_id or new_run_id()
     out = opts.out
     try:
         (out / "logs").mkdir(parents=True, exist_ok=True)

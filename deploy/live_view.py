@@ -34,8 +34,17 @@ class LiveView:
     def port(self) -> int:
         return self._server.port
 
+    def advertise(self, specs: list[ChannelSpec]) -> None:
+        """Advertise channels before their first message: a client connecting while channels appear can miss
+        one (the sdk then refuses its subscription), so a run advertises all it will fill at its start."""
+        for spec in specs:
+            self._channel(spec)
+
     def put(self, spec: ChannelSpec, log_ns: int, data: bytes) -> None:
-        """One channel message (the channel is advertised with its first one)."""
+        """One channel message (a channel not advertised yet is advertised with it)."""
+        self._channel(spec).log(data, log_time=log_ns)
+
+    def _channel(self, spec: ChannelSpec) -> Channel:
         channel = self._channels.get(spec.topic)
         if channel is None:
             schema = Schema(name=spec.schema_name, encoding="jsonschema" if spec.schema else "", data=spec.schema)
@@ -47,7 +56,7 @@ class LiveView:
                 metadata=dict(spec.metadata),
             )
             self._channels[spec.topic] = channel
-        channel.log(data, log_time=log_ns)
+        return channel
 
     def close(self) -> None:
         for channel in self._channels.values():

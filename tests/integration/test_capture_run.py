@@ -9,6 +9,7 @@ import pytest
 from deploy.recorder import Recording
 
 from .conftest import run_capture, scenario_file
+from .test_recording import check_recording
 
 pytestmark = pytest.mark.slow
 
@@ -39,6 +40,7 @@ def test_paper_scenario_is_caught_physically_within_the_limits(tmp_path):
     assert max(abs(b.robot_v - a.robot_v) for a, b in itertools.pairwise(free)) <= a_max * tick_s * 1.2
     phases = [s.phase for s in Recording(tmp_path / "run" / "recording.mcap", skip=("camera",))["capture_status"]]
     assert "reach" in phases and "grasp" in phases
+    check_recording(tmp_path / "run", report)  # opens in Foxglove: every channel decodes, the scene is there
 
 
 def test_object_faster_than_the_robot_and_moving_away_is_not_caught_and_says_why(tmp_path):
