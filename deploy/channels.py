@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import base64
 import json
+import logging
 from dataclasses import dataclass
 
 import msgspec
@@ -28,6 +29,8 @@ from services.common.geometry import RobotGeometry
 
 from .foxglove_schemas import SCHEMAS
 from .scene import SCENE_CHANNELS, Scene, time_of
+
+log = logging.getLogger("capture.channels")
 
 MSGPACK_SUFFIX = "/msgpack"
 IMAGE_SUFFIX = "/image"
@@ -83,6 +86,7 @@ class Channels:
         """``publishers``: topic -> its service (the graph's): only they move the scene (None: any service)."""
         self.scene = Scene(geometry or RobotGeometry())
         self.publishers = publishers
+        self.undrawn = 0  # messages the scene could not draw
         self._specs: dict[tuple[str, str], ChannelSpec] = {}
 
     def spec(self, key: str, kind: str) -> ChannelSpec:
@@ -133,6 +137,20 @@ class Channels:
             out.append((self.spec(key, "image"), pub_ns, json.dumps(raw_image(msg)).encode()))
         _, service, topic = parse_key(key)
         if self.publishers is None or self.publishers.get(topic) == service:  # a stranger's message is evidence
-            for channel, body in self.scene.update(topic, msg):
-                out.append((self.scene_spec(channel), pub_ns, json.dumps(body).encode()))
+            out += [
+                (self.scene_spec(channel), pub_ns, json.dumps(body).encode())
+                for channel, body in self._draw(topic, msg)
+            ]
         return out
+
+    def _draw(self, topic: str, msg: Message) -> list[tuple[str, dict]]:
+        """The scene's messages; a message the scene cannot draw is still recorded (counted, logged once)."""
+        try:
+            return self.scene.update(topic, msg)
+        except Exception as exc:
+            if not self.undrawn:
+                log.warning(
+                    "the scene cannot draw a %s message (%s: %s); it is recorded", topic, type(exc).__name__, exc
+                )
+            self.undrawn += 1
+            return []

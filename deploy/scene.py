@@ -64,13 +64,17 @@ def time_of(stamp: float) -> dict:
     return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
 
+DIGITS = 6  # decimals kept: micrometres and micro-radians, far below what a viewer shows; the rest of a float's
+# 17 digits is noise that only makes the recording bigger (it does not compress)
+
+
 def vec(x: float, y: float, z: float) -> dict:
-    return {"x": float(x), "y": float(y), "z": float(z)}
+    return {"x": round(float(x), DIGITS), "y": round(float(y), DIGITS), "z": round(float(z), DIGITS)}
 
 
 def yaw_quat(yaw: float) -> dict:
-    """Rotation by ``yaw`` about +z: q = (0, 0, sin(yaw/2), cos(yaw/2))."""
-    return {"x": 0.0, "y": 0.0, "z": math.sin(yaw / 2.0), "w": math.cos(yaw / 2.0)}
+    """Rotation by ``yaw`` about +z: q = (0, 0, sin(yaw/2), cos(yaw/2)) (to ``DIGITS``)."""
+    return {"x": 0.0, "y": 0.0, "z": round(math.sin(yaw / 2.0), DIGITS), "w": round(math.cos(yaw / 2.0), DIGITS)}
 
 
 def matrix_quat(r: np.ndarray) -> dict:
@@ -87,7 +91,7 @@ def matrix_quat(r: np.ndarray) -> dict:
         q = [0.0, 0.0, 0.0, (m[k, j] - m[j, k]) / s]
         q[i], q[j], q[k] = s / 4.0, (m[j, i] + m[i, j]) / s, (m[k, i] + m[i, k]) / s
     n = math.sqrt(sum(c * c for c in q))
-    return dict(zip("xyzw", (float(c) / n for c in q)))
+    return dict(zip("xyzw", (round(float(c) / n, DIGITS) for c in q)))
 
 
 def pose(x: float, y: float, z: float, yaw: float = 0.0) -> dict:

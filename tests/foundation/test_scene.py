@@ -88,8 +88,8 @@ def test_the_frames_chain_world_base_camera_back_to_the_cameras_world_pose():
         return np.array([v["x"], v["y"], v["z"]])
 
     r_wb, r_bc = rot(wb["rotation"]), rot(bc["rotation"])
-    np.testing.assert_allclose(r_wb @ r_bc, cam_rot, atol=1e-12)
-    np.testing.assert_allclose(vec(wb["translation"]) + r_wb @ vec(bc["translation"]), frame.cam_pos, atol=1e-12)
+    np.testing.assert_allclose(r_wb @ r_bc, cam_rot, atol=1e-5)
+    np.testing.assert_allclose(vec(wb["translation"]) + r_wb @ vec(bc["translation"]), frame.cam_pos, atol=1e-5)
 
 
 @pytest.mark.parametrize("seed", range(20))
@@ -99,7 +99,7 @@ def test_matrix_quat_is_the_rotation(seed):
         r = Rotation.from_euler("x", math.pi)  # trace -1: the branch away from w
     q = scene.matrix_quat(r.as_matrix())
     np.testing.assert_allclose(Rotation.from_quat([q["x"], q["y"], q["z"], q["w"]]).as_matrix(), r.as_matrix(),
-                               atol=1e-12)  # fmt: skip
+                               atol=1e-5)  # fmt: skip
 
 
 def test_the_ellipse_is_the_95_percent_contour_of_the_position_covariance():
@@ -117,8 +117,8 @@ def test_the_estimate_is_drawn_with_its_ellipse_path_and_heading_and_deleted_wit
     ring, path = drawn["lines"]
     assert ring["type"] == 1 and path["type"] == 0 and len(path["points"]) == 2
     semi = max(math.hypot(p["x"] - 1.0, p["y"] - 2.0) for p in ring["points"])
-    assert semi == pytest.approx(math.sqrt(0.04 * CHI2_2D_95))
-    assert drawn["arrows"][0]["pose"]["orientation"]["z"] == pytest.approx(math.sin(0.25))  # heading 0.5
+    assert semi == pytest.approx(math.sqrt(0.04 * CHI2_2D_95), abs=1e-5)
+    assert drawn["arrows"][0]["pose"]["orientation"]["z"] == pytest.approx(math.sin(0.25), abs=1e-6)  # heading 0.5
     gone = _outputs(channels, "estimate", status="none", state=[], cov=[], path_t=[], path_x=[], path_y=[])
     assert gone[ESTIMATE] == {"deletions": [{"timestamp": scene.time_of(0.2), "type": 1, "id": ""}], "entities": []}
 
@@ -133,7 +133,7 @@ def test_the_plan_arc_starts_at_the_robot_and_the_intercept_is_marked():
     start, end = arc["points"][0], arc["points"][-1]
     assert (start["x"], start["y"]) == pytest.approx((0.1, 0.2))
     chord = 0.1 * 2.0 * math.sin(0.2) / 0.2  # v t sinc(omega t / 2) with v 0.1, omega 0.2, over 2 s
-    assert math.hypot(end["x"] - 0.1, end["y"] - 0.2) == pytest.approx(chord)
+    assert math.hypot(end["x"] - 0.1, end["y"] - 0.2) == pytest.approx(chord, abs=1e-5)
     assert (to_intercept["points"][1]["x"], to_intercept["points"][1]["y"]) == (1.5, 0.5)
     assert plan["cylinders"][0]["pose"]["position"]["x"] == 1.5 and plan["texts"][0]["text"] == "intercept: curve"
 
@@ -158,3 +158,16 @@ def test_scene_ignores_topics_it_does_not_draw():
     est = Estimate(**valid("estimate"))
     assert [c for c, _ in world.update("estimate", est)] == [ESTIMATE]
     assert world.update("plan", Plan(**valid("plan")))[0][0] == PLAN
+
+
+def test_a_message_the_scene_cannot_draw_is_still_recorded(monkeypatch):
+    channels = Channels(RobotGeometry(), PUBLISHER)
+
+    def broken(topic, msg):
+        raise ZeroDivisionError("a bug in the view")
+
+    monkeypatch.setattr(channels.scene, "update", broken)
+    key, payload, msg = _msg("estimate")
+    assert [s.topic for s, _, _ in channels.messages(key, payload, msg, 0)] == [
+        "/estimator/estimate/msgpack", "/estimator/estimate"]  # fmt: skip
+    assert channels.undrawn == 1
