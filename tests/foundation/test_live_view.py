@@ -99,3 +99,19 @@ def test_a_taken_port_is_a_clear_error():
             LiveView("127.0.0.1", live.port)
     finally:
         live.close()
+
+
+def test_capture_run_refuses_a_taken_port_or_no_port_before_anything_starts(tmp_path, capsys):
+    from deploy.cli import main
+
+    live = LiveView("127.0.0.1", 0)
+    port = live.port
+    try:
+        assert main(["run", "--out", str(tmp_path / "run"), "--foxglove", str(port)]) == 2
+    finally:
+        live.close()
+    assert f"--foxglove: cannot serve on 127.0.0.1:{port}: " in capsys.readouterr().err
+    assert not (tmp_path / "run" / "report.json").exists()
+    with pytest.raises(SystemExit) as exit_:
+        main(["run", "--foxglove", "70000"])
+    assert exit_.value.code == 2 and "70000 is not a TCP port" in capsys.readouterr().err
