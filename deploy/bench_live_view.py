@@ -2,15 +2,21 @@
 client subscribed to every channel (what Foxglove does with every panel open).
 
     python -m deploy.bench_live_view [SCENARIO] --repeats 2 --camera-mode model
+    python -m deploy.bench_live_view --recording runs/a/recording.mcap --repeats 3
 
-Runs alternate (plain, served, watched, plain, ...) so drift in the machine's load hits each alike. Prints each
-run's wall time (``wall_s`` of its report), the recording's size, and for watched runs the messages and bytes the
-client received. The client needs ``websockets`` (the ``test`` extra).
+Whole runs alternate (plain, served, watched, plain, ...) so drift in the machine's load hits each alike; each
+prints its wall time (``wall_s`` of its report), the recording's size, and for watched runs the messages and bytes
+the client received. A whole run's wall time is noisy on a shared machine, so ``--recording`` measures the part
+the live view adds directly: every message of a recording written again through the recorder's sink (channels,
+scene, MCAP) in this process, without a live view, with one nobody watches, and with a client (another process)
+subscribed to every channel; CPU seconds of this process (the sdk's server threads included) per pass and per
+message. The client needs ``websockets`` (the ``test`` extra).
 """
 
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import statistics
 import subprocess
@@ -91,24 +97,89 @@ def one_run(kind: str, args, out: Path) -> dict:
     return row
 
 
+def _watch_until_stdin_closes(port: int) -> int:
+    """The watching client as its own process (so its CPU is not the measured process's)."""
+    watcher = Watcher(port)
+    watcher.start()
+    sys.stdin.read()
+    watcher.done.set()
+    watcher.join()
+    print(json.dumps({"received": watcher.messages, "received_mb": watcher.bytes / 1e6}))
+    return 0
+
+
+def sink_pass(recording: Path, kind: str) -> dict:
+    """CPU seconds to write every message of ``recording`` again through the recorder's sink, with ``kind``
+    plain | served | watched live view."""
+    from messages import MessageError, decode, parse_key
+    from services.common.config import load_scenario
+    from services.runtime.graph import load_graph
+
+    from .channels import Channels
+    from .live_view import LiveView
+    from .recorder import McapSink, read_recording
+
+    scenario = load_scenario(recording.parent / "scenario.json")
+    records = []
+    for wall, key, payload in read_recording(recording):
+        _, service, topic = parse_key(key)
+        try:
+            records.append((wall, key, payload, decode(service, topic, payload)))
+        except MessageError:
+            records.append((wall, key, payload, None))
+    channels = Channels(scenario.geometry, load_graph().publishers)
+    live = watcher = None
+    if kind != "plain":
+        live = LiveView("127.0.0.1", 0)
+        live.advertise(channels.expected("r", images=True))
+        if kind == "watched":
+            cmd = [sys.executable, "-m", "deploy.bench_live_view", "--watch-port", str(live.port)]
+            watcher = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+            time.sleep(2.0)  # connected and subscribed (it subscribes to what is advertised as it arrives)
+    try:
+        sink = McapSink(io.BytesIO(), "r", 0, channels=channels, live=live)
+        t0 = time.process_time()
+        for wall, key, payload, msg in records:
+            sink.write(wall, key, payload, msg)
+        sink.finish()
+        cpu = time.process_time() - t0
+    finally:
+        if live is not None:
+            time.sleep(0.5)  # let the server flush what it queued to the client
+            live.close()
+    row = {"kind": kind, "messages": len(records), "cpu_s": cpu, "us_per_message": cpu / len(records) * 1e6}
+    if watcher is not None:
+        out, _ = watcher.communicate("", timeout=30)
+        row |= json.loads(out)
+    return row
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("scenario", nargs="?", help="scenario TOML (default: the paper's Fig. 5 case)")
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--camera-mode", choices=("render", "model"), default="model")
     parser.add_argument("--no-images", action="store_true", help="record camera frames without their images")
+    parser.add_argument("--recording", type=Path, help="measure the sink on this recording instead of whole runs")
+    parser.add_argument("--watch-port", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.watch_port is not None:
+        return _watch_until_stdin_closes(args.watch_port)
     rows = []
+    measure = "cpu_s" if args.recording else "wall_s"
     with tempfile.TemporaryDirectory(prefix="capture-live-bench-") as tmp:
         for r in range(args.repeats):
             for kind in ("plain", "served", "watched"):
-                row = one_run(kind, args, Path(tmp) / f"{kind}{r}")
+                if args.recording:
+                    row = sink_pass(args.recording, kind)
+                else:
+                    row = one_run(kind, args, Path(tmp) / f"{kind}{r}")
                 rows.append(row)
                 print(json.dumps(row), flush=True)
     for kind in ("plain", "served", "watched"):
-        walls = [row["wall_s"] for row in rows if row["kind"] == kind]
-        runs = ", ".join(f"{w:.2f}" for w in walls)
-        print(f"{kind:8s} wall_s median {statistics.median(walls):.2f} (runs: {runs})")
+        values = [row[measure] for row in rows if row["kind"] == kind]
+        runs = ", ".join(f"{w:.2f}" for w in values)
+        print(f"{kind:8s} {measure} median {statistics.median(values):.2f} (runs: {runs})")
     return 0
 
 

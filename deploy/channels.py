@@ -134,11 +134,11 @@ class Channels:
             return out
         out.append((self.spec(key, "json"), pub_ns, msgspec.json.encode(msg)))
         if getattr(msg, "encoding", None) == "rgb8" and msg.image:
-            out.append((self.spec(key, "image"), pub_ns, json.dumps(raw_image(msg)).encode()))
+            out.append((self.spec(key, "image"), pub_ns, msgspec.json.encode(raw_image(msg))))
         _, service, topic = parse_key(key)
         if self.publishers is None or self.publishers.get(topic) == service:  # a stranger's message is evidence
             out += [
-                (self.scene_spec(channel), pub_ns, json.dumps(body).encode())
+                (self.scene_spec(channel), pub_ns, msgspec.json.encode(body))
                 for channel, body in self._draw(topic, msg)
             ]
         return out

@@ -117,7 +117,7 @@ def line(points, rgba, thickness: float = 0.01, loop: bool = False) -> dict:
         "pose": pose(0.0, 0.0, 0.0),
         "thickness": thickness,
         "scale_invariant": False,
-        "points": [vec(*p) for p in points],
+        "points": [{"x": x, "y": y, "z": z} for x, y, z in np.round(np.asarray(points, float), DIGITS).tolist()],
         "color": color(rgba),
         "colors": [],
         "indices": [],
