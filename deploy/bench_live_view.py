@@ -5,12 +5,12 @@ client subscribed to every channel (what Foxglove does with every panel open).
     python -m deploy.bench_live_view --recording runs/a/recording.mcap --repeats 3
 
 Whole runs alternate (plain, served, watched, plain, ...) so drift in the machine's load hits each alike; each
-prints its wall time (``wall_s`` of its report), the recording's size, and for watched runs the messages and bytes
-the client received. A whole run's wall time is noisy on a shared machine, so ``--recording`` measures the part
-the live view adds directly: every message of a recording written again through the recorder's sink (channels,
-scene, MCAP) in this process, without a live view, with one nobody watches, and with a client (another process)
-subscribed to every channel; CPU seconds of this process (the sdk's server threads included) per pass and per
-message. The client needs ``websockets`` (the ``test`` extra).
+prints its wall time (``wall_s`` of its report), the CPU seconds of all its processes, the recording's size, and
+for watched runs the messages and bytes the client received. A whole run's wall time is noisy on a shared
+machine, so ``--recording`` measures the part the live view adds directly: every message of a recording written
+again through the recorder's sink (channels, scene, MCAP) in this process, without a live view, with one nobody
+watches, and with a client (another process) subscribed to every channel; CPU seconds of this process (the sdk's
+server threads included) per pass and per message. The client needs ``websockets`` (the ``test`` extra).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import resource
 import statistics
 import subprocess
 import sys
@@ -83,14 +84,17 @@ def one_run(kind: str, args, out: Path) -> dict:
         if kind == "watched":
             watcher = Watcher(port)
             watcher.start()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     proc = subprocess.run(cmd, capture_output=True, text=True)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if watcher is not None:
         watcher.done.set()
         watcher.join()
     if proc.returncode != 0:
         raise SystemExit(f"{kind} run failed ({proc.returncode}): {proc.stderr[-2000:]}")
     report = json.loads((out / "report.json").read_text())
-    row = {"kind": kind, "wall_s": report["wall_s"], "ticks": report["ticks"],
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime  # the run's processes, all of them
+    row = {"kind": kind, "wall_s": report["wall_s"], "cpu_s": cpu, "ticks": report["ticks"],
            "recording_mb": (out / RECORDING).stat().st_size / 1e6}  # fmt: skip
     if watcher is not None:
         row |= {"received": watcher.messages, "received_mb": watcher.bytes / 1e6}
@@ -166,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.watch_port is not None:
         return _watch_until_stdin_closes(args.watch_port)
     rows = []
-    measure = "cpu_s" if args.recording else "wall_s"
+    measures = ("cpu_s",) if args.recording else ("wall_s", "cpu_s")
     with tempfile.TemporaryDirectory(prefix="capture-live-bench-") as tmp:
         for r in range(args.repeats):
             for kind in ("plain", "served", "watched"):
@@ -177,9 +181,10 @@ def main(argv: list[str] | None = None) -> int:
                 rows.append(row)
                 print(json.dumps(row), flush=True)
     for kind in ("plain", "served", "watched"):
-        values = [row[measure] for row in rows if row["kind"] == kind]
-        runs = ", ".join(f"{w:.2f}" for w in values)
-        print(f"{kind:8s} {measure} median {statistics.median(values):.2f} (runs: {runs})")
+        for measure in measures:
+            values = [row[measure] for row in rows if row["kind"] == kind]
+            runs = ", ".join(f"{w:.2f}" for w in values)
+            print(f"{kind:8s} {measure} median {statistics.median(values):.2f} (runs: {runs})")
     return 0
 
 
