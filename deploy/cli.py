@@ -29,6 +29,7 @@ from .choices import REGISTRIES, check_choices, names
 from .generator import GENERATORS
 
 EXIT_BAD_INPUT = 2
+FOXGLOVE_PORT = 8765  # Foxglove's default for a WebSocket connection
 
 BENCH_DESCRIPTION = """\
 Every planner runs every scenario: generated from seeds (--generator) or the *.toml files of --folder.
@@ -181,7 +182,7 @@ def prepare_out(out: Path) -> list[str]:
 
 
 def cmd_run(args) -> int:
-    from .launcher import Placement, RunOptions, raise_terminated, run_episode
+    from .launcher import Placement, RunOptions, new_run_id, raise_terminated, run_episode
     from .report import finish_run
 
     scenario = _scenario(args)
@@ -198,12 +199,18 @@ def cmd_run(args) -> int:
         placement[service] = place
     secure = args.secure if args.secure is not None else bool(placement or args.router_listen or args.tls_dir)
     credentials = _user_credentials(args, graph, out, placement) if args.tls_dir else None
-    opts = RunOptions(out=out, gui=args.gui, record_images=not args.no_images, router_listen=tuple(args.router_listen),
-                      placement=placement, secure=secure, credentials=credentials)  # fmt: skip
+    opts = RunOptions(out=out, gui=args.gui, record_images=not args.no_images, run_id=new_run_id(),
+                      router_listen=tuple(args.router_listen), placement=placement, secure=secure,
+                      credentials=credentials)  # fmt: skip
     if cleared := prepare_out(out):
         print(f"capture: {out} held a previous run; cleared its {len(cleared)} outputs", file=sys.stderr)
+    opts.live = _live_view(args, scenario, graph, opts)
     signal.signal(signal.SIGTERM, raise_terminated)  # like Ctrl-C: stop the children, write the partial report
-    result = run_episode(scenario, graph, opts)
+    try:
+        result = run_episode(scenario, graph, opts)
+    finally:
+        if opts.live is not None:
+            opts.live.close()
     report = finish_run(scenario, result, optimum=not args.no_optimum)
     _print_summary(report, result)
     return result.status
@@ -226,6 +233,31 @@ def _user_credentials(args, graph: Graph, out: Path, placement: dict):
         return load_run_credentials(folder, list(graph.services), hosts)
     except CredentialError as exc:
         raise BadInput(str(exc)) from None
+
+
+def _live_view(args, scenario: Scenario, graph: Graph, opts):
+    """The --foxglove server, started before anything else (a taken port is bad input, exit 2), with every
+    channel the run will fill advertised at once."""
+    if args.foxglove is None:
+        return None
+    from .channels import Channels
+    from .launcher import records_images
+    from .live_view import LiveView, LiveViewError
+
+    try:
+        live = LiveView(args.foxglove_host, args.foxglove)
+    except LiveViewError as exc:
+        raise BadInput(str(exc)) from None
+    live.advertise(Channels(scenario.geometry, graph.publishers).expected(opts.run_id, records_images(scenario, opts)))
+    print(f"capture: live view on ws://{args.foxglove_host}:{live.port} (Foxglove: Open connection)", file=sys.stderr)
+    return live
+
+
+def _port(text: str) -> int:
+    port = int(text)
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is not a TCP port (0-65535; 0: any free port)")
+    return port
 
 
 def _print_summary(report: dict, result) -> None:
@@ -397,6 +429,20 @@ def _parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="secured mode with your certificates: DIR/ca.pem and <name>.pem/.key for capture-router and every "
         "service (common name = the service; checked before the run)",
+    )
+    run.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=_port,
+        const=FOXGLOVE_PORT,
+        metavar="PORT",
+        help=f"serve the run live over the Foxglove WebSocket protocol (port {FOXGLOVE_PORT}; 0: any free one)",
+    )
+    run.add_argument(
+        "--foxglove-host",
+        default="127.0.0.1",
+        metavar="ADDR",
+        help="address the --foxglove server binds (default 127.0.0.1; 0.0.0.0: every interface)",
     )
     _add_scenario_flags(run)
     run.set_defaults(func=cmd_run)

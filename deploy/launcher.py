@@ -31,6 +31,7 @@ from services.common.config import Scenario, dump_scenario
 from services.runtime.graph import Graph
 from services.runtime.session import ZenohSettings, free_tcp_port, open_session
 
+from .channels import Channels
 from .recorder import RECORDING, Recorder
 from .security import Credentials, access_control, as_tls, make_credentials, san_hosts
 from .supervision import RestartBudget, die_with_parent
@@ -70,6 +71,8 @@ class RunOptions:
     placement: dict[str, Placement] = field(default_factory=dict)  # services started in other namespaces
     secure: bool = False  # mutual TLS on every link and the graph's access control at the router
     credentials: Credentials | None = None  # secured with the user's certificates (--tls-dir), already checked
+    live: object | None = None  # a deploy.live_view.LiveView fed every recorded channel message (--foxglove)
+    run_id: str | None = None  # None: a fresh one (new_run_id)
 
 
 @dataclass
@@ -129,8 +132,17 @@ class _Watch:
             self.alive.discard(name)
 
 
+def new_run_id() -> str:
+    return "r" + uuid.uuid4().hex[:12]
+
+
+def records_images(scenario: Scenario, opts: RunOptions) -> bool:
+    """Whether the recording holds camera pixels (and so an image channel)."""
+    return opts.record_images and scenario.camera.mode == "render"
+
+
 def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult:
-    run_id = "r" + uuid.uuid4().hex[:12]
+    run_id = opts.run_id or new_run_id()
     out = opts.out
     try:
         (out / "logs").mkdir(parents=True, exist_ok=True)
@@ -144,7 +156,8 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     endpoint = router.listen[0]
     session = open_session(router)
     watch = _Watch(graph.publishers)
-    recorder = Recorder(session, run_id, out / RECORDING, opts.record_images, watch.on_message)
+    channels = Channels(scenario.geometry, graph.publishers)
+    recorder = Recorder(session, run_id, out / RECORDING, opts.record_images, watch.on_message, channels, opts.live)
     alive_sub = session.liveliness().declare_subscriber(alive_pattern(run_id), watch.on_alive, history=True)
     t0 = time.monotonic()
     procs: dict[str, subprocess.Popen] = {}
