@@ -1,4 +1,5 @@
-"""The `capture` command line: run, service, echo (bench and stress: deploy/bench.py, deploy/stress.py).
+"""The `capture` command line: run, service, echo (bench, bench-speed and stress: deploy/bench.py,
+deploy/bench_speed.py, deploy/stress.py).
 
 Bad input (scenario, flags, graph) is reported before anything starts, with exit status 2.
 """
@@ -25,6 +26,7 @@ from services.common.config import (
 from services.runtime.graph import GRAPH_FILE, Graph, GraphError, load_graph
 from services.runtime.session import TlsFiles, ZenohSettings
 
+from .bench_speed import add_flags as add_bench_speed_flags
 from .choices import REGISTRIES, check_choices, names
 from .generator import GENERATORS
 
@@ -288,6 +290,15 @@ def cmd_bench(args) -> int:
         raise BadInput(str(exc)) from None
 
 
+def cmd_bench_speed(args) -> int:
+    from .bench_speed import bench_speed
+
+    try:
+        return bench_speed(args)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+
+
 def cmd_stress(args) -> int:
     from .stress import stress
 
@@ -395,6 +406,10 @@ def _parser() -> argparse.ArgumentParser:
         help="share of episodes with an object faster than the robot running away (default 0)",
     )  # fmt: skip
     bench.set_defaults(func=cmd_bench)
+
+    speed = sub.add_parser("bench-speed", help="lockstep realtime factor of the whole system vs the world alone")
+    add_bench_speed_flags(speed)
+    speed.set_defaults(func=cmd_bench_speed)
 
     stress = sub.add_parser("stress", help="capture rate and time ratio vs injected latency, jitter, drops")
     _add_batch_flags(stress, "runs/stress")

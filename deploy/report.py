@@ -21,7 +21,7 @@ log = logging.getLogger("capture.report")
 
 #: report keys that depend on the wall clock (everything else is identical for the same scenario and seed)
 WALL_CLOCK_KEYS = ("wall_s", "realtime_factor", "episode_wall_s", "run_id", "latency_wall_ms", "load_average",
-                   "optimum_wall_s")  # fmt: skip
+                   "optimum_wall_s", "timing_ms")  # fmt: skip
 
 
 def finish_run(scenario: Scenario, result: RunResult, optimum: bool = True) -> dict:
@@ -106,6 +106,7 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult, opt=None
         "min_base_gap_m": safe("min_base_gap_m", ev.min_base_gap, truth, scenario.geometry),
         "why_not_captured": None if capture is not None else safe("why", _why_not, scenario, truth, bound, result, end),
         "restarts": result.restarts,
+        "timing_ms": {name: s.timing for name, s in sorted(result.stats.items())},  # runtime/timing.py
         "messages": _message_totals(result) | {"undecodable": rec.undecodable, "foreign": rec.foreign},
         "run_id": result.run_id,
     }

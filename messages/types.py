@@ -323,7 +323,8 @@ class NodeStats(Message, kw_only=True):
     ``rejected`` counts per input topic the payloads that did not decode or validate, and under ``step`` the steps
     that raised; ``rejected_from`` counts every reject by ``<topic> from <sender>`` (the sender the payload
     claims, or ``?``); ``shed`` counts per topic messages dropped because a bounded queue was full (future ticks
-    beyond the join window, the fault gates' held messages, the raw arrival queue).
+    beyond the join window, the fault gates' held messages, the raw arrival queue). ``timing``: where its steps'
+    wall time went (services/runtime/timing.py).
     """
 
     published: dict[str, int]
@@ -336,3 +337,4 @@ class NodeStats(Message, kw_only=True):
     shed: dict[str, int] = {}
     refused: dict[str, int] = {}
     steps: int = 0
+    timing: dict[str, float] = {}  # services/runtime/timing.py: compute and wait per step, ms (wall clock)

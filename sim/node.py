@@ -118,12 +118,16 @@ _APPLY = {
 
 def _lockstep(ctx: RunContext, node: Node, world: World) -> int:
     timeout = ctx.scenario.clock.tick_timeout_s
+    started = node.timing.started()  # compute: apply, step, observe and publish; wait: the services' commands
     while not _publish_tick(ctx, node, world):
+        node.timing.finished(started)
         inbox = node.wait_tick(world.tick, timeout=timeout)
         if inbox is None:
             return _fail(ctx, node, world)
+        started = node.timing.started()
         _apply(node, world, inbox)
         world.step()
+    node.timing.finished(started)
     return 0
 
 

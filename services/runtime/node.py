@@ -46,6 +46,7 @@ from services.common.config import Scenario
 from .faults import FaultGate
 from .graph import Graph, ServiceSpec
 from .session import ZenohSettings, open_session
+from .timing import StepTiming
 
 log = logging.getLogger("capture.node")
 
@@ -119,6 +120,7 @@ class Node:
         self.rejected_from: dict[str, int] = defaultdict(int)
         self.shed: dict[str, int] = defaultdict(int)
         self.gates = {i.topic: self._gate(i.topic) for i in self.spec.subscribes}
+        self.timing = StepTiming()
         self.session = open_session(ctx.zenoh)
         self._declare()
 
@@ -196,6 +198,7 @@ class Node:
             shed=dict(self.shed),
             refused=self.refused(),
             steps=self.steps,
+            timing=self.timing.summary(),
         )
 
     # ------------------------------------------------------------------ publishing ---------------------------
@@ -353,6 +356,7 @@ class Node:
                 pending = defaultdict(list)
 
     def _step(self, step: Step, tick: int, now: float, inbox: Inbox) -> None:
+        started = self.timing.started()
         try:
             outputs = step(tick, now, inbox)
             if self.lockstep and set(outputs) != set(self.spec.publishes):
@@ -366,6 +370,7 @@ class Node:
         self._last_outputs.update(outputs)
         self.last_tick = tick
         self.steps += 1
+        self.timing.finished(started)
 
     def _failed_step(self, step, tick: int, now: float, inbox: Inbox, exc: Exception) -> dict[str, Message]:
         """Count and log a step that raised; what to publish instead (module docstring)."""

@@ -1,0 +1,104 @@
+"""Bench the whole system against its world: lockstep realtime factors side by side, in one run.
+
+    capture bench-speed [--ticks N] [--frames N] [--repeat N] [--out DIR]
+    python -m deploy.bench_speed ...
+
+Prints, on this machine and in this one run:
+
+- the world alone (deploy/bench_world's measurement): physics steps per second / physics rate for the model
+  camera, the lockstep tick (step + observe with a rendered 160x120 frame) for the rendered camera;
+- the whole system: the paper scenario in lockstep with the default planner, one ordinary ``capture run`` per
+  camera (``--repeat`` runs each, the best kept: the machine's other load only ever slows a run), its realtime
+  factor = sim time / episode wall time;
+- their ratio (the issue-16 target is >= 40 %), and per service where the tick goes: compute (its step with
+  publishing) and wait (for its inputs) per tick, p50 / p99 in ms, from the report's ``timing_ms``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+from services.common.config import PAPER_SCENARIO, load_scenario
+
+from .batch import Episode, run_episode_process
+
+CAMERAS = ("model", "render")
+
+
+def world_alone(ticks: int, frames: int) -> dict[str, float]:
+    """The world's own realtime factor per camera mode (bench_world: model = physics only, render = 160x120)."""
+    from .bench_world import bench_camera, bench_physics  # pybullet: not at the command line's start-up
+
+    physics_hz = load_scenario().clock.physics_hz
+    _, stepped = bench_physics(ticks)
+    _, rendered = bench_camera(160, 120, frames)
+    return {"model": stepped / physics_hz, "render": rendered}
+
+
+def whole_system(camera: str, out: Path, repeat: int) -> dict:
+    """The fastest of ``repeat`` lockstep paper-scenario runs with this camera: its report."""
+    best: dict = {}
+    for i in range(repeat):
+        ep = Episode(PAPER_SCENARIO, out / f"{camera}-{i}", ("--camera-mode", camera, "--no-optimum"))
+        report = run_episode_process(ep)
+        if report.get("exit_status") != 0:
+            raise RuntimeError(f"the {camera} run failed: {report.get('stderr_tail', '')}")
+        if (report.get("realtime_factor") or 0.0) > (best.get("realtime_factor") or 0.0):
+            best = report
+    return best
+
+
+def _row(name: str, t: dict) -> str:
+    cells = [f"{t.get(f'{k}_{q}', float('nan')):7.2f}" for k in ("compute", "wait") for q in ("p50", "p99")]
+    return f"  {name:<11} {'  '.join(cells)}"
+
+
+def print_results(alone: dict[str, float], runs: dict[str, dict]) -> None:
+    print("lockstep, paper scenario, default planner; world alone as deploy/bench_world measures it")
+    print(f"{'camera':<8} {'world alone':>12} {'whole system':>13} {'ratio':>7} {'capture_time_s':>15}")
+    for camera in CAMERAS:
+        r = runs[camera]
+        rtf = r.get("realtime_factor") or 0.0
+        print(f"{camera:<8} {alone[camera]:11.1f}x {rtf:12.1f}x {rtf / alone[camera]:6.0%} "
+              f"{r.get('capture_time_s')!s:>15}")  # fmt: skip
+    for camera in CAMERAS:
+        print(f"per tick, {camera} camera (ms)  compute p50  p99     wait p50  p99")
+        for name, t in (runs[camera].get("timing_ms") or {}).items():
+            print(_row(name, t))
+        hops = runs[camera].get("latency_wall_ms") or {}
+        chain = ", ".join(f"{h} {v['p50']:.1f}/{v['p99']:.1f}" for h, v in hops.items() if v.get("p50") is not None)
+        print(f"  hops p50/p99 (ms): {chain}")
+
+
+def add_flags(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--ticks", type=int, default=400, help="control ticks for the world's physics figure")
+    ap.add_argument("--frames", type=int, default=200, help="rendered frames for the world's camera figure")
+    ap.add_argument("--repeat", type=int, default=1, help="whole-system runs per camera (the fastest is kept)")
+    ap.add_argument("--out", type=Path, help="keep the run folders here (default: a temporary folder)")
+
+
+def bench_speed(args: argparse.Namespace) -> int:
+    if min(args.ticks, args.frames, args.repeat) < 1:
+        raise ValueError("--ticks, --frames and --repeat must be at least 1")
+    alone = world_alone(args.ticks, args.frames)
+    with tempfile.TemporaryDirectory(prefix="capture-bench-speed-") as tmp:
+        out = args.out or Path(tmp)
+        runs = {camera: whole_system(camera, out, args.repeat) for camera in CAMERAS}
+    print_results(alone, runs)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_flags(ap)
+    args = ap.parse_args(argv)
+    try:
+        return bench_speed(args)
+    except ValueError as exc:
+        ap.error(str(exc))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,53 @@
+"""Where a service's tick goes: compute time (its step, publishing included) and wait time (for its inputs).
+
+Per step the runtime records two wall-clock durations: *wait*, from the end of the previous step until this
+step's inputs are joined (lockstep) or its trigger is released (realtime), and *compute*, the step itself with its
+publishing. Their sum is the service's share of a tick; on the critical path of a lockstep tick every service
+but the slowest chain waits. The summary (percentiles in ms, totals in s) travels in ``NodeStats.timing`` and
+lands in the report's ``timing_ms`` (docs/architecture.md, "Speed"). Wall-clock figures: never part of the
+same-seed determinism check.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+MAX_SAMPLES = 100_000  # ~80 min of 50 ms ticks: beyond it the oldest half is dropped (bounded memory)
+
+
+class StepTiming:
+    """Compute and wait durations per step, summarised on demand."""
+
+    def __init__(self) -> None:
+        self.compute: list[float] = []
+        self.wait: list[float] = []
+        self._free = time.perf_counter()  # when the last step ended (or the service started)
+
+    def started(self) -> float:
+        """Mark the start of a step (its inputs are in); returns the mark for :meth:`finished`."""
+        now = time.perf_counter()
+        if self.compute:  # before the first step the service was starting up, not waiting for a tick
+            self._add(self.wait, now - self._free)
+        return now
+
+    def finished(self, started: float) -> None:
+        """Mark the end of the step begun at ``started``."""
+        self._free = time.perf_counter()
+        self._add(self.compute, self._free - started)
+
+    @staticmethod
+    def _add(samples: list[float], x: float) -> None:
+        if len(samples) >= MAX_SAMPLES:
+            del samples[: MAX_SAMPLES // 2]
+        samples.append(x)
+
+    def summary(self) -> dict[str, float]:
+        """``compute_p50`` .. ``wait_p99`` in ms, ``compute_total_s`` and ``wait_total_s``, and ``steps``."""
+        out: dict[str, float] = {"steps": float(len(self.compute))}
+        for name, samples in (("compute", self.compute), ("wait", self.wait)):
+            if samples:
+                p50, p99 = np.percentile(samples, [50, 99]) * 1000.0
+                out |= {f"{name}_p50": float(p50), f"{name}_p99": float(p99), f"{name}_total_s": float(sum(samples))}
+        return out
