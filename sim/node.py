@@ -5,9 +5,10 @@ commands of tick k have arrived (the join of the node runtime, with receiver-sid
 step, publish k+1. A tick whose commands do not come within ``clock.tick_timeout_s`` fails the run: the world
 publishes a ``failure`` event naming the missing topics and their publishers and exits with status 1.
 
-Realtime: tick k is published at wall time t0 + k * tick_s / rate; the commands that arrive during tick k's
-interval are applied from tick k+1 on (a fixed-rate controller cannot act on a command before it has it, so the
-exposure-to-actuation latency is at least one tick); a wheel watchdog stops the robot when commands stop coming.
+Realtime: tick k is published at wall time t0 + k * tick_s / rate, and each of its physics substeps runs at its
+own wall time: the wheel, arm and pan/tilt commands that arrived before a substep are applied from that substep
+on (received at its sim time), as a motor controller would, so the exposure-to-actuation latency is what the
+chain really takes, rounded up to a physics step; a wheel watchdog stops the robot when commands stop coming.
 
 Before tick 0 the world waits for every service's liveliness token, so nobody misses the start.
 """
@@ -30,6 +31,8 @@ def main(ctx: RunContext) -> int:
     node = Node(ctx)
     install_signal_handlers(node.stop)
     try:
+        if ctx.artifacts is not None:  # ~0.2 s of rendering, off the episode's clock
+            world.save_overview(ctx.artifacts / "overview_start.png")
         if not _wait_for_services(node, ctx):
             return 0
         runner = _lockstep if node.lockstep else _realtime
@@ -59,9 +62,16 @@ def _liveliness(node: Node, ctx: RunContext):
 
 
 def _publish_tick(ctx: RunContext, node: Node, world: World) -> bool:
-    """Publish the current tick's outputs; True when the episode has ended."""
+    """Publish the current tick's outputs; True when the episode has ended.
+
+    The camera frame goes first and the robot state next: they start the tick's chain (perception, then the
+    planner and the capture service); the clock and the truth are for the recording and realtime pacing.
+    """
     robot, frame, truth = world.observe()
     sc = ctx.scenario
+    t = time.perf_counter()
+    node.publish("camera", frame)
+    node.publish("robot_state", robot)
     node.publish(
         "clock",
         Clock(
@@ -73,23 +83,24 @@ def _publish_tick(ctx: RunContext, node: Node, world: World) -> bool:
             time_limit_s=sc.time_limit_s,
         ),
     )
-    node.publish("robot_state", robot)
     node.publish("truth", truth)
-    node.publish("camera", frame)
     for event in world.events():
         node.publish("event", event)
         _save_overview(ctx, world, event)
+    node.timing.published(time.perf_counter() - t)
     node.last_tick = world.tick
     return world.done
 
 
 def _save_overview(ctx: RunContext, world: World, event: Event) -> None:
-    if ctx.artifacts is not None and event.kind in ("start", "capture"):
+    """The capture's overview image (the start's is drawn while the services start up: see main)."""
+    if ctx.artifacts is not None and event.kind == "capture":
         world.save_overview(ctx.artifacts / f"overview_{event.kind}.png")
 
 
-def _apply(node: Node, world: World, inbox: Inbox) -> None:
-    """Apply the newest released command of each kind; without one the previous command stays.
+def _apply(node: Node, world: World, inbox: Inbox, stamp: float) -> None:
+    """Apply the newest released command of each kind, received at sim time ``stamp``; without one the previous
+    command stays.
 
     A command the world cannot apply (it raised) is counted by the node as a failed step and the previous command
     of that kind stays: no message stops the world.
@@ -97,22 +108,22 @@ def _apply(node: Node, world: World, inbox: Inbox) -> None:
     for topic in ("wheel_cmd", "arm_cmd", "pan_tilt_cmd"):
         if msgs := inbox.get(topic):
             try:
-                _APPLY[topic](world, msgs[-1])
+                _APPLY[topic](world, msgs[-1], stamp)
             except Exception as exc:
                 node.count_failure(world.tick, {topic: msgs[-1:]}, exc)
 
 
-def _apply_wheels(world: World, cmd) -> None:
-    world.command_wheels(cmd.left, cmd.right, exposure_stamp=cmd.exposure_stamp, received_stamp=world.now,
+def _apply_wheels(world: World, cmd, stamp: float) -> None:
+    world.command_wheels(cmd.left, cmd.right, exposure_stamp=cmd.exposure_stamp, received_stamp=stamp,
                          stamp=cmd.stamp)  # fmt: skip
 
 
 _APPLY = {
     "wheel_cmd": _apply_wheels,
-    "arm_cmd": lambda world, cmd: world.command_arm(
-        list(cmd.joints), cmd.gripper, stamp=cmd.stamp, received_stamp=world.now
+    "arm_cmd": lambda world, cmd, stamp: world.command_arm(
+        list(cmd.joints), cmd.gripper, stamp=cmd.stamp, received_stamp=stamp
     ),
-    "pan_tilt_cmd": lambda world, cmd: world.command_pan_tilt(cmd.pan, cmd.tilt),
+    "pan_tilt_cmd": lambda world, cmd, stamp: world.command_pan_tilt(cmd.pan, cmd.tilt),
 }
 
 
@@ -125,7 +136,7 @@ def _lockstep(ctx: RunContext, node: Node, world: World) -> int:
         if inbox is None:
             return _fail(ctx, node, world)
         started = node.timing.started()
-        _apply(node, world, inbox)
+        _apply(node, world, inbox, world.now)
         world.step()
     node.timing.finished(started)
     return 0
@@ -141,22 +152,29 @@ def _fail(ctx: RunContext, node: Node, world: World) -> int:
 
 
 def _realtime(ctx: RunContext, node: Node, world: World) -> int:
+    """Tick k is published at t0 + k * period; its physics substeps run at their own wall times, each after
+    applying what arrived before it (a motor controller acts within a physics step, not at the next tick)."""
     period = ctx.scenario.clock.tick_s / ctx.scenario.clock.rate
     watchdog = ctx.scenario.clock.watchdog_s
     t0 = time.monotonic()
     last_wheel = 0.0
-    while not _publish_tick(ctx, node, world):
-        inbox = node.collect_until(t0 + (world.tick + 1) * period)
+
+    def arrivals(deadline: float, stamp: float) -> None:
+        nonlocal last_wheel
+        inbox = node.collect_until(deadline)
         if node.stop.is_set():
             raise StopRequested
-        # The commands arrived during this tick's interval, after it had begun with the previous ones: like a
-        # fixed-rate motor controller, the world steps first and actuates them from the next tick on.
-        world.step()
-        _apply(node, world, inbox)
+        _apply(node, world, inbox, stamp)
         if "wheel_cmd" in inbox:
-            last_wheel = world.now
-        elif world.now - last_wheel > watchdog:
+            last_wheel = stamp
+
+    while not _publish_tick(ctx, node, world):
+        start, substep = t0 + world.tick * period, period / world.substeps
+        world.step(lambda i, stamp: arrivals(start + i * substep, stamp))
+        if world.now - last_wheel > watchdog:
             world.command_wheels(0.0, 0.0)
+        world.observe()  # the next tick's observation (render included) before its time comes, not after
+        arrivals(start + period, world.now)  # these take effect at the next tick's first substep
     return 0
 
 

@@ -5,7 +5,8 @@ control tick and publishes what ``observe()`` and ``events()`` return. Time is `
 ``physics_hz / tick rate`` substeps per tick.
 
 Driving (paper eq. 1-5, 23-25): the planner sends wheel rim speeds u_l, u_r (m/s). The world clips them to the
-robot's limits (:class:`WheelLimiter`), holds the result for the whole tick (the zero-order hold of eq. 23-25)
+robot's limits (:class:`WheelLimiter`), holds the result for the whole tick (the zero-order hold of eq. 23-25;
+in realtime a command takes over at the first physics substep after it arrives, ``step(before_substep)``)
 and velocity-controls the wheel joints at u / R. What the robot then does comes from the contact physics, so
 the unicycle model (eq. 3) is a test of the model, not its implementation.
 """
@@ -18,6 +19,7 @@ import os
 import shutil
 import sys
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -57,8 +59,12 @@ class WheelLimiter:
         self.applied = (0.0, 0.0)
         self.clipped = 0
 
-    def apply(self, left: float, right: float) -> tuple[float, float]:
-        out = limit_wheels(left, right, *self.applied, self.v_max, self.dv_max)
+    def apply(self, left: float, right: float, share: float = 1.0) -> tuple[float, float]:
+        """Limit a command applied ``share`` of a tick after the previous one (1: a tick, the lockstep case;
+        less: a command applied on arrival within a tick, so the speed change stays within a_max times the time
+        since)."""
+        dv_max = self.dv_max if share >= 1.0 else self.dv_max * share
+        out = limit_wheels(left, right, *self.applied, self.v_max, dv_max)
         finite = math.isfinite(left) and math.isfinite(right)
         if not finite or max(abs(out[0] - left), abs(out[1] - right)) > 1e-12:
             self.clipped += 1
@@ -134,6 +140,8 @@ class World:
         self._limiter = WheelLimiter(scenario.v_max, scenario.a_max, self._tick_s)
         self._cmd = _Command()
         self._applied_cmd = _Command()
+        self._limited_cmd: _Command | None = None  # the wheel command the limiter last applied
+        self._since_limited = self._substeps  # physics substeps since then
         self._arm_stamps: tuple[float | None, float | None] = (None, None)
         self._act = Actuators(g, [0.0, HOME_TILT, 0.0, 0.0, 0.0, g.gripper_open / 2.0, g.gripper_open / 2.0])
         self._act_ids = [self._j[k] for k in Actuators.KEYS]
@@ -252,17 +260,28 @@ class World:
 
     # ------------------------------------------------------------ stepping -----------------------------------
 
-    def step(self) -> None:
-        """Advance one control tick: clip and hold the wheel command, run the physics substeps, check capture."""
-        left, right = self._limiter.apply(self._cmd.left, self._cmd.right)
-        self._applied_cmd = _Command(left, right, self._cmd.exposure_stamp, self._cmd.received_stamp, self._cmd.stamp)
-        self._drive_wheels(left, right)
+    def step(self, before_substep: Callable[[int, float], None] | None = None) -> None:
+        """Advance one control tick: clip and hold the wheel command, run the physics substeps, check capture.
+
+        ``before_substep(i, stamp)`` (realtime: the commands that arrived since, applied on arrival) is called
+        before substep i, at sim time ``stamp``, and may call the ``command_*`` methods: a new wheel command goes
+        through the limiter and drives the wheels from that substep on. Without it (lockstep) every command
+        given before the step holds for the whole tick.
+        """
+        if before_substep is not None:
+            before_substep(0, self.now)
+        self._limit_and_drive()
         t0 = self._object_time
         for i in range(self._substeps):
+            if before_substep is not None and i > 0:
+                before_substep(i, self.now + i * self._dt)
+                if self._cmd is not self._limited_cmd:
+                    self._limit_and_drive()
             self._follow_joint_targets()
             if not self.captured:
                 self._drive_object(t0 + i * self._dt)  # a held object has no drive: the hand carries it
             self._p.stepSimulation()
+            self._since_limited += 1
         self.tick += 1
         self.now = self.tick * self._tick_s
         if not self.captured:
@@ -272,6 +291,19 @@ class World:
         self._record_trails()
         if not self.done and self.now >= self.scenario.time_limit_s - 1e-9:
             self._end("time limit")
+
+    @property
+    def substeps(self) -> int:
+        """Physics substeps per control tick."""
+        return self._substeps
+
+    def _limit_and_drive(self) -> None:
+        """The wheel command through the limiter (from the speeds applied last, that many substeps ago)."""
+        cmd = self._cmd
+        left, right = self._limiter.apply(cmd.left, cmd.right, self._since_limited / self._substeps)
+        self._applied_cmd = _Command(left, right, cmd.exposure_stamp, cmd.received_stamp, cmd.stamp)
+        self._limited_cmd, self._since_limited = cmd, 0
+        self._drive_wheels(left, right)
 
     def _drive_wheels(self, left: float, right: float) -> None:
         """Velocity-control the wheel joints at u / R (eq. 5's wheel rim speeds as joint rates)."""

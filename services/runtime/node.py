@@ -366,7 +366,9 @@ class Node:
                 )
         except Exception as exc:
             outputs = self._failed_step(step, tick, now, inbox, exc)
+        t = time.perf_counter()
         self.publish_all(outputs)
+        self.timing.published(time.perf_counter() - t)
         self._last_outputs.update(outputs)
         self.last_tick = tick
         self.steps += 1

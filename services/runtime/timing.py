@@ -2,7 +2,7 @@
 
 Per step the runtime records two wall-clock durations: *wait*, from the end of the previous step until this
 step's inputs are joined (lockstep) or its trigger is released (realtime), and *compute*, the step itself with its
-publishing. Their sum is the service's share of a tick; on the critical path of a lockstep tick every service
+publishing (*publish*: the encoding and putting of its outputs, also apart). Their sum is the service's share of a tick; on the critical path of a lockstep tick every service
 but the slowest chain waits. The summary (percentiles in ms, totals in s) travels in ``NodeStats.timing`` and
 lands in the report's ``timing_ms`` (docs/architecture.md, "Speed"). Wall-clock figures: never part of the
 same-seed determinism check.
@@ -23,6 +23,7 @@ class StepTiming:
     def __init__(self) -> None:
         self.compute: list[float] = []
         self.wait: list[float] = []
+        self.publish: list[float] = []  # the part of compute spent encoding and putting the outputs
         self._free = time.perf_counter()  # when the last step ended (or the service started)
 
     def started(self) -> float:
@@ -37,6 +38,10 @@ class StepTiming:
         self._free = time.perf_counter()
         self._add(self.compute, self._free - started)
 
+    def published(self, seconds: float) -> None:
+        """Record the publishing part of the current step."""
+        self._add(self.publish, seconds)
+
     @staticmethod
     def _add(samples: list[float], x: float) -> None:
         if len(samples) >= MAX_SAMPLES:
@@ -44,9 +49,9 @@ class StepTiming:
         samples.append(x)
 
     def summary(self) -> dict[str, float]:
-        """``compute_p50`` .. ``wait_p99`` in ms, ``compute_total_s`` and ``wait_total_s``, and ``steps``."""
+        """``<compute|publish|wait>_<p50|p99>`` in ms, ``<...>_total_s``, and ``steps``."""
         out: dict[str, float] = {"steps": float(len(self.compute))}
-        for name, samples in (("compute", self.compute), ("wait", self.wait)):
+        for name, samples in (("compute", self.compute), ("publish", self.publish), ("wait", self.wait)):
             if samples:
                 p50, p99 = np.percentile(samples, [50, 99]) * 1000.0
                 out |= {f"{name}_p50": float(p50), f"{name}_p99": float(p99), f"{name}_total_s": float(sum(samples))}

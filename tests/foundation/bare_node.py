@@ -10,6 +10,7 @@ from types import SimpleNamespace
 
 from services.runtime.faults import FaultGate
 from services.runtime.node import MAX_QUEUED, Node
+from services.runtime.timing import StepTiming
 
 
 def bare_node(topics: tuple[str, ...], lockstep: bool = False, service: str = "world", tick_s: float = 0.05) -> Node:
@@ -25,4 +26,5 @@ def bare_node(topics: tuple[str, ...], lockstep: bool = False, service: str = "w
     node._logged_rejects = set()
     node._last_outputs, node.published, node.last_tick, node.steps = {}, {}, -1, 0
     node._pubs = {}
+    node.timing = StepTiming()
     return node
