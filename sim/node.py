@@ -157,24 +157,31 @@ def _realtime(ctx: RunContext, node: Node, world: World) -> int:
     period = ctx.scenario.clock.tick_s / ctx.scenario.clock.rate
     watchdog = ctx.scenario.clock.watchdog_s
     t0 = time.monotonic()
-    last_wheel = 0.0
+    last_wheel, waited = 0.0, 0.0
 
     def arrivals(deadline: float, stamp: float) -> None:
-        nonlocal last_wheel
+        nonlocal last_wheel, waited
+        began = time.perf_counter()
         inbox = node.collect_until(deadline)
+        waited += time.perf_counter() - began
         if node.stop.is_set():
             raise StopRequested
         _apply(node, world, inbox, stamp)
         if "wheel_cmd" in inbox:
             last_wheel = stamp
 
+    began = time.perf_counter()
+    substep = period / world.substeps
     while not _publish_tick(ctx, node, world):
-        start, substep = t0 + world.tick * period, period / world.substeps
-        world.step(lambda i, stamp: arrivals(start + i * substep, stamp))
+        start = t0 + world.tick * period
+        world.step(lambda i, stamp, start=start: arrivals(start + i * substep, stamp))
         if world.now - last_wheel > watchdog:
             world.command_wheels(0.0, 0.0)
         world.observe()  # the next tick's observation (render included) before its time comes, not after
         arrivals(start + period, world.now)  # these take effect at the next tick's first substep
+        now = time.perf_counter()
+        node.timing.record(now - began - waited, waited)
+        began, waited = now, 0.0
     return 0
 
 

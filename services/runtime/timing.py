@@ -2,10 +2,10 @@
 
 Per step the runtime records two wall-clock durations: *wait*, from the end of the previous step until this
 step's inputs are joined (lockstep) or its trigger is released (realtime), and *compute*, the step itself with its
-publishing (*publish*: the encoding and putting of its outputs, also apart). Their sum is the service's share of a tick; on the critical path of a lockstep tick every service
-but the slowest chain waits. The summary (percentiles in ms, totals in s) travels in ``NodeStats.timing`` and
-lands in the report's ``timing_ms`` (docs/architecture.md, "Speed"). Wall-clock figures: never part of the
-same-seed determinism check.
+publishing (*publish*, the encoding and putting of its outputs, is also kept apart). In lockstep a tick's chain
+is serial (world, perception, estimator, planner, world), so each service waits while the others compute. The
+summary (percentiles in ms, totals in s) travels in ``NodeStats.timing`` and lands in the report's ``timing_ms``
+(docs/architecture.md, "Speed"). Wall-clock figures: never part of the same-seed determinism check.
 """
 
 from __future__ import annotations
@@ -37,6 +37,11 @@ class StepTiming:
         """Mark the end of the step begun at ``started``."""
         self._free = time.perf_counter()
         self._add(self.compute, self._free - started)
+
+    def record(self, compute_s: float, wait_s: float) -> None:
+        """One step measured by its caller (the realtime world, whose waits are interleaved with its work)."""
+        self._add(self.compute, compute_s)
+        self._add(self.wait, wait_s)
 
     def published(self, seconds: float) -> None:
         """Record the publishing part of the current step."""

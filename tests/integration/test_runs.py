@@ -62,8 +62,9 @@ def test_realtime_run_completes_with_a_latency_figure(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert report["clock"] == "realtime" and report["sim_s"] >= 5.9
     lat = report["latency_ms"]
-    # a command is actuated at the first tick after it arrived: never sooner than one 50 ms tick after exposure
-    assert lat["samples"] > 10 and lat["p50"] >= 50.0 - 1e-6 and lat["p99"] >= lat["p50"]
+    # a command is actuated at the first physics substep after it arrived: never sooner than one substep
+    # (1/240 s) after its exposure (how much later is the machine's speed, not asserted)
+    assert lat["samples"] > 10 and lat["p50"] >= 1000.0 / 240.0 - 1e-6 and lat["p99"] >= lat["p50"]
     hops = report["latency_wall_ms"]
     assert hops["camera->wheel_cmd"]["samples"] > 10 and hops["camera->wheel_cmd"]["p50"] > 0.0
     assert 1.2 < report["realtime_factor"] < 2.5
