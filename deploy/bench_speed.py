@@ -7,11 +7,13 @@ Prints, on this machine and in this one run:
 
 - the world alone (deploy/bench_world's measurement): physics steps per second / physics rate for the model
   camera, the lockstep tick (step + observe with a rendered 160x120 frame) for the rendered camera;
-- the whole system: the paper scenario in lockstep with the default planner, one ordinary ``capture run`` per
-  camera (``--repeat`` runs each, the best kept: the machine's other load only ever slows a run), its realtime
-  factor = sim time / episode wall time;
+- the whole system: the paper scenario in lockstep with the default planner, an ordinary ``capture run`` per
+  camera, its realtime factor = sim time / episode wall time;
 - their ratio (the issue-16 target is >= 40 %), and per service where the tick goes: compute (its step with
   publishing) and wait (for its inputs) per tick, p50 / p99 in ms, from the report's ``timing_ms``.
+
+``--repeat`` rounds of both, interleaved, the fastest of each kept (the machine's other load only ever slows a
+measurement, so the fastest is the least disturbed).
 """
 
 from __future__ import annotations
@@ -37,17 +39,31 @@ def world_alone(ticks: int, frames: int) -> dict[str, float]:
     return {"model": stepped / physics_hz, "render": rendered}
 
 
-def whole_system(camera: str, out: Path, repeat: int) -> dict:
-    """The fastest of ``repeat`` lockstep paper-scenario runs with this camera: its report."""
-    best: dict = {}
+def whole_system(camera: str, out: Path) -> dict:
+    """One lockstep paper-scenario run with this camera (an ordinary ``capture run``): its report."""
+    ep = Episode(PAPER_SCENARIO, out / camera, ("--camera-mode", camera, "--no-optimum"))
+    report = run_episode_process(ep)
+    if report.get("exit_status") != 0:
+        raise RuntimeError(f"the {camera} run failed: {report.get('stderr_tail', '')}")
+    return report
+
+
+def measure(ticks: int, frames: int, repeat: int, out: Path) -> tuple[dict[str, float], dict[str, dict]]:
+    """World alone and whole system, interleaved ``repeat`` times; the best of each is kept.
+
+    Other load on the machine only ever slows a measurement, so the fastest is the least disturbed, and
+    interleaving exposes both sides to the same spells of load.
+    """
+    alone: dict[str, float] = {}
+    runs: dict[str, dict] = {}
     for i in range(repeat):
-        ep = Episode(PAPER_SCENARIO, out / f"{camera}-{i}", ("--camera-mode", camera, "--no-optimum"))
-        report = run_episode_process(ep)
-        if report.get("exit_status") != 0:
-            raise RuntimeError(f"the {camera} run failed: {report.get('stderr_tail', '')}")
-        if (report.get("realtime_factor") or 0.0) > (best.get("realtime_factor") or 0.0):
-            best = report
-    return best
+        for camera, factor in world_alone(ticks, frames).items():
+            alone[camera] = max(alone.get(camera, 0.0), factor)
+        for camera in CAMERAS:
+            report = whole_system(camera, out / f"run{i}")
+            if (report.get("realtime_factor") or 0.0) > (runs.get(camera, {}).get("realtime_factor") or 0.0):
+                runs[camera] = report
+    return alone, runs
 
 
 def _row(name: str, t: dict) -> str:
@@ -61,8 +77,9 @@ def print_results(alone: dict[str, float], runs: dict[str, dict]) -> None:
     for camera in CAMERAS:
         r = runs[camera]
         rtf = r.get("realtime_factor") or 0.0
+        caught = r.get("capture_time_s")
         print(f"{camera:<8} {alone[camera]:11.1f}x {rtf:12.1f}x {rtf / alone[camera]:6.0%} "
-              f"{r.get('capture_time_s')!s:>15}")  # fmt: skip
+              f"{'-' if caught is None else f'{caught:.2f}':>15}")  # fmt: skip
     for camera in CAMERAS:
         print(f"per tick, {camera} camera (ms)  compute p50  p99     wait p50  p99")
         for name, t in (runs[camera].get("timing_ms") or {}).items():
@@ -75,17 +92,15 @@ def print_results(alone: dict[str, float], runs: dict[str, dict]) -> None:
 def add_flags(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--ticks", type=int, default=400, help="control ticks for the world's physics figure")
     ap.add_argument("--frames", type=int, default=200, help="rendered frames for the world's camera figure")
-    ap.add_argument("--repeat", type=int, default=1, help="whole-system runs per camera (the fastest is kept)")
+    ap.add_argument("--repeat", type=int, default=3, help="rounds of world alone + whole system (best kept)")
     ap.add_argument("--out", type=Path, help="keep the run folders here (default: a temporary folder)")
 
 
 def bench_speed(args: argparse.Namespace) -> int:
     if min(args.ticks, args.frames, args.repeat) < 1:
         raise ValueError("--ticks, --frames and --repeat must be at least 1")
-    alone = world_alone(args.ticks, args.frames)
     with tempfile.TemporaryDirectory(prefix="capture-bench-speed-") as tmp:
-        out = args.out or Path(tmp)
-        runs = {camera: whole_system(camera, out, args.repeat) for camera in CAMERAS}
+        alone, runs = measure(args.ticks, args.frames, args.repeat, args.out or Path(tmp))
     print_results(alone, runs)
     return 0
 
