@@ -328,6 +328,7 @@ class NodeStats(Message, kw_only=True):
     lockstep messages for a tick the service had already stepped (never in a fault-free run: a duplicate, a
     restarted upstream's answer for a tick already past, or a stranger's). ``rejoined_at`` is the tick a
     restarted lockstep process answered without inputs before joining the next one (-1: it started with the run).
+    ``timing``: where its steps' wall time went (services/runtime/timing.py).
     """
 
     published: dict[str, int]
@@ -342,3 +343,4 @@ class NodeStats(Message, kw_only=True):
     stale: dict[str, int] = {}
     steps: int = 0
     rejoined_at: Annotated[int, msgspec.Meta(ge=-1, le=MAX_TICK)] = -1
+    timing: dict[str, float] = {}  # services/runtime/timing.py: compute and wait per step, ms (wall clock)

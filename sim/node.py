@@ -5,9 +5,10 @@ commands of tick k have arrived (the join of the node runtime, with receiver-sid
 step, publish k+1. A tick whose commands do not come within ``clock.tick_timeout_s`` fails the run: the world
 publishes a ``failure`` event naming the missing topics and their publishers and exits with status 1.
 
-Realtime: tick k is published at wall time t0 + k * tick_s / rate; the commands that arrive during tick k's
-interval are applied from tick k+1 on (a fixed-rate controller cannot act on a command before it has it, so the
-exposure-to-actuation latency is at least one tick); a wheel watchdog stops the robot when commands stop coming.
+Realtime: tick k is published at wall time t0 + k * tick_s / rate, and each of its physics substeps runs at its
+own wall time: the wheel, arm and pan/tilt commands that arrived before a substep are applied from that substep
+on (received at its sim time), as a motor controller would, so the exposure-to-actuation latency is what the
+chain really takes, rounded up to a physics step; a wheel watchdog stops the robot when commands stop coming.
 
 Before tick 0 the world waits for every service's liveliness token, so nobody misses the start. In lockstep a
 service that dies is restarted by the launcher and rejoins at the tick the world holds (services/runtime/node.py):
@@ -32,6 +33,8 @@ def main(ctx: RunContext) -> int:
     node = Node(ctx)
     install_signal_handlers(node.stop)
     try:
+        if ctx.artifacts is not None:  # ~0.2 s of rendering, off the episode's clock
+            world.save_overview(ctx.artifacts / "overview_start.png")
         if not _wait_for_services(node, ctx):
             return 0
         runner = _lockstep if node.lockstep else _realtime
@@ -61,10 +64,17 @@ def _liveliness(node: Node, ctx: RunContext):
 
 
 def _publish_tick(ctx: RunContext, node: Node, world: World) -> bool:
-    """Publish the current tick's outputs; True when the episode has ended."""
+    """Publish the current tick's outputs; True when the episode has ended.
+
+    The camera frame goes first and the robot state next: they start the tick's chain (perception, then the
+    planner and the capture service); the clock and the truth are for the recording and realtime pacing.
+    """
     node.last_tick = world.tick  # first: a restarted service that reads it will hear everything of this tick
     robot, frame, truth = world.observe()
     sc = ctx.scenario
+    t = time.perf_counter()
+    node.publish("camera", frame)
+    node.publish("robot_state", robot)
     node.publish(
         "clock",
         Clock(
@@ -76,22 +86,23 @@ def _publish_tick(ctx: RunContext, node: Node, world: World) -> bool:
             time_limit_s=sc.time_limit_s,
         ),
     )
-    node.publish("robot_state", robot)
     node.publish("truth", truth)
-    node.publish("camera", frame)
     for event in world.events():
         node.publish("event", event)
         _save_overview(ctx, world, event)
+    node.timing.published(time.perf_counter() - t)
     return world.done
 
 
 def _save_overview(ctx: RunContext, world: World, event: Event) -> None:
-    if ctx.artifacts is not None and event.kind in ("start", "capture"):
+    """The capture's overview image (the start's is drawn while the services start up: see main)."""
+    if ctx.artifacts is not None and event.kind == "capture":
         world.save_overview(ctx.artifacts / f"overview_{event.kind}.png")
 
 
-def _apply(node: Node, world: World, inbox: Inbox) -> None:
-    """Apply the newest released command of each kind; without one the previous command stays.
+def _apply(node: Node, world: World, inbox: Inbox, stamp: float) -> None:
+    """Apply the newest released command of each kind, received at sim time ``stamp``; without one the previous
+    command stays.
 
     A command the world cannot apply (it raised) is counted by the node as a failed step and the previous command
     of that kind stays: no message stops the world.
@@ -99,33 +110,37 @@ def _apply(node: Node, world: World, inbox: Inbox) -> None:
     for topic in ("wheel_cmd", "arm_cmd", "pan_tilt_cmd"):
         if msgs := inbox.get(topic):
             try:
-                _APPLY[topic](world, msgs[-1])
+                _APPLY[topic](world, msgs[-1], stamp)
             except Exception as exc:
                 node.count_failure(world.tick, {topic: msgs[-1:]}, exc)
 
 
-def _apply_wheels(world: World, cmd) -> None:
-    world.command_wheels(cmd.left, cmd.right, exposure_stamp=cmd.exposure_stamp, received_stamp=world.now,
+def _apply_wheels(world: World, cmd, stamp: float) -> None:
+    world.command_wheels(cmd.left, cmd.right, exposure_stamp=cmd.exposure_stamp, received_stamp=stamp,
                          stamp=cmd.stamp)  # fmt: skip
 
 
 _APPLY = {
     "wheel_cmd": _apply_wheels,
-    "arm_cmd": lambda world, cmd: world.command_arm(
-        list(cmd.joints), cmd.gripper, stamp=cmd.stamp, received_stamp=world.now
+    "arm_cmd": lambda world, cmd, stamp: world.command_arm(
+        list(cmd.joints), cmd.gripper, stamp=cmd.stamp, received_stamp=stamp
     ),
-    "pan_tilt_cmd": lambda world, cmd: world.command_pan_tilt(cmd.pan, cmd.tilt),
+    "pan_tilt_cmd": lambda world, cmd, stamp: world.command_pan_tilt(cmd.pan, cmd.tilt),
 }
 
 
 def _lockstep(ctx: RunContext, node: Node, world: World) -> int:
     timeout = ctx.scenario.clock.tick_timeout_s
+    started = node.timing.started()  # compute: apply, step, observe and publish; wait: the services' commands
     while not _publish_tick(ctx, node, world):
+        node.timing.finished(started)
         inbox = node.wait_tick(world.tick, timeout=timeout)
         if inbox is None:
             return _fail(ctx, node, world)
-        _apply(node, world, inbox)
+        started = node.timing.started()
+        _apply(node, world, inbox, world.now)
         world.step()
+    node.timing.finished(started)
     return 0
 
 
@@ -139,22 +154,36 @@ def _fail(ctx: RunContext, node: Node, world: World) -> int:
 
 
 def _realtime(ctx: RunContext, node: Node, world: World) -> int:
+    """Tick k is published at t0 + k * period; its physics substeps run at their own wall times, each after
+    applying what arrived before it (a motor controller acts within a physics step, not at the next tick)."""
     period = ctx.scenario.clock.tick_s / ctx.scenario.clock.rate
     watchdog = ctx.scenario.clock.watchdog_s
     t0 = time.monotonic()
-    last_wheel = 0.0
-    while not _publish_tick(ctx, node, world):
-        inbox = node.collect_until(t0 + (world.tick + 1) * period)
+    last_wheel, waited = 0.0, 0.0
+
+    def arrivals(deadline: float, stamp: float) -> None:
+        nonlocal last_wheel, waited
+        began = time.perf_counter()
+        inbox = node.collect_until(deadline)
+        waited += time.perf_counter() - began
         if node.stop.is_set():
             raise StopRequested
-        # The commands arrived during this tick's interval, after it had begun with the previous ones: like a
-        # fixed-rate motor controller, the world steps first and actuates them from the next tick on.
-        world.step()
-        _apply(node, world, inbox)
+        _apply(node, world, inbox, stamp)
         if "wheel_cmd" in inbox:
-            last_wheel = world.now
-        elif world.now - last_wheel > watchdog:
+            last_wheel = stamp
+
+    began = time.perf_counter()
+    substep = period / world.substeps
+    while not _publish_tick(ctx, node, world):
+        start = t0 + world.tick * period
+        world.step(lambda i, stamp, start=start: arrivals(start + i * substep, stamp))
+        if world.now - last_wheel > watchdog:
             world.command_wheels(0.0, 0.0)
+        world.observe()  # the next tick's observation (render included) before its time comes, not after
+        arrivals(start + period, world.now)  # these take effect at the next tick's first substep
+        now = time.perf_counter()
+        node.timing.record(now - began - waited, waited)
+        began, waited = now, 0.0
     return 0
 
 

@@ -54,6 +54,7 @@ from services.common.config import Scenario
 from .faults import FaultGate
 from .graph import Graph, ServiceSpec
 from .session import ZenohSettings, open_session
+from .timing import StepTiming
 
 log = logging.getLogger("capture.node")
 
@@ -131,6 +132,7 @@ class Node:
         self.stale: dict[str, int] = defaultdict(int)
         self.rejoined_at = -1
         self.gates = {i.topic: self._gate(i.topic) for i in self.spec.subscribes}
+        self.timing = StepTiming()
         self.session = open_session(ctx.zenoh)
         self._declare()
 
@@ -210,6 +212,7 @@ class Node:
             stale=dict(self.stale),
             steps=self.steps,
             rejoined_at=self.rejoined_at,
+            timing=self.timing.summary(),
         )
 
     # ------------------------------------------------------------------ publishing ---------------------------
@@ -395,6 +398,7 @@ class Node:
                 pending = defaultdict(list)
 
     def _step(self, step: Step, tick: int, now: float, inbox: Inbox) -> None:
+        started = self.timing.started()
         try:
             outputs = step(tick, now, inbox)
             if self.lockstep and set(outputs) != set(self.spec.publishes):
@@ -404,10 +408,13 @@ class Node:
                 )
         except Exception as exc:
             outputs = self._failed_step(step, tick, now, inbox, exc)
+        t = time.perf_counter()
         self.publish_all(outputs)
+        self.timing.published(time.perf_counter() - t)
         self._last_outputs.update(outputs)
         self.last_tick = tick
         self.steps += 1
+        self.timing.finished(started)
 
     def _failed_step(self, step, tick: int, now: float, inbox: Inbox, exc: Exception) -> dict[str, Message]:
         """Count and log a step that raised; what to publish instead (module docstring)."""
