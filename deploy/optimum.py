@@ -68,6 +68,7 @@ import numpy as np
 from deploy.evaluation.closed_loop import DT, Scenario, run_episode
 from deploy.evaluation.oracle import lower_bound
 from services.capture.controller import CaptureController
+from services.common.capture_model import graspable, legs_path, relative_state, rk4, unicycle
 from services.common.geometry import RobotGeometry, RobotLimits
 from services.common.wheels import body_speeds
 from services.planner.stages.command import command
@@ -102,79 +103,20 @@ class Optimum:
 
 
 # ------------------------------------------------------------------ symbolic model -----------------------------
+# The model has one home, services/common/capture_model.py, shared with the moving planner.
 
 
 def object_path_sym(t, scenario: Scenario):
     """Symbolic o(t), o'(t) of the scenario's legs (the last leg goes on forever)."""
     t0, s0 = scenario._leg_starts()
     legs = scenario.legs
-    pos = vel = None
-    for k in reversed(range(len(legs))):
-        leg, (x, y, h), tau = legs[k], s0[k], t - t0[k]
-        if abs(leg.turn_rate) < 1e-9:
-            pk = ca.vertcat(x + leg.speed * tau * math.cos(h), y + leg.speed * tau * math.sin(h))
-            hk = h
-        else:
-            rho, hk = leg.speed / leg.turn_rate, h + leg.turn_rate * tau
-            pk = ca.vertcat(x + rho * (ca.sin(hk) - math.sin(h)), y - rho * (ca.cos(hk) - math.cos(h)))
-        vk = leg.speed * ca.vertcat(ca.cos(hk), ca.sin(hk))
-        if pos is None:
-            pos, vel = pk, vk
-        else:
-            before = t < t0[k + 1]
-            pos, vel = ca.if_else(before, pk, pos), ca.if_else(before, vk, vel)
-    return pos, vel
-
-
-def relative_state(X, o, o_dot, half_track: float):
-    """The object in the base frame r and its velocity relative to the base u (as closed_loop.is_capture)."""
-    x, y, th, ul, ur = (X[i] for i in range(5))
-    v, w = (ul + ur) / 2, (ur - ul) / (2 * half_track)
-    c, s = ca.cos(th), ca.sin(th)
-    d = o - ca.vertcat(x, y)
-    r = ca.vertcat(c * d[0] + s * d[1], -s * d[0] + c * d[1])
-    dv = o_dot - v * ca.vertcat(c, s)
-    u = ca.vertcat(c * dv[0] + s * dv[1], -s * dv[0] + c * dv[1]) - w * ca.vertcat(-r[1], r[0])
-    return r, u
+    return legs_path(t, list(t0), [tuple(float(a) for a in row) for row in s0], [leg.speed for leg in legs],
+                     [leg.turn_rate for leg in legs])  # fmt: skip
 
 
 def symbolic_graspable(r, u, q, controller: CaptureController, tighten: dict | None = None):
-    """G of the module doc as (equalities, inequalities >= 0) in r, u and the joints q (|q_i| <= limit: bounds)."""
-    t = tighten or {"angle": 0.0, "length": 0.0, "speed": 0.0}
-    g, sel, keep_out = controller.geometry, controller.select, controller.kin.keep_out_x
-    a1, a12, phi = q[0], q[0] + q[1], q[0] + q[1] + q[2]
-    elbow = ca.vertcat(g.mount_x + g.l1 * ca.cos(a1), g.l1 * ca.sin(a1))
-    wrist = elbow + g.l2 * ca.vertcat(ca.cos(a12), ca.sin(a12))
-    e_phi = ca.vertcat(ca.cos(phi), ca.sin(phi))
-    grasp = wrist + g.l3 * e_phi
-    speed = ca.sqrt(ca.dot(u, u) + 1e-12)
-    reach = g.l1 + g.l2 - sel.margin - t["length"]
-    ineq = [
-        speed - sel.min_rel_speed - t["speed"],
-        r[0] - sel.object_min_x - t["length"],
-        reach**2 - ((wrist[0] - g.mount_x) ** 2 + wrist[1] ** 2),
-        -ca.dot(u, e_phi) - math.cos(sel.max_phi_error - t["angle"]) * speed,
-    ]
-    if keep_out is not None:
-        ineq += [p[0] - keep_out - t["length"] for p in (elbow, wrist, grasp)]
-    return grasp - r, ca.vertcat(*ineq)
-
-
-def _dynamics(half_track: float):
-    X, a = ca.SX.sym("X", 5), ca.SX.sym("a", 2)
-    v, w = (X[3] + X[4]) / 2, (X[4] - X[3]) / (2 * half_track)
-    return ca.Function("f", [X, a], [ca.vertcat(v * ca.cos(X[2]), v * ca.sin(X[2]), w, a[0], a[1])])
-
-
-def _rk4(f, X, a, h, substeps: int = RK4_SUBSTEPS):
-    dt = h / substeps
-    for _ in range(substeps):
-        k1 = f(X, a)
-        k2 = f(X + dt / 2 * k1, a)
-        k3 = f(X + dt / 2 * k2, a)
-        k4 = f(X + dt * k3, a)
-        X = X + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return X
+    """G of the module doc as (equalities, inequalities >= 0) for the capture service's own set."""
+    return graspable(r, u, q, controller.capture_set, tighten)
 
 
 # ------------------------------------------------------------------ the NLP ------------------------------------
@@ -187,8 +129,8 @@ def build_nlp(scenario: Scenario, limits: RobotLimits, controller: CaptureContro
     Xs = [ca.SX.sym(f"X{j}", 5) for j in range(n + 1)]
     As = [ca.SX.sym(f"a{j}", 2) for j in range(n)]
     q = ca.SX.sym("q", 3)
-    f, h = _dynamics(limits.half_track), T / n
-    eq = [Xs[j + 1] - _rk4(f, Xs[j], As[j], h) for j in range(n)]
+    f, h = unicycle(limits.half_track), T / n
+    eq = [Xs[j + 1] - rk4(f, Xs[j], As[j], h, RK4_SUBSTEPS) for j in range(n)]
     o, o_dot = object_path_sym(T, scenario)
     r, u = relative_state(Xs[-1], o, o_dot, limits.half_track)
     g_eq, g_ineq = symbolic_graspable(r, u, q, controller, TIGHTEN)

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from services.common.capture_set import CaptureSet, GraspTolerances
 from services.common.forecast import CONFIRMED_STATUSES, TargetForecast
 from services.common.geometry import RobotGeometry
 
@@ -46,17 +47,20 @@ from .grasp import GraspPlan, RelativePath, SelectParams, in_gripper_frame, rela
 PHASES = ("idle", "reach", "grasp", "holding", "missed")
 
 
+_SET = GraspTolerances()  # the graspable set's tolerances have their home in services/common/capture_set.py
+
+
 @dataclass(frozen=True)
 class CaptureParams:
     horizon: float = 2.0  # s of relative path searched for a grasp point ("soon")
     dtau: float = 0.02  # s between path samples (3.2 mm at the object's 0.16 m/s)
-    max_phi_error: float = math.radians(20.0)  # the 2.5 cm finger clearance allows ~26 deg of drift
-    reach_margin: float = 0.01  # m
-    arm_clearance: float = 0.01  # m: arm points kept ahead of the base's front face
-    object_clearance: float = 0.01  # m: object kept this far ahead of the base's front face
+    max_phi_error: float = _SET.max_phi_error  # the 2.5 cm finger clearance allows ~26 deg of drift
+    reach_margin: float = _SET.reach_margin  # m
+    arm_clearance: float = _SET.arm_clearance  # m: arm points kept ahead of the base's front face
+    object_clearance: float = _SET.object_clearance  # m: object kept this far ahead of the base's front face
     settle: float = 0.1  # s
     phi_cost: float = 2.0  # s/rad: 20 deg of misalignment weigh like 0.7 s of waiting
-    min_rel_speed: float = 0.01  # m/s
+    min_rel_speed: float = _SET.min_rel_speed  # m/s
     anchor_tol: float = 0.03  # m
     switch_gain: float = 0.1  # s
     lateral_slack: float = 0.01  # m added to the finger clearance for the entry test (estimate noise)
@@ -86,15 +90,16 @@ class CaptureController:
     def __init__(self, geometry: RobotGeometry, params: CaptureParams | None = None):
         self.geometry = geometry
         self.params = p = params or CaptureParams()
-        front = 0.5 * geometry.base_length
-        self.kin = ArmKinematics(geometry, keep_out_x=front + p.arm_clearance)
+        tol = GraspTolerances(p.max_phi_error, p.reach_margin, p.arm_clearance, p.object_clearance, p.min_rel_speed)
+        self.capture_set = cs = CaptureSet.of(geometry, tol)  # the graspable set the planners aim at
+        self.kin = ArmKinematics(geometry, keep_out_x=cs.keep_out_x)
         self.select = SelectParams(
-            max_phi_error=p.max_phi_error,
-            margin=p.reach_margin,
-            object_min_x=front + 0.5 * geometry.object_size + p.object_clearance,
+            max_phi_error=cs.max_phi_error,
+            margin=cs.margin,
+            object_min_x=cs.object_min_x,
             settle=p.settle,
             phi_cost=p.phi_cost,
-            min_rel_speed=p.min_rel_speed,
+            min_rel_speed=cs.min_rel_speed,
             anchor_tol=p.anchor_tol,
             switch_gain=p.switch_gain,
         )

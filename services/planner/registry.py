@@ -6,6 +6,7 @@ from services.common.geometry import RobotGeometry, RobotLimits
 from services.planner.guided.baselines import ProportionalNavigationPlanner, PursuitPlanner
 from services.planner.guided.paper import PaperPlanner
 from services.planner.intercept.planner import InterceptPlanner
+from services.planner.moving.planner import MovingPlanner
 
 from .types import Planner
 
@@ -14,6 +15,7 @@ PLANNERS = {
     "pursuit": PursuitPlanner,
     "pn": ProportionalNavigationPlanner,
     "intercept": InterceptPlanner,
+    "moving": MovingPlanner,
 }
 
 

@@ -1,0 +1,1 @@
+"""The ``moving`` planner: receding-horizon minimum-time capture (docs/planner.md, "The moving planner")."""

@@ -1,0 +1,176 @@
+"""The ``moving`` planner: aim at the earliest graspable meeting, wherever in the arm's workspace and at whatever
+speed the robot has there, by receding-horizon minimum-time optimal control (ocp.py), tracked between solves,
+with the ``intercept`` planner as its fallback.
+
+Each call (docs/planner.md, "The moving planner"):
+1. The forecast becomes legs (ocp.fit_legs) and the robot's state (x, y, heading, u_l, u_r) the start.
+2. The NLP runs at most ITER_PER_TICK IPOPT iterations from the last iterate shifted to now (primal and dual
+   warm start), or, with none, from a straight drive to the object timed at the fallback's meeting. A solve
+   that does not finish goes on from its iterate at the next call: a long solve is spread over ticks, the cost
+   of one call stays bounded, and in lockstep the same seed gives the same iterates (no clock is read).
+3. A finished solve (converged, or its iterate feasible) becomes the plan; the robot then gets the plan's wheel
+   speeds at the middle of the coming tick (ocp.Solution.wheels_at), through the clearance guard.
+4. Fallback: no plan yet, a plan older than PLAN_STALE, or the progress rule (below) tripped: the ``intercept``
+   planner's command for this tick (a planner of its own, kept here, never copied).
+Progress rule (no stalls): a plan whose capture time slides later about as fast as the clock (less than SLIDE
+of the elapsed time gained over SLIDE_WINDOW), or an object near the gripper for longer than a capture takes
+(NEAR_STALL) without being taken, is dropped: the robot backs off for BACK_OFF s, the intercept planner drives
+for HAND_OVER s, and the next solve starts cold from a guess on the other side of the object's path.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from services.common.capture_set import CaptureSet
+from services.common.forecast import ObjectPath
+from services.common.geometry import RobotGeometry, RobotLimits
+from services.common.wheels import body_speeds, wheel_speeds
+from services.planner.guided.guidance import motion_mode
+from services.planner.intercept.planner import InterceptPlanner
+from services.planner.stages.command import command
+from services.planner.stages.frame import PlannerFrame
+from services.planner.types import PlanCommand, RobotSnapshot
+
+from .ocp import T_MAX, CaptureOCP, Solution, fit_legs, shift, straight_guess
+
+ITER_PER_TICK = 8  # IPOPT iterations per call: a warm re-solve takes 5-10, a cold one 30-100 (spread)
+COLD_ITER_LIMIT = 80  # iterations a solve may take in all before it is abandoned
+PLAN_STALE = 1.0  # s: a plan not renewed for this long is not trusted (the forecast has moved on)
+CAPTURE_MODE_T = 1.0  # s to the meeting: the Plan message says "capture"
+SLIDE_WINDOW = 3.0  # s over which the plan's capture time must come closer ...
+SLIDE = 0.3  # ... by at least this share of the elapsed time
+NEAR_STALL = 5.0  # s the object may be within the arm's reach of the axle without being taken
+BACK_OFF = 1.0  # s of backing away once stalled
+HAND_OVER = 3.0  # s the intercept planner drives after a stall
+SIDE_OFFSET = 0.3  # m beside the object's path where a cold guess ends
+DT_DEFAULT = 0.05  # s: the tick the NLP's first-node bounds assume (the world's default clock)
+
+
+class MovingPlanner(PlannerFrame):
+    """Receding-horizon minimum-time planner (module doc)."""
+
+    horizon = T_MAX + 1.0
+
+    def __init__(self, limits: RobotLimits, geometry: RobotGeometry, dt: float = DT_DEFAULT):
+        super().__init__(limits, geometry)
+        self.capture_set = CaptureSet.of(geometry)
+        self.ocp = CaptureOCP(limits, self.capture_set, dt, max_iter=ITER_PER_TICK)
+        self.fallback = InterceptPlanner(limits, geometry)
+        self.plan_: Solution | None = None  # the plan being tracked
+        self._iterate: Solution | None = None  # the solve under way (its iterate), with its multipliers
+        self._lam = self._plan_lam = None  # their multipliers
+        self._cold = False  # the solve under way started cold
+        self._queue: list[Solution] = []  # cold starts still to try
+        self._hint: float | None = None  # the fallback's meeting time, for the cold starts
+        self._spent = 0  # iterations the solve under way has taken
+        self._history: deque[tuple[float, float]] = deque()  # (now, capture time) of each renewed plan
+        self._near_since: float | None = None
+        self._stalled_at = -np.inf
+        self._side = 1.0  # the side of the object's path the next cold guess aims from (flipped by a stall)
+        self.solves = self.failures = 0  # finished solves and abandoned ones (for the benchmark)
+
+    def target_lost(self) -> None:
+        self.plan_, self._iterate, self._lam, self._spent, self._queue = None, None, None, 0, []
+        self._history.clear()
+        self._near_since = None
+        self.fallback.target_lost()
+
+    def chase(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> PlanCommand:
+        if now - self._stalled_at < BACK_OFF:
+            return self._back_off(now, dt, robot, path)
+        self._watch_near(now, robot, path)
+        self._solve(now, robot, path, self._hint)
+        plan = self.plan_
+        if plan is None or now - plan.t0 > PLAN_STALE or now - self._stalled_at < BACK_OFF + HAND_OVER:
+            cmd = self.fallback.chase(now, dt, robot, path)
+            self._hint = cmd.intercept_t
+            return cmd
+        left, right = plan.wheels_at(now + dt / 2)
+        v, omega = self.guard(*body_speeds(left, right, self.limits.half_track), robot, path, now)
+        t_meet = plan.t0 + plan.T
+        mode = "capture" if t_meet - now < CAPTURE_MODE_T else motion_mode(v, omega)
+        return command(mode, v, omega, robot, self.limits, dt, intercept_xy=path.at(t_meet)[0],
+                       intercept_t=t_meet, heading_target=float(plan.X[-1, 2]))  # fmt: skip
+
+    # -- the solve ---------------------------------------------------------------------------------------
+    def _solve(self, now: float, robot: RobotSnapshot, path: ObjectPath, t_hint: float | None) -> None:
+        """ITER_PER_TICK iterations of the solve under way: the next cold start while any are queued, else the
+        plan's warm re-solve. A finished cold solve becomes the plan if it meets the object earlier."""
+        state = np.r_[robot.x, robot.y, robot.heading, wheel_speeds(robot.v, robot.omega, self.limits.half_track)]
+        if self._iterate is None and not self._queue and (self.plan_ is None or now - self.plan_.t0 >= self.plan_.T):
+            self._queue = self._cold_guesses(now, state, robot, path, t_hint)  # nothing to go on: start afresh
+            self.plan_ = None
+        if self._iterate is not None:
+            guess, lam, cold = shift(self._iterate, now, state, self.ocp.n), self._lam, self._cold
+        elif self._queue:
+            guess, lam, cold, self._spent = self._queue.pop(0), None, True, 0
+        else:
+            guess, lam, cold, self._spent = shift(self.plan_, now, state, self.ocp.n), self._plan_lam, False, 0
+        legs = fit_legs(path.at, now).ravel(order="F")
+        sol = self.ocp.solve(now, state, legs, guess, lam)
+        self._spent += sol.iterations
+        if sol.ok:
+            self._iterate = None
+            self.solves += 1
+            if not cold or self.plan_ is None or sol.t0 + sol.T < self._plan_meet(now) - 0.05:
+                self.plan_, self._plan_lam = sol, self.ocp.last_lam
+                self._check_progress(now, sol)
+        elif self._spent >= COLD_ITER_LIMIT or not sol.converging:
+            self._iterate = None  # abandoned
+            self.failures += 1
+        else:
+            self._iterate, self._lam, self._cold = sol, self.ocp.last_lam, cold  # goes on at the next call
+
+    def _plan_meet(self, now: float) -> float:
+        return np.inf if self.plan_ is None else self.plan_.t0 + self.plan_.T
+
+    def _cold_guesses(self, now: float, state, robot: RobotSnapshot, path: ObjectPath, t_hint) -> list[Solution]:
+        """Straight drives to just short of the object at the fallback planner's meeting (or a time from the
+        distance), and at twice that time aimed SIDE_OFFSET beside its path on either side."""
+        obj = path.at(now)[0]
+        dist = float(np.hypot(obj[0] - robot.x, obj[1] - robot.y))
+        T = dist / self.limits.v_max + 1.0 if t_hint is None or t_hint <= now else t_hint - now
+        T = float(np.clip(T, 1.0, T_MAX / 2 - 1.0))
+        guesses = [straight_guess(now, state, lambda t: path.at(now + t)[0], T, self.ocp.n)]
+        for side in (self._side, -self._side):
+            xy, heading = path.at(now + 2 * T)
+            aim = xy + side * SIDE_OFFSET * np.array([-np.sin(heading), np.cos(heading)])
+            guesses.append(straight_guess(now, state, lambda _t, a=aim: a, 2 * T, self.ocp.n, stand_off=0.0))
+        return guesses
+
+    # -- the progress rule -------------------------------------------------------------------------------
+    def _check_progress(self, now: float, sol: Solution) -> None:
+        """Drop a plan whose capture time slides later nearly as fast as the clock (module doc)."""
+        t_meet = sol.t0 + sol.T
+        self._history.append((now, t_meet))
+        while self._history and now - self._history[0][0] > SLIDE_WINDOW:
+            self._history.popleft()
+        then, t_then = self._history[0]
+        gained = (now - then) - (t_meet - t_then)  # how much closer the meeting came, beyond what time passed
+        if now - then >= 0.9 * SLIDE_WINDOW and gained < SLIDE * (now - then):
+            self._stall(now)
+
+    def _watch_near(self, now: float, robot: RobotSnapshot, path: ObjectPath) -> None:
+        """Note how long the object has been within the arm's reach of the axle without being taken."""
+        obj = path.at(now)[0]
+        near = float(np.hypot(obj[0] - robot.x, obj[1] - robot.y)) <= self.geometry.reach_max
+        if not near:
+            self._near_since = None
+        elif self._near_since is None:
+            self._near_since = now
+        elif now - self._near_since > NEAR_STALL:
+            self._stall(now)
+
+    def _stall(self, now: float) -> None:
+        self._stalled_at, self._near_since = now, None
+        self.plan_, self._iterate, self._lam, self._spent, self._queue = None, None, None, 0, []
+        self._history.clear()
+        self._side = -self._side
+
+    def _back_off(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> PlanCommand:
+        """Back away from the object along the heading, slowly, the guard watching."""
+        v, omega = self.guard(-0.5 * self.limits.v_max, 0.0, robot, path, now)
+        return command("straight", v, omega, robot, self.limits, dt)
