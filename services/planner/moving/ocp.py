@@ -39,11 +39,16 @@ IPOPT = {
     "print_time": 0,
     "ipopt.sb": "yes",
     "ipopt.tol": 1e-6,
-    "ipopt.warm_start_init_point": "yes",  # the shifted previous solution and its multipliers
-    "ipopt.mu_init": 1e-4,  # the warm start is near the solution: start the barrier small
     "ipopt.warm_start_bound_push": 1e-6,
     "ipopt.warm_start_mult_bound_push": 1e-6,
     "ipopt.warm_start_slack_bound_push": 1e-6,
+}
+# how a solve starts: from a guess alone (IPOPT's defaults); going on with a cold solve's iterate and
+# multipliers (the barrier where such a solve is by then); re-solving from the shifted plan, near the solution
+STARTS = {
+    "cold": {},
+    "resume": {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-2},
+    "warm": {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4},
 }
 
 
@@ -101,12 +106,15 @@ class CaptureOCP:
         self._ubg = np.r_[np.zeros(n_eq), np.full(g_ineq.numel(), np.inf)]
         cost = T + RHO * h * ca.sumsqr(ca.vertcat(*As))
         nlp = {"x": w, "p": ca.vec(P), "f": cost, "g": g}
-        self.solver = ca.nlpsol("moving", "ipopt", nlp, dict(IPOPT, **{"ipopt.max_iter": max_iter}))
+        self.solvers = {
+            kind: ca.nlpsol(f"moving_{kind}", "ipopt", nlp, dict(IPOPT, **opts, **{"ipopt.max_iter": max_iter}))
+            for kind, opts in STARTS.items()
+        }
         vm, am, jl = limits.v_max, limits.a_max, cs.joint_limit
         self._lbx = np.r_[dt, np.tile([-np.inf, -np.inf, -np.inf, -vm, -vm], n + 1), np.full(2 * n, -am), [-jl] * 3]
         self._ubx = np.r_[t_max, np.tile([np.inf, np.inf, np.inf, vm, vm], n + 1), np.full(2 * n, am), [jl] * 3]
 
-    def solve(self, t0: float, state, P: np.ndarray, guess: Solution, lam=None) -> Solution:
+    def solve(self, t0: float, state, P: np.ndarray, guess: Solution, lam=None, kind: str = "warm") -> Solution:
         """Solve from ``state`` = (x, y, heading, u_l, u_r) at ``t0`` with forecast parameters P, from ``guess``."""
         lbx, ubx = self._lbx.copy(), self._ubx.copy()
         half = self.limits.a_max * self.dt / 2
@@ -116,9 +124,10 @@ class CaptureOCP:
         w0 = np.r_[guess.T, guess.X.ravel(order="C"), guess.A.ravel(order="C"), guess.q]
         w0 = np.clip(w0, lbx, ubx)  # ca.vec of a (5, N+1) matrix is node-major: the row-major ravel
         kw = {} if lam is None else {"lam_x0": lam[0], "lam_g0": lam[1]}
-        sol = self.solver(x0=w0, p=P, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg, **kw)
+        solver = self.solvers[kind]
+        sol = solver(x0=w0, p=P, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg, **kw)
         self.last_lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
-        stats = self.solver.stats()
+        stats = solver.stats()
         T, X, A, q = self._unpack(np.asarray(sol["x"]).ravel())
         g = np.asarray(sol["g"]).ravel()
         feasible = bool(np.all(g >= self._lbg - 1e-5) and np.all(g <= self._ubg + 1e-5))

@@ -36,8 +36,8 @@ from services.planner.types import PlanCommand, RobotSnapshot
 
 from .ocp import T_MAX, CaptureOCP, Solution, fit_legs, shift, straight_guess
 
-ITER_PER_TICK = 8  # IPOPT iterations per call: a warm re-solve takes 5-10, a cold one 30-100 (spread)
-COLD_ITER_LIMIT = 80  # iterations a solve may take in all before it is abandoned
+ITER_PER_TICK = 8  # IPOPT iterations per call: a warm re-solve takes 5-10, a cold one 15-20 (spread)
+COLD_ITER_LIMIT = 60  # iterations a solve may take in all before it is abandoned
 PLAN_STALE = 1.0  # s: a plan not renewed for this long is not trusted (the forecast has moved on)
 CAPTURE_MODE_T = 1.0  # s to the meeting: the Plan message says "capture"
 SLIDE_WINDOW = 3.0  # s over which the plan's capture time must come closer ...
@@ -103,14 +103,16 @@ class MovingPlanner(PlannerFrame):
         if self._iterate is None and not self._queue and (self.plan_ is None or now - self.plan_.t0 >= self.plan_.T):
             self._queue = self._cold_guesses(now, state, robot, path, t_hint)  # nothing to go on: start afresh
             self.plan_ = None
-        if self._iterate is not None:
+        if self._iterate is not None:  # a solve under way goes on
             guess, lam, cold = shift(self._iterate, now, state, self.ocp.n), self._lam, self._cold
+            kind = "resume" if cold else "warm"
         elif self._queue:
-            guess, lam, cold, self._spent = self._queue.pop(0), None, True, 0
+            guess, lam, cold, kind, self._spent = self._queue.pop(0), None, True, "cold", 0
         else:
-            guess, lam, cold, self._spent = shift(self.plan_, now, state, self.ocp.n), self._plan_lam, False, 0
+            guess, lam, cold, kind = shift(self.plan_, now, state, self.ocp.n), self._plan_lam, False, "warm"
+            self._spent = 0
         legs = fit_legs(path.at, now).ravel(order="F")
-        sol = self.ocp.solve(now, state, legs, guess, lam)
+        sol = self.ocp.solve(now, state, legs, guess, lam, kind)
         self._spent += sol.iterations
         if sol.ok:
             self._iterate = None
@@ -128,17 +130,17 @@ class MovingPlanner(PlannerFrame):
         return np.inf if self.plan_ is None else self.plan_.t0 + self.plan_.T
 
     def _cold_guesses(self, now: float, state, robot: RobotSnapshot, path: ObjectPath, t_hint) -> list[Solution]:
-        """Straight drives to just short of the object at the fallback planner's meeting (or a time from the
-        distance), and at twice that time aimed SIDE_OFFSET beside its path on either side."""
+        """A straight drive to just short of the object at the fallback planner's meeting (or a time from the
+        distance), and one at twice that time aimed SIDE_OFFSET beside its path (on ``_side``, which a stall
+        flips): two basins of the problem, each solved from cold (15-20 iterations)."""
         obj = path.at(now)[0]
         dist = float(np.hypot(obj[0] - robot.x, obj[1] - robot.y))
         T = dist / self.limits.v_max + 1.0 if t_hint is None or t_hint <= now else t_hint - now
         T = float(np.clip(T, 1.0, T_MAX / 2 - 1.0))
         guesses = [straight_guess(now, state, lambda t: path.at(now + t)[0], T, self.ocp.n)]
-        for side in (self._side, -self._side):
-            xy, heading = path.at(now + 2 * T)
-            aim = xy + side * SIDE_OFFSET * np.array([-np.sin(heading), np.cos(heading)])
-            guesses.append(straight_guess(now, state, lambda _t, a=aim: a, 2 * T, self.ocp.n, stand_off=0.0))
+        xy, heading = path.at(now + 2 * T)
+        aim = xy + self._side * SIDE_OFFSET * np.array([-np.sin(heading), np.cos(heading)])
+        guesses.append(straight_guess(now, state, lambda _t: aim, 2 * T, self.ocp.n, stand_off=0.0))
         return guesses
 
     # -- the progress rule -------------------------------------------------------------------------------
