@@ -2,13 +2,15 @@
 
     .venv/bin/python -m deploy.bench_planner [--n 100] [--planners paper,pursuit,pn,intercept]
     .venv/bin/python -m deploy.bench_planner --planners intercept --command-delay 0.25 [--no-compensation]
+    nice .venv/bin/python -m deploy.bench_planner --planners moving,intercept --n 10 --no-optimum --jobs 1   # tick ms
 
 Each episode runs in the small simulator of deploy/evaluation/closed_loop.py (commands applied exactly; the
 forecast perfect, or with ``--forecast model`` the true state extrapolated so that changes of leg come unforeseen);
 the time ratio is the capture time over the oracle lower bound of deploy/evaluation/oracle.py for the same scenario,
 the optimality ratio the capture time over the computed optimum of deploy/optimum.py (``--no-optimum`` skips it,
 ~1 s each); ``lb<=opt<=t`` counts the captures on which the bound, the optimum and the capture time are in that
-order.
+order; ``tick ms`` is each planner call's computing time (wall clock, every tick of every episode: run it
+with ``--jobs 1`` on a quiet machine for the per-tick cost).
 """
 
 from __future__ import annotations
@@ -33,8 +35,9 @@ def episode(planner: str, seed: int, forecast: str = "legs", with_optimum: bool 
     geometry = RobotGeometry()
     scenario = random_scenario(seed)
     start = time.perf_counter()
-    ep = run_episode(make_planner(planner, PAPER_LIMITS, geometry), scenario, geometry, forecast=forecast,
-                     record=with_optimum, command_delay=command_delay, compensation=compensation)  # fmt: skip
+    timed = _Timed(make_planner(planner, PAPER_LIMITS, geometry))
+    ep = run_episode(timed, scenario, geometry, forecast=forecast, record=with_optimum, command_delay=command_delay,
+                     compensation=compensation)  # fmt: skip
     wall = time.perf_counter() - start
     opt = _optimum(scenario, ep, geometry) if with_optimum else None
     t = np.arange(0.0, scenario.time_limit + DT / 2, DT)
@@ -45,8 +48,21 @@ def episode(planner: str, seed: int, forecast: str = "legs", with_optimum: bool 
         "planner": planner, "seed": seed, "captured": ep.captured, "capture_time": ep.capture_time, "bound": bound,
         "ratio": ratio, "min_gap": ep.min_gap, "violation": ep.worst_violation, "wall": wall,
         "optimum": opt and opt.time_s, "opt_ratio": ep.capture_time / opt.time_s if ep.captured and opt and opt.time_s
-        else None, "opt_wall": opt and opt.wall_s,
+        else None, "opt_wall": opt and opt.wall_s, "tick_ms": timed.ms,
     }  # fmt: skip
+
+
+class _Timed:
+    """A planner whose every call's computing time is kept (ms): the per-tick cost figure."""
+
+    def __init__(self, planner):
+        self.planner, self.ms = planner, []
+
+    def plan(self, *args):
+        start = time.perf_counter()
+        cmd = self.planner.plan(*args)
+        self.ms.append((time.perf_counter() - start) * 1e3)
+        return cmd
 
 
 def _optimum(scenario, ep, geometry):
@@ -62,7 +78,8 @@ def _optimum(scenario, ep, geometry):
 def summary(rows: list[dict]) -> str:
     head = f"{'planner':10s} {'caught':>8s} {'rate':>6s} {'95% CI':>13s} {'ratio p50':>9s} {'p90':>6s} "
     head += f"{'opt p50':>7s} {'p90':>5s} {'lb<=opt<=t':>10s} "
-    head += f"{'t p50 s':>8s} {'min gap m':>9s} {'hits':>4s} {'max viol':>8s} {'wall s':>7s}"
+    head += f"{'t p50 s':>8s} {'min gap m':>9s} {'hits':>4s} {'max viol':>8s} {'wall s':>7s} "
+    head += f"{'tick ms p50':>11s} {'p99':>6s} {'max':>6s}"
     lines = [head]
     for name in dict.fromkeys(r["planner"] for r in rows):
         rs = [r for r in rows if r["planner"] == name]
@@ -75,11 +92,13 @@ def summary(rows: list[dict]) -> str:
         opt = [r["opt_ratio"] for r in rs if r.get("opt_ratio") is not None]
         o50, o90 = (np.median(opt), np.percentile(opt, 90)) if opt else (np.nan, np.nan)
         ordered = sum(r["captured"] and _ordered(r) for r in rs)
+        ms = np.concatenate([r["tick_ms"] for r in rs])
         lines.append(
             f"{name:10s} {k:>4d}/{n:<3d} {k / n:6.1%} [{lo:5.1%},{hi:5.1%}] {p50:9.2f} {p90:6.2f} "
             f"{o50:7.2f} {o90:5.2f} {ordered:>6d}/{k:<3d} "
             f"{np.median(times) if times else np.nan:8.1f} {min(gaps):9.3f} {sum(g < 0 for g in gaps):4d} "
-            f"{max(r['violation'] for r in rs):8.1e} {sum(r['wall'] for r in rs):7.1f}"
+            f"{max(r['violation'] for r in rs):8.1e} {sum(r['wall'] for r in rs):7.1f} "
+            f"{np.median(ms):11.2f} {np.percentile(ms, 99):6.2f} {ms.max():6.1f}"
         )
     return "\n".join(lines)
 

@@ -11,6 +11,8 @@ import itertools
 import logging
 import os
 
+import numpy as np
+
 from deploy.evaluation import metrics as ev
 from services.common.config import Scenario
 
@@ -21,7 +23,7 @@ log = logging.getLogger("capture.report")
 
 #: report keys that depend on the wall clock (everything else is identical for the same scenario and seed)
 WALL_CLOCK_KEYS = ("wall_s", "realtime_factor", "episode_wall_s", "run_id", "latency_wall_ms", "load_average",
-                   "optimum_wall_s")  # fmt: skip
+                   "optimum_wall_s", "planner_tick_ms")  # fmt: skip
 
 
 def finish_run(scenario: Scenario, result: RunResult, optimum: bool = True) -> dict:
@@ -101,6 +103,7 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult, opt=None
         "estimator": safe("estimator", ev.estimator_metrics, rec["estimate"], by_tick, scenario.clock.tick_s),
         "latency_ms": safe("latency_ms", ev.latency_ms, rec["robot_state"]),
         "latency_wall_ms": safe("latency_wall_ms", ev.hop_latency_ms, rec.by_topic, rec.walls),
+        "planner_tick_ms": safe("planner_tick_ms", _planner_tick_ms, rec["plan"]),
         "load_average": list(os.getloadavg()),
         "limits": safe("limits", _limit_check, scenario, truth),
         "min_base_gap_m": safe("min_base_gap_m", ev.min_base_gap, truth, scenario.geometry),
@@ -149,6 +152,15 @@ def _limit_check(scenario: Scenario, truth) -> dict:
         "a_max": scenario.a_max,
         "half_track": b,
     }
+
+
+def _planner_tick_ms(plans) -> dict | None:
+    """The planner's computing time per step (wall clock, Plan.compute_ms): p50, p99, max, over the run."""
+    ms = [p.compute_ms for p in plans if p.compute_ms is not None]
+    if not ms:
+        return None
+    p50, p99 = np.percentile(ms, [50, 99])
+    return {"p50": float(p50), "p99": float(p99), "max": float(max(ms)), "steps": len(ms)}
 
 
 def _message_totals(result: RunResult) -> dict:

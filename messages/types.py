@@ -302,6 +302,7 @@ class Plan(Message, kw_only=True):
     intercept_x: float | None = None
     intercept_y: float | None = None
     intercept_t: float | None = None
+    compute_ms: float | None = None  # wall-clock ms the planner's step took (a benchmark figure, not deterministic)
 
 
 class ArmCmd(Message, kw_only=True):

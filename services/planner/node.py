@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 from messages import Plan, WheelCmd
 from services.common.forecast import TargetForecast
 from services.planner.stages.in_flight import LatencyCompensated
@@ -31,7 +33,9 @@ class PlannerStep:
         if rs is None:  # realtime start-up: nothing to act on yet, so stand still
             return self.fallback(tick, now)
         target = TargetForecast.from_estimate(est)
+        start = time.perf_counter()  # the step's computing time, reported (planner_tick_ms), never acted on
         cmd = self.planner.plan(now, self.dt, snapshot(rs), rs.stamp, target, rs.cmd_stamp, rs.cmd_received_stamp)
+        compute_ms = (time.perf_counter() - start) * 1e3
         exposure = est.exposure_stamp if est is not None else None
         return {
             "wheel_cmd": WheelCmd(
@@ -42,7 +46,7 @@ class PlannerStep:
                 right=float(cmd.wheel_right),
                 exposure_stamp=exposure,
             ),
-            "plan": _plan(tick, now, self.source, self.name, cmd),
+            "plan": _plan(tick, now, self.source, self.name, cmd, compute_ms),
         }
 
     def fallback(self, tick: int, now: float) -> dict:
@@ -56,12 +60,12 @@ def _opt(x):
     return None if x is None else float(x)
 
 
-def _plan(tick, now, source, name, cmd) -> Plan:
+def _plan(tick, now, source, name, cmd, compute_ms=None) -> Plan:
     ix, iy = (None, None) if cmd.intercept_xy is None else (float(cmd.intercept_xy[0]), float(cmd.intercept_xy[1]))
     return Plan(
         tick=tick, stamp=now, source=source, mode=cmd.mode, planner=name, v=float(cmd.v), omega=float(cmd.omega),
         speed=float(cmd.speed), curvature=float(cmd.curvature), heading_target=_opt(cmd.heading_target),
-        intercept_x=ix, intercept_y=iy, intercept_t=_opt(cmd.intercept_t),
+        intercept_x=ix, intercept_y=iy, intercept_t=_opt(cmd.intercept_t), compute_ms=_opt(compute_ms),
     )  # fmt: skip
 
 

@@ -82,4 +82,4 @@ def test_planners_stay_within_limits_on_random_inputs(name):
 def test_unknown_planner_is_named():
     with pytest.raises(ValueError, match="nosuch"):
         make_planner("nosuch", PAPER_LIMITS, GEOMETRY)
-    assert set(PLANNERS) == {"paper", "pursuit", "pn", "intercept"}
+    assert set(PLANNERS) == {"paper", "pursuit", "pn", "intercept", "moving"}

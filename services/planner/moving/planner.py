@@ -44,7 +44,7 @@ SLIDE_WINDOW = 3.0  # s over which the plan's capture time must come closer ...
 SLIDE = 0.3  # ... by at least this share of the elapsed time
 NEAR_STALL = 5.0  # s the object may be within the arm's reach of the axle without being taken
 BACK_OFF = 1.0  # s of backing away once stalled
-HAND_OVER = 3.0  # s the intercept planner drives after a stall
+HAND_OVER = 1.0  # s the intercept planner drives after a back-off, while the new cold starts are solved
 SIDE_OFFSET = 0.3  # m beside the object's path where a cold guess ends
 DT_DEFAULT = 0.05  # s: the tick the NLP's first-node bounds assume (the world's default clock)
 
@@ -79,10 +79,10 @@ class MovingPlanner(PlannerFrame):
         self.fallback.target_lost()
 
     def chase(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> PlanCommand:
+        self._watch_near(now, robot, path)
+        self._solve(now, robot, path, self._hint)  # during a back-off too: the next plan is ready after it
         if now - self._stalled_at < BACK_OFF:
             return self._back_off(now, dt, robot, path)
-        self._watch_near(now, robot, path)
-        self._solve(now, robot, path, self._hint)
         plan = self.plan_
         if plan is None or now - plan.t0 > PLAN_STALE or now - self._stalled_at < BACK_OFF + HAND_OVER:
             cmd = self.fallback.chase(now, dt, robot, path)

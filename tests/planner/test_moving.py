@@ -1,0 +1,144 @@
+"""The ``moving`` planner (services/planner/moving): receding-horizon minimum-time capture, its fallback and its
+progress rule, driven directly in the closed-loop simulator (no bus, no clock)."""
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from deploy.evaluation.closed_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast, run_episode
+from deploy.optimum import optimum
+from services.capture.controller import CaptureController
+from services.common.capture_model import legs_path
+from services.common.capture_set import CaptureSet
+from services.common.forecast import ObjectPath
+from services.common.geometry import RobotGeometry
+from services.planner import make_planner
+from services.planner.moving import planner as mp
+from services.planner.moving.ocp import T_MAX, Solution, fit_legs
+from services.planner.types import RobotSnapshot
+
+GEOMETRY = RobotGeometry()
+
+# held-out shapes (issue 14): never tuned on
+SHAPES = {
+    "straight 0.125 m/s, robot beside it": Scenario((0.0, 0.6, 0.0), (0.0, 0.0, 0.0), (Leg(100.0, 0.125, 0.0),), 40.0),
+    "robot ahead, parallel line 0.5 m off": Scenario((1.0, 0.5, 0.0), (0.0, 0.0, 0.0), (Leg(100.0, 0.1, 0.0),), 40.0),
+    "robot ahead, parallel line 1 m off": Scenario(
+        (1.5, -1.0, math.pi), (0.0, 0.0, 0.0), (Leg(100.0, 0.12, 0.0),), 40.0
+    ),
+    "circling object": Scenario(
+        (0.0, 0.0, 0.0), (1.2, 0.0, math.pi / 2), (Leg(100.0, 0.12, math.radians(12.0)),), 40.0
+    ),
+}
+
+
+def test_capture_set_is_the_controllers():
+    """One source: the planner's graspable set has the capture service's numbers."""
+    c = CaptureController(GEOMETRY)
+    cs = CaptureSet.of(GEOMETRY)
+    assert c.capture_set == cs
+    assert (cs.keep_out_x, cs.object_min_x, cs.margin) == (c.kin.keep_out_x, c.select.object_min_x, c.select.margin)
+    assert (cs.max_phi_error, cs.min_rel_speed) == (c.select.max_phi_error, c.select.min_rel_speed)
+
+
+def test_legs_path_with_symbolic_legs_matches_the_scenario():
+    """legs_path with the legs as parameters (the planner's form) is the scenario's own path, straight legs too."""
+    legs = (Leg(3.0, 0.1, 0.0), Leg(4.0, 0.14, math.radians(15.0)), Leg(50.0, 0.08, math.radians(-7.0)))
+    sc = Scenario((0, 0, 0), (0.5, -0.2, 1.0), legs)
+    t0, s0 = sc._leg_starts()
+    t, P = ca.SX.sym("t"), ca.SX.sym("P", 5, 3)
+    o, o_dot = legs_path(t, list(t0), [(P[0, k], P[1, k], P[2, k]) for k in range(3)], [P[3, k] for k in range(3)],
+                         [P[4, k] for k in range(3)])  # fmt: skip
+    f = ca.Function("o", [t, P], [o, o_dot])
+    values = np.vstack([s0.T, [leg.speed for leg in legs], [leg.turn_rate for leg in legs]])
+    for when in (0.0, 1.7, 3.0, 5.2, 7.0, 12.0):
+        pos, vel = (np.asarray(a).ravel() for a in f(when, values))
+        xy, heading, speed, _ = sc.object_state(when)
+        np.testing.assert_allclose(pos, xy[0], atol=1e-9)
+        np.testing.assert_allclose(vel, speed[0] * np.array([np.cos(heading[0]), np.sin(heading[0])]), atol=1e-9)
+
+
+def test_fit_legs_reproduces_a_constant_turn_forecast():
+    sc = Scenario((0, 0, 0), (1.0, 0.5, 2.0), (Leg(100.0, 0.13, math.radians(9.0)),))
+    path = ObjectPath.from_forecast(perfect_forecast(sc, 0.0, horizon=T_MAX + 1), T_MAX + 1)
+    legs = fit_legs(path.at, 0.0)
+    np.testing.assert_allclose(legs[3], 0.13, rtol=1e-3)
+    np.testing.assert_allclose(legs[4], math.radians(9.0), rtol=1e-3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(SHAPES))
+def test_held_out_shapes_caught_near_the_optimum(name):
+    """Each held-out shape is caught, within 25 % of the computed optimum and no later than `intercept`."""
+    sc = SHAPES[name]
+    ep = run_episode(make_planner("moving", PAPER_LIMITS, GEOMETRY), sc, GEOMETRY)
+    base = run_episode(make_planner("intercept", PAPER_LIMITS, GEOMETRY), sc, GEOMETRY)
+    best = optimum(sc, PAPER_LIMITS, GEOMETRY).time_s
+    assert ep.captured and base.captured
+    assert ep.capture_time <= 1.25 * best, (ep.capture_time, best)
+    assert ep.capture_time <= base.capture_time + 0.05
+    assert ep.min_gap > 0.0
+
+
+def test_same_scenario_same_capture():
+    """No clock is read: a solve spread over ticks runs the same iterations, so a scenario gives one result."""
+    sc = SHAPES["straight 0.125 m/s, robot beside it"]
+    a = run_episode(make_planner("moving", PAPER_LIMITS, GEOMETRY), sc, GEOMETRY, record=True)
+    b = run_episode(make_planner("moving", PAPER_LIMITS, GEOMETRY), sc, GEOMETRY, record=True)
+    assert a.captured and a.capture_time == b.capture_time and a.robot_path == b.robot_path
+
+
+def _inputs(now=0.0):
+    sc = SHAPES["robot ahead, parallel line 0.5 m off"]
+    robot = RobotSnapshot(*sc.robot_pose, v=0.05, omega=0.1)
+    return now, 0.05, robot, perfect_forecast(sc, now)
+
+
+def test_failed_solves_fall_back_to_intercept(monkeypatch):
+    """A solve that fails gives the intercept planner's command for that tick, exactly."""
+    planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+
+    def failing(t0, state, P, guess, lam=None, kind="warm"):
+        planner.ocp.last_lam = None
+        status = "Infeasible_Problem_Detected"
+        return Solution(t0, 1.0, guess.X, guess.A, guess.q, ok=False, iterations=8, status=status, feasible=False)
+
+    monkeypatch.setattr(planner.ocp, "solve", failing)
+    reference = make_planner("intercept", PAPER_LIMITS, GEOMETRY)
+    for k in range(3):
+        args = _inputs(0.05 * k)
+        assert planner.plan(*args) == reference.plan(*args)
+    assert planner.plan_ is None and planner.failures == 3
+
+
+def _solution(t0, T):
+    return Solution(t0, T, np.zeros((13, 5)), np.zeros((12, 2)), np.zeros(3), ok=True, iterations=5)
+
+
+def test_progress_rule_drops_a_plan_that_slides_with_the_clock():
+    planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    for k in range(80):  # the meeting stays 4 s ahead: it slides as fast as the clock
+        planner._check_progress(0.05 * k, _solution(0.05 * k, 4.0))
+    assert planner._stalled_at > 0.0
+    steady = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    for k in range(80):  # the meeting holds at t = 5 s
+        steady._check_progress(0.05 * k, _solution(0.05 * k, 5.0 - 0.05 * k))
+    assert steady._stalled_at == -np.inf
+
+
+def test_object_near_but_not_taken_backs_the_robot_off():
+    """An object beside the base for longer than a capture takes: the robot backs away, then re-plans."""
+    planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    sc = Scenario((0.0, 0.0, 0.0), (0.0, 0.3, 0.0), (Leg(100.0, 0.011, 0.0),))  # creeping along the robot's side
+    robot = RobotSnapshot(0.0, 0.0, 0.0, 0.0, 0.0)
+    n = round((mp.NEAR_STALL + 0.2) / 0.05)
+    stalls, backing = [], []
+    for k in range(n):
+        cmd = planner.plan(0.05 * k, 0.05, robot, perfect_forecast(sc, 0.05 * k))
+        stalls.append(planner._stalled_at)
+        if 0.0 <= 0.05 * k - planner._stalled_at < mp.BACK_OFF:
+            backing.append(cmd.v)
+    assert max(stalls) > 0.0
+    assert len(backing) >= 2 and max(backing) <= 0.0 and min(backing) < 0.0
