@@ -119,13 +119,16 @@ def _solution(t0, T):
 
 def test_progress_rule_drops_a_plan_that_slides_with_the_clock():
     planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
-    for k in range(80):  # the meeting stays 4 s ahead: it slides as fast as the clock
-        planner._check_progress(0.05 * k, _solution(0.05 * k, 4.0))
-    assert planner._stalled_at > 0.0
+    for k in range(100):  # the meeting stays 2 s ahead: it slides as fast as the clock
+        planner._check_progress(0.05 * k, _solution(0.05 * k, 2.0))
+    assert planner.replaced == 1 and planner._side == -1.0
     steady = make_planner("moving", PAPER_LIMITS, GEOMETRY)
-    for k in range(80):  # the meeting holds at t = 5 s
-        steady._check_progress(0.05 * k, _solution(0.05 * k, 5.0 - 0.05 * k))
-    assert steady._stalled_at == -np.inf
+    for k in range(100):  # the meeting holds at t = 5.5 s
+        steady._check_progress(0.05 * k, _solution(0.05 * k, 5.5 - 0.05 * k))
+    far = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    for k in range(100):  # a far meeting that slides: the forecast's doing, not a stall
+        far._check_progress(0.05 * k, _solution(0.05 * k, 10.0))
+    assert steady.replaced == 0 and far.replaced == 0
 
 
 def test_object_near_but_not_taken_backs_the_robot_off():

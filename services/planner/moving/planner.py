@@ -12,10 +12,11 @@ Each call (docs/planner.md, "The moving planner"):
    speeds at the middle of the coming tick (ocp.Solution.wheels_at), through the clearance guard.
 4. Fallback: no plan yet, a plan older than PLAN_STALE, or the progress rule (below) tripped: the ``intercept``
    planner's command for this tick (a planner of its own, kept here, never copied).
-Progress rule (no stalls): a plan whose capture time slides later about as fast as the clock (less than SLIDE
-of the elapsed time gained over SLIDE_WINDOW), or an object near the gripper for longer than a capture takes
-(NEAR_STALL) without being taken, is dropped: the robot backs off for BACK_OFF s, the intercept planner drives
-for HAND_OVER s, and the next solve starts cold from a guess on the other side of the object's path.
+Progress rule (no stalls): a plan whose meeting is near (SLIDE_NEAR) but slides later about as fast as the clock
+(less than SLIDE of the elapsed time gained over SLIDE_WINDOW) is replaced: the next solves start cold, the
+guess beside the path on the other side, the intercept planner driving meanwhile. An object near the gripper
+for longer than a capture takes (NEAR_STALL) without being taken is a stall: the robot backs off for BACK_OFF s,
+the intercept planner drives for HAND_OVER s, and the plan is replaced likewise.
 """
 
 from __future__ import annotations
@@ -40,8 +41,9 @@ ITER_PER_TICK = 8  # IPOPT iterations per call: a warm re-solve takes 5-10, a co
 COLD_ITER_LIMIT = 60  # iterations a solve may take in all before it is abandoned
 PLAN_STALE = 1.0  # s: a plan not renewed for this long is not trusted (the forecast has moved on)
 CAPTURE_MODE_T = 1.0  # s to the meeting: the Plan message says "capture"
-SLIDE_WINDOW = 3.0  # s over which the plan's capture time must come closer ...
-SLIDE = 0.3  # ... by at least this share of the elapsed time
+SLIDE_WINDOW = 4.0  # s over which a near plan's capture time must come closer ...
+SLIDE = 0.2  # ... by at least this share of the elapsed time ...
+SLIDE_NEAR = 4.0  # s: ... when the meeting is this close (farther out a forecast's change moves it by seconds)
 NEAR_STALL = 5.0  # s the object may be within the arm's reach of the axle without being taken
 BACK_OFF = 1.0  # s of backing away once stalled
 HAND_OVER = 1.0  # s the intercept planner drives after a back-off, while the new cold starts are solved
@@ -70,7 +72,7 @@ class MovingPlanner(PlannerFrame):
         self._near_since: float | None = None
         self._stalled_at = -np.inf
         self._side = 1.0  # the side of the object's path the next cold guess aims from (flipped by a stall)
-        self.solves = self.failures = 0  # finished solves and abandoned ones (for the benchmark)
+        self.solves = self.failures = self.replaced = 0  # finished, abandoned, dropped plans (for the benchmark)
 
     def target_lost(self) -> None:
         self.plan_, self._iterate, self._lam, self._spent, self._queue = None, None, None, 0, []
@@ -152,8 +154,8 @@ class MovingPlanner(PlannerFrame):
             self._history.popleft()
         then, t_then = self._history[0]
         gained = (now - then) - (t_meet - t_then)  # how much closer the meeting came, beyond what time passed
-        if now - then >= 0.9 * SLIDE_WINDOW and gained < SLIDE * (now - then):
-            self._stall(now)
+        if now - then >= 0.9 * SLIDE_WINDOW and t_meet - now < SLIDE_NEAR and gained < SLIDE * (now - then):
+            self._replace()
 
     def _watch_near(self, now: float, robot: RobotSnapshot, path: ObjectPath) -> None:
         """Note how long the object has been within the arm's reach of the axle without being taken."""
@@ -166,11 +168,17 @@ class MovingPlanner(PlannerFrame):
         elif now - self._near_since > NEAR_STALL:
             self._stall(now)
 
-    def _stall(self, now: float) -> None:
-        self._stalled_at, self._near_since = now, None
+    def _replace(self) -> None:
+        """Drop the plan and the solve under way: the next call starts cold, from the other side."""
         self.plan_, self._iterate, self._lam, self._spent, self._queue = None, None, None, 0, []
         self._history.clear()
         self._side = -self._side
+        self.replaced += 1
+
+    def _stall(self, now: float) -> None:
+        """The object is near and not taken: back off, then re-plan from the other side."""
+        self._stalled_at, self._near_since = now, None
+        self._replace()
 
     def _back_off(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> PlanCommand:
         """Back away from the object along the heading, slowly, the guard watching."""
