@@ -232,14 +232,18 @@ class CaptureController:
 
         The fingers run from the palm, which stops the object with its centre on the grasp point, so their tips
         are ``finger_length - object_size / 2`` beyond it and the object's leading face is inside them once its
-        centre is within ``finger_length`` of the grasp point.
+        centre is within ``finger_length`` of the grasp point. A fast object (a moving meeting: up to 0.36 m/s
+        relative, 0.08 m of finger in 0.22 s, less than the 0.25 s close) may be closed on earlier, while its
+        face is still outside the tips: the closing fingers stay clear of its sides for
+        ``(gripper_open - object_size - 2 lateral) / gripper_speed``, and the face passes the tips within that.
         """
         g = self.geometry
         grasp, phi = self._gripper_pose()
         along, lateral, closing = in_gripper_frame(rel.xy[0], rel.vel[0], grasp, phi)
         if lateral > 0.5 * (g.gripper_open - g.object_size) + self.params.lateral_slack:
             return False
-        if along > g.finger_length or along < -0.5 * g.object_size:
+        clear = max(g.gripper_open - g.object_size - 2.0 * lateral, 0.0) / g.gripper_speed
+        if along > g.finger_length + max(closing, 0.0) * clear or along < -0.5 * g.object_size:
             return False
         time_to_grasp = max(along, 0.0) / closing if closing > 1e-6 else (0.0 if along <= 0.0 else math.inf)
         return time_to_grasp <= self.close_time + 0.5 * self._tick

@@ -189,3 +189,21 @@ def test_beam_is_ignored_while_the_fingers_are_closed():
     c = CaptureController(G)
     cmd = c.step(0.0, POSE, 0.0, 0.0, _far_estimate(0.0), gripper=0.03, beam=True)
     assert cmd.phase == "idle"  # fingers not open around anything: the reading cannot be an object entering
+
+
+@pytest.mark.parametrize(
+    ("name", "robot_v", "object_heading", "object_speed", "start"),
+    [
+        ("head-on, 0.36 m/s relative", 0.2, math.pi, 0.16, (1.6, 0.0)),  # each towards the other
+        ("overtaking a slower object", 0.2, 0.0, 0.08, (0.6, 0.0)),  # the tail taken at 0.12 m/s
+        ("oblique, 0.31 m/s relative", 0.2, -D(120.0), 0.16, (1.24, 0.42)),
+    ],
+)
+def test_moving_meetings_up_to_0_36_m_s_relative_are_taken(name, robot_v, object_heading, object_speed, start):
+    """Issue 14: the arm and gripper timed for a meeting with the robot still moving (the moving planner's)."""
+    xy = base_to_world(np.array(start), *POSE)
+    run = ScriptedRun(robot_pose=POSE, object_pose=(*xy, POSE[2] + object_heading),
+                      legs=[(math.inf, object_speed, 0.0)], robot_v=robot_v)  # fmt: skip
+    records = run.run(8.0)
+    assert "grasp" in phases(records) and phases(records)[-1] == "holding", phases(records)
+    assert_contact_on_target(run)
