@@ -3,14 +3,15 @@
 The problem is deploy/optimum.py's (services/common/capture_model.py: unicycle with wheel-speed states, wheel
 accelerations as controls, the graspable set as terminal condition), over N intervals of h = T / N with T free::
 
-    minimise  T + rho h sum_j |a_j|^2
+    minimise  T + rho h sum_j |a_j|^2 + rho_u h sum_j |u_j|^2
     s.t.      X_{j+1} = RK4(X_j, a_j, h),   |u_l|, |u_r| <= v_max,   |a_l|, |a_r| <= a_max,
               X_0 = the robot now (its wheel speeds within a_max dt / 2: the tick's command is held over the tick),
               G(X_N, o(T), o'(T)) holds for some joints q                          (the arm can take it at T)
 
-``o`` is the forecast sampled every SPACING s from now (positions and velocities, capture_model.sampled_path),
-passed as parameters: the NLP is built and compiled once per robot, never per call. ``rho`` makes the solution
-unique where the time does not care (a smooth drive rather than bang-bang chatter) at a cost of milliseconds.
+``o`` is the forecast fitted as legs of constant speed and turn rate starting LEG_STARTS after now
+(:func:`fit_legs`, capture_model.legs_path), passed as parameters: the NLP is built once per robot, never per
+call. ``rho`` and ``rho_u`` make the solution unique where the time does not care (a smooth drive rather than
+bang-bang chatter, standing rather than spinning while the meeting waits) at a cost of milliseconds.
 
 Each solve starts from a guess: the previous solution shifted to the new start time (:func:`shift`), or a
 straight drive to the object (:func:`straight_guess`) when there is none.
@@ -33,6 +34,8 @@ RK4_SUBSTEPS = 1
 T_MAX = 30.0  # s: the longest meeting the problem looks for
 LEG_STARTS = (0.0, 1.5, 3.5, 6.0, 9.0, 13.0)  # s after now: where the legs fitted to the forecast begin
 RHO = 1e-3  # s^3/m^2: weight of the wheel accelerations
+RHO_U = 0.05  # s/m^2: weight of the wheel speeds: where the meeting leaves time to spare the robot waits still
+# rather than spinning on the spot (free under RHO alone; in the whole system a 3 s spin lost the camera's track)
 TIGHTEN = {"angle": math.radians(1.0), "length": 0.003, "speed": 0.003}  # inside each limit (tick-wise tracking)
 IPOPT = {
     "ipopt.print_level": 0,
@@ -81,7 +84,7 @@ class Solution:
 
 
 class CaptureOCP:
-    """The NLP of the module doc, compiled once; :meth:`solve` from a state, a sampled forecast and a guess."""
+    """The NLP of the module doc, built once; :meth:`solve` from a state, the forecast's legs and a guess."""
 
     def __init__(self, limits: RobotLimits, cs: CaptureSet, dt: float, n: int = N_INTERVALS,
                  max_iter: int = 30, t_max: float = T_MAX):  # fmt: skip
@@ -104,7 +107,8 @@ class CaptureOCP:
         n_eq = sum(e.numel() for e in eq)
         self._lbg = np.zeros(g.numel())
         self._ubg = np.r_[np.zeros(n_eq), np.full(g_ineq.numel(), np.inf)]
-        cost = T + RHO * h * ca.sumsqr(ca.vertcat(*As))
+        wheels = ca.vertcat(*[X[3:5] for X in Xs[1:]])
+        cost = T + RHO * h * ca.sumsqr(ca.vertcat(*As)) + RHO_U * h * ca.sumsqr(wheels)
         nlp = {"x": w, "p": ca.vec(P), "f": cost, "g": g}
         self.solvers = {
             kind: ca.nlpsol(f"moving_{kind}", "ipopt", nlp, dict(IPOPT, **opts, **{"ipopt.max_iter": max_iter}))
