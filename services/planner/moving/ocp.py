@@ -7,6 +7,7 @@ accelerations as controls, the graspable set as terminal condition), over N inte
     s.t.      X_{j+1} = RK4(X_j, a_j, h),   |u_l|, |u_r| <= v_max,   |a_l|, |a_r| <= a_max,
               X_0 = the robot now (its wheel speeds within a_max dt / 2: the tick's command is held over the tick),
               G(X_N, o(T), o'(T)) holds for some joints q                          (the arm can take it at T)
+              |u(T)| <= MEET_SPEED,  |omega(T)| <= MEET_TURN           (a meeting the capture service can time)
 
 ``o`` is the forecast fitted as legs of constant speed and turn rate starting LEG_STARTS after now
 (:func:`fit_legs`, capture_model.legs_path), passed as parameters: the NLP is built once per robot, never per
@@ -34,6 +35,9 @@ RK4_SUBSTEPS = 1
 T_MAX = 30.0  # s: the longest meeting the problem looks for
 LEG_STARTS = (0.0, 1.5, 3.5, 6.0, 9.0, 13.0)  # s after now: where the legs fitted to the forecast begin
 RHO = 1e-3  # s^3/m^2: weight of the wheel accelerations
+MEET_SPEED = 0.36  # m/s: fastest relative meeting (object 0.16 + robot 0.20; the controller's tested range)
+MEET_TURN = 0.3  # rad/s: the robot's turn rate at the meeting (a spin sweeps the gripper onto the object: graspable
+# for an instant in the closed-loop test, but the controller predicts constant twist and the camera loses the object)
 RHO_U = 0.05  # s/m^2: weight of the wheel speeds: where the meeting leaves time to spare the robot waits still
 # rather than spinning on the spot (free under RHO alone; in the whole system a 3 s spin lost the camera's track)
 TIGHTEN = {"angle": math.radians(1.0), "length": 0.003, "speed": 0.003}  # inside each limit (tick-wise tracking)
@@ -102,6 +106,9 @@ class CaptureOCP:
         r, u = relative_state(Xs[-1], o, o_dot, limits.half_track)
         g_eq, g_ineq = graspable(r, u, q, cs, TIGHTEN)
         eq.append(g_eq)
+        # a meeting the capture service can time: not faster than it closes on, not swept onto by a spin
+        omega_T = (Xs[-1][4] - Xs[-1][3]) / (2 * limits.half_track)
+        g_ineq = ca.vertcat(g_ineq, MEET_SPEED**2 - ca.dot(u, u), MEET_TURN**2 - omega_T**2)
         w = ca.vertcat(T, *Xs, *As, q)
         g = ca.vertcat(*eq, g_ineq)
         n_eq = sum(e.numel() for e in eq)
