@@ -6,8 +6,10 @@ File (``recording.mcap``, one source of truth: the report reads it back). The ch
 (schema generated from the msgspec type, so Foxglove decodes it), rendered frames as ``foxglove.RawImage``; and
 the 3D scene (``/tf``, ``/scene/robot``, ``/scene/object``, ``/scene/estimate``, ``/scene/plan``).
 
-Log time is the wall time of arrival (ns since the epoch), publish time the message's sim ``stamp`` in ns, and the
-sequence number counts per channel from 1. Metadata ``capture`` holds the run id and the wall origin ``t0_ns``.
+Log time is the wall time of arrival (ns since the epoch), publish time the message's sim ``stamp`` in ns. The
+sequence number on a key's channels is its publisher's (``Message.seq``, its count on that topic from 1), so a
+message lost on the way shows as a gap (``sequence_gaps``, the report's ``messages.recording_gaps``); on the
+scene's channels it counts per channel from 1. Metadata ``capture`` holds the run id and the wall origin ``t0_ns``.
 Camera images are the bulk of the traffic; unless images are asked for, camera frames are recorded with their
 ``image`` emptied (everything else about the frame is kept).
 
@@ -79,7 +81,11 @@ class McapSink:
         for spec, pub_ns, data in self.channels.messages(key, payload, msg, log_ns):
             cid = self._channel(spec)
             self._seq[cid] += 1
-            self._writer.add_message(cid, log_time=log_ns, data=data, publish_time=pub_ns, sequence=self._seq[cid])
+            # a key's own channels carry its publisher's number (when stamped); the scene's, drawn from several
+            # keys, their own count
+            own = msg is not None and msg.seq > 0 and ("key", key) in spec.metadata
+            seq = msg.seq if own else self._seq[cid]
+            self._writer.add_message(cid, log_time=log_ns, data=data, publish_time=pub_ns, sequence=seq)
             if self.live is not None:
                 self._show(spec, log_ns, data)
         self.written[key] += 1
@@ -212,3 +218,23 @@ class Recording:
 
     def __getitem__(self, topic: str) -> list[Message]:
         return self.by_topic.get(topic, [])
+
+
+def sequence_gaps(seqs: list[int]) -> int:
+    """Messages missing from one publisher's topic, by their sequence numbers in arrival order (zenoh keeps a
+    publisher's order).
+
+    A publisher counts from 1; a restarted one counts from 1 again, which starts a new run. Missing = what each
+    run skipped from 1 to its highest number (a repeat or an unstamped 0 is not counted).
+    """
+    missing, run = 0, set()
+    for seq in seqs:
+        if seq <= 0:
+            continue
+        if seq == 1 and run:  # a restart: the publisher counts again
+            missing += max(run) - len(run)
+            run = set()
+        run.add(seq)
+    if run:
+        missing += max(run) - len(run)
+    return missing

@@ -17,7 +17,7 @@ from deploy.evaluation import metrics as ev
 from services.common.config import Scenario
 
 from .launcher import RunResult, write_json
-from .recorder import RECORDING, Recording
+from .recorder import RECORDING, Recording, sequence_gaps
 
 log = logging.getLogger("capture.report")
 
@@ -110,11 +110,18 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult, opt=None
         "why_not_captured": None if capture is not None else safe("why", _why_not, scenario, truth, bound, result, end),
         "restarts": result.restarts,
         "timing_ms": {name: s.timing for name, s in sorted(result.stats.items())},  # runtime/timing.py
-        "messages": _message_totals(result) | {"undecodable": rec.undecodable, "foreign": rec.foreign},
+        "messages": _message_totals(result) | _recording_counts(rec),
         "run_id": result.run_id,
     }
     report["report_errors"] = errors
     return report
+
+
+def _recording_counts(rec) -> dict:
+    """What the recording held beside the graph's messages, and ``recording_gaps``: the graph's messages it
+    misses by their publishers' sequence numbers (0: complete)."""
+    gaps = sum(sequence_gaps([m.seq for m in msgs]) for msgs in rec.by_topic.values())
+    return {"undecodable": rec.undecodable, "foreign": rec.foreign, "recording_gaps": gaps}
 
 
 def _optimum_detail(opt) -> dict | None:

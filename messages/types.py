@@ -56,6 +56,7 @@ class Message(msgspec.Struct, kw_only=True):
     stamp: float
     source: Name
     schema: int = SCHEMA_VERSION
+    seq: NonNegInt = 0  # the publisher's count on this topic, from 1 (set as it publishes; 0: not stamped)
 
     #: field -> largest magnitude allowed, where it is not MAX_REAL
     _bounds: ClassVar[dict[str, float]] = {}

@@ -218,8 +218,10 @@ class Node:
     # ------------------------------------------------------------------ publishing ---------------------------
 
     def publish(self, topic: str, msg: Message) -> None:
-        self._pubs[topic].put(encode(msg))
+        """Put ``msg`` on ``topic``, stamped with its sequence number there (the recording's completeness check)."""
         self.published[topic] += 1
+        msg.seq = self.published[topic]
+        self._pubs[topic].put(encode(msg))
 
     def publish_all(self, outputs: dict[str, Message]) -> None:
         for topic, msg in outputs.items():

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 from deploy.launcher import RunResult
 from deploy.recorder import McapSink, Recording
 from deploy.report import build_report
@@ -71,3 +73,27 @@ def test_a_metric_that_raises_costs_its_key_not_the_report(tmp_path, monkeypatch
     report = build_report(load_scenario(), Recording(path), RunResult(0, "", RUN, tmp_path))
     assert report["lower_bound_s"] is None and "OverflowError" in report["report_errors"]["lower_bound_s"]
     assert report["ticks"] == 5
+
+
+def test_sequence_gaps_count_what_a_publisher_sent_and_the_recording_misses():
+    from deploy.recorder import sequence_gaps
+
+    assert sequence_gaps([1, 2, 3, 4]) == 0
+    assert sequence_gaps([1, 2, 4, 6]) == 2  # 3 and 5 lost
+    assert sequence_gaps([1, 2, 2, 3]) == 0  # a repeat is not a loss
+    assert sequence_gaps([1, 2, 3, 1, 2, 4]) == 1  # restarted after 3, then 3 of the second run lost
+    assert sequence_gaps([3, 4]) == 2  # the first two never arrived
+    assert sequence_gaps([0, 0, 0]) == 0 and sequence_gaps([]) == 0  # unstamped (a stranger's, an old recording)
+
+
+def test_a_published_message_carries_its_count_on_the_topic():
+    from messages import WheelCmd, decode
+    from tests.foundation.bare_node import bare_node
+
+    sent = []
+    node = bare_node(())
+    node.ctx.service, node.published = "planner", {"wheel_cmd": 0}
+    node._pubs = {"wheel_cmd": SimpleNamespace(put=sent.append)}
+    for k in range(3):
+        node.publish("wheel_cmd", WheelCmd(tick=k, stamp=0.05 * k, source="planner", left=0.1, right=0.1))
+    assert [decode("planner", "wheel_cmd", p).seq for p in sent] == [1, 2, 3]

@@ -89,10 +89,11 @@ def test_lockstep_services_killed_in_turn_rejoin_and_the_episode_still_captures(
     cmd = capture_cmd("run", str(path), "--out", str(out), "--no-images", "--no-optimum", "--tls-dir", str(tls))
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     victims = ("perception", "estimator", "planner", "capture")
+    pairs = (("perception", "planner"), ("estimator", "capture"))
     try:
         recording = out / "recording.mcap"
         _wait_for(lambda: recording.exists() and recording.stat().st_size > 20_000, 60, "the episode to be going")
-        for pair in (("perception", "planner"), ("estimator", "capture")):
+        for pair in pairs:
             for name in pair:
                 os.kill(_service_pid(str(out), name), signal.SIGKILL)
             for name in pair:
@@ -109,8 +110,9 @@ def test_lockstep_services_killed_in_turn_rejoin_and_the_episode_still_captures(
     assert report["secure"] and not (out / "tls").exists()
     assert {n: r["count"] for n, r in report["restarts"].items()} == dict.fromkeys(victims, 1)
     assert all(0 < r["lost_s"] < 30 for r in report["restarts"].values())
-    ticks = [report["restarts"][n]["rejoined_at_tick"] for n in ("perception", "planner", "estimator", "capture")]
-    assert ticks == sorted(ticks) and 0 < ticks[0] < report["ticks"], ticks  # killed in turn, mid-episode
+    first, second = ([report["restarts"][n]["rejoined_at_tick"] for n in pair] for pair in pairs)
+    # the pairs killed in turn, mid-episode (within a pair, which rejoins first is a race)
+    assert 0 < min(first) and max(first) <= min(second) and max(second) < report["ticks"], (first, second)
     assert not processes_with(str(out))
 
 

@@ -24,8 +24,8 @@ pytestmark = pytest.mark.slow
 
 def check_recording(run: Path, report: dict) -> collections.Counter:
     """Every message of ``run``'s recording decodes (msgpack with the project's codec, JSON against its channel's
-    schema), per-channel sequence numbers run 1, 2, ... and the msgpack messages per service are what it
-    published. Returns the messages per channel topic."""
+    schema), per-channel sequence numbers (a key's: its publisher's) run 1, 2, ... and the msgpack messages per
+    service are what it published. Returns the messages per channel topic."""
     raw = collections.Counter()  # (service, topic) -> msgpack messages
     as_json = collections.Counter()
     per_channel = collections.Counter()
@@ -68,6 +68,7 @@ def check_recording(run: Path, report: dict) -> collections.Counter:
         published = sum(n for (s, _), n in raw.items() if s == service)
         assert published == row["published"], service
     assert sum(raw.values()) == report["messages"]["published"]
+    assert report["messages"]["recording_gaps"] == 0  # by the publishers' own sequence numbers
     # the scene: a transform per robot state and per camera frame, one update per message it is drawn from
     assert set(SCENE_CHANNELS) <= set(per_channel), set(SCENE_CHANNELS) - set(per_channel)
     assert per_channel["/tf"] == raw["world", "robot_state"] + raw["world", "camera"]
