@@ -112,7 +112,7 @@ def test_lockstep_services_killed_in_turn_rejoin_and_the_episode_still_captures(
     assert all(0 < r["lost_s"] < 30 for r in report["restarts"].values())
     first, second = ([report["restarts"][n]["rejoined_at_tick"] for n in pair] for pair in pairs)
     # the pairs killed in turn, mid-episode (within a pair, which rejoins first is a race)
-    assert 0 < min(first) and max(first) <= min(second) and max(second) < report["ticks"], (first, second)
+    assert min(first) > 0 and max(first) <= min(second) and max(second) < report["ticks"], (first, second)
     assert not processes_with(str(out))
 
 
