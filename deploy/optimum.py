@@ -68,7 +68,7 @@ import numpy as np
 from deploy.evaluation.closed_loop import DT, Scenario, run_episode
 from deploy.evaluation.oracle import lower_bound
 from services.capture.controller import CaptureController
-from services.common.capture_model import graspable, legs_path, relative_state, rk4, unicycle
+from services.common.capture_model import graspable, legs_path, relative_state, rk4, straight_drive, unicycle
 from services.common.geometry import RobotGeometry, RobotLimits
 from services.common.wheels import body_speeds
 from services.planner.stages.command import command
@@ -176,15 +176,8 @@ def start_from_path(name: str, t, pose, wheels, n: int, half_track: float) -> St
 
 def straight_start(name: str, scenario: Scenario, T: float, n: int, stand_off: float = 0.4) -> Start:
     """Turn to the bearing of o(T) and drive straight to ``stand_off`` short of it, evenly over [0, T]."""
-    x0, y0, th0 = scenario.robot_pose
-    o = scenario.object_state(T)[0][0]
-    bearing = math.atan2(o[1] - y0, o[0] - x0)
-    dist = max(math.hypot(o[0] - x0, o[1] - y0) - stand_off, 0.0)
-    s = np.linspace(0.0, 1.0, n + 1)
-    heading = th0 + math.remainder(bearing - th0, 2 * math.pi) * np.minimum(3 * s, 1.0)
-    speed = np.full(n + 1, dist / T)
-    X = np.column_stack([x0 + s * dist * math.cos(bearing), y0 + s * dist * math.sin(bearing), heading, speed, speed])
-    X[0, 3:] = 0.0
+    X, _ = straight_drive(scenario.robot_pose, scenario.object_state(T)[0][0], T, n, stand_off)
+    X[0, 3:] = 0.0  # from rest
     return Start(name, T, X, np.diff(X[:, 3:5], axis=0) / (T / n), np.array([0.5, 1.0, 0.5]))
 
 

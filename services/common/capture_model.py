@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 
 import casadi as ca
+import numpy as np
 
 from .capture_set import CaptureSet
 
@@ -119,3 +120,16 @@ def legs_path(t, leg_t0, leg_starts, speeds, turn_rates):
             before = t < leg_t0[k + 1]
             pos, vel = ca.if_else(before, pk, pos), ca.if_else(before, vk, vel)
     return pos, vel
+
+
+def straight_drive(pose, target_xy, T: float, n: int, stand_off: float) -> tuple[np.ndarray, np.ndarray]:
+    """The solvers' first guess (state ``X`` (n + 1, 5), accelerations (n, 2)): turn to the bearing of
+    ``target_xy`` over the first third and drive straight to ``stand_off`` short of it, evenly over [0, T]."""
+    x0, y0, th0 = (float(p) for p in pose[:3])
+    bearing = math.atan2(target_xy[1] - y0, target_xy[0] - x0)
+    dist = max(math.hypot(target_xy[0] - x0, target_xy[1] - y0) - stand_off, 0.0)
+    s = np.linspace(0.0, 1.0, n + 1)
+    heading = th0 + math.remainder(bearing - th0, 2 * math.pi) * np.minimum(3 * s, 1.0)
+    speed = np.full(n + 1, dist / T)
+    X = np.column_stack([x0 + s * dist * math.cos(bearing), y0 + s * dist * math.sin(bearing), heading, speed, speed])
+    return X, np.diff(X[:, 3:5], axis=0) / (T / n)

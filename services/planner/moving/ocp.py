@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from services.common.capture_model import graspable, legs_path, relative_state, rk4, unicycle
+from services.common.capture_model import graspable, legs_path, relative_state, rk4, straight_drive, unicycle
 from services.common.capture_set import CaptureSet
 from services.common.geometry import RobotLimits
 
@@ -174,15 +174,8 @@ def shift(prev: Solution, t0: float, state, n: int) -> Solution:
 
 def straight_guess(t0: float, state, obj_xy_at, T: float, n: int, stand_off: float = 0.35) -> Solution:
     """Turn towards where the object is at T and drive there evenly (stopping ``stand_off`` short)."""
-    x0, y0, th0 = (float(s) for s in state[:3])
-    o = obj_xy_at(T)
-    bearing = math.atan2(o[1] - y0, o[0] - x0)
-    dist = max(math.hypot(o[0] - x0, o[1] - y0) - stand_off, 0.0)
-    s = np.linspace(0.0, 1.0, n + 1)
-    heading = th0 + math.remainder(bearing - th0, 2 * math.pi) * np.minimum(3 * s, 1.0)
-    speed = np.full(n + 1, dist / T)
-    X = np.column_stack([x0 + s * dist * math.cos(bearing), y0 + s * dist * math.sin(bearing), heading, speed, speed])
-    X[0] = state
+    X, _ = straight_drive(state, obj_xy_at(T), T, n, stand_off)
+    X[0] = state  # from the robot as it is (moving), not at rest
     A = np.diff(X[:, 3:5], axis=0) / (T / n)
     return Solution(t0, T, X, A, np.array([0.5, 1.0, 0.5]), ok=True, iterations=0)
 
