@@ -18,6 +18,9 @@
 - adaptive R (``adaptive_r``): each measurement's R is scaled by lambda, estimated from the accepted
   innovations (``adaptive``, eq. A1-A3), before the gate and the correction; the running mean travels in the
   track (``r_scale_mean``), so replays reproduce it.
+- manoeuvres (``manoeuvre_q``): the fading mean of the accepted innovations, whitened, scales the process noise
+  of the following predictions while it is biased (``manoeuvre``, eq. M1-M3); it travels in the track
+  (``innovation_bias``, ``q_scale``), so replays reproduce it.
 - correlated error (``correlated_r``): a measurement whose error is stated as correlated over time (its
   ``corr_time_s``, ``corr_share``) has its R scaled for the interval since the last one applied (``correlation``,
   eq. C1) before the adaptive scale, the gate and the correction.
