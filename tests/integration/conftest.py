@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -13,6 +14,16 @@ import pytest
 from services.common.config import PAPER_SCENARIO
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
+def wait_for(predicate, timeout: float, what: str):
+    """``predicate()``'s first truthy value within ``timeout`` s (polled every 50 ms), else AssertionError."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if value := predicate():
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
 
 
 def scenario_file(tmp_path: Path, replace: dict[str, str] | None = None, extra: str = "", name="s.toml") -> Path:

@@ -18,18 +18,9 @@ from messages import alive_pattern, stats_key, topic_key
 from services.runtime.session import ZenohSettings, free_tcp_port, open_session
 
 from ..foundation.test_user_credentials import Authority
-from .conftest import ROOT, capture_cmd, processes_with, scenario_file
+from .conftest import ROOT, capture_cmd, processes_with, scenario_file, wait_for
 
 pytestmark = pytest.mark.slow
-
-
-def _wait_for(predicate, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if value := predicate():
-            return value
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def _service_pid(marker: str, name: str) -> int | None:
@@ -51,7 +42,7 @@ def _interrupt_running(tmp_path, interrupt, replace: dict | None = None) -> tupl
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         recording = out / "recording.mcap"
-        _wait_for(lambda: recording.exists() and recording.stat().st_size > 50_000, 60, "the run to be going")
+        wait_for(lambda: recording.exists() and recording.stat().st_size > 50_000, 60, "the run to be going")
         interrupt(out, proc)
         _, stderr = proc.communicate(timeout=60)
     finally:
@@ -92,13 +83,13 @@ def test_lockstep_services_killed_in_turn_rejoin_and_the_episode_still_captures(
     pairs = (("perception", "planner"), ("estimator", "capture"))
     try:
         recording = out / "recording.mcap"
-        _wait_for(lambda: recording.exists() and recording.stat().st_size > 20_000, 60, "the episode to be going")
+        wait_for(lambda: recording.exists() and recording.stat().st_size > 20_000, 60, "the episode to be going")
         for pair in pairs:
             for name in pair:
                 os.kill(_service_pid(str(out), name), signal.SIGKILL)
             for name in pair:
                 log = out / "logs" / f"{name}.log"
-                _wait_for(lambda log=log: "joining tick" in log.read_text(), 30, f"{name} to rejoin")
+                wait_for(lambda log=log: "joining tick" in log.read_text(), 30, f"{name} to rejoin")
         _, stderr = proc.communicate(timeout=150)
     finally:
         if proc.poll() is None:
@@ -143,18 +134,18 @@ def test_malformed_message_on_a_live_topic_is_counted_and_survived(tmp_path):
             replies = session.liveliness().get(alive_pattern(run_id), timeout=1.0)
             return len([r for r in replies if r.ok is not None]) == 5
 
-        _wait_for(alive, 60, "all five liveliness tokens")
+        wait_for(alive, 60, "all five liveliness tokens")
 
         def perception_stats():
             replies = list(session.get(stats_key(run_id, "perception"), timeout=2.0))
             return decode_stats(replies[0].ok.payload.to_bytes()) if replies and replies[0].ok else None
 
-        before = _wait_for(lambda: (s := perception_stats()) and s.tick > 5 and s, 60, "ticks to run")
+        before = wait_for(lambda: (s := perception_stats()) and s.tick > 5 and s, 60, "ticks to run")
         camera = topic_key(run_id, "world", "camera")
         for payload in (b"\xc1garbage", msgpack.packb({"tick": "seven", "source": "intruder"}), b""):
             session.put(camera, payload)
-        after = _wait_for(lambda: (s := perception_stats()) and s.rejected["camera"] >= 3 and s, 30, "rejections")
-        later = _wait_for(lambda: (s := perception_stats()) and s.tick > after.tick + 10 and s, 60, "more ticks")
+        after = wait_for(lambda: (s := perception_stats()) and s.rejected["camera"] >= 3 and s, 30, "rejections")
+        later = wait_for(lambda: (s := perception_stats()) and s.tick > after.tick + 10 and s, 60, "more ticks")
         assert later.rejected["camera"] == 3 and before.rejected["camera"] == 0
         assert all(p.poll() is None for p in procs), "a service died of a malformed message"
     finally:
@@ -231,12 +222,12 @@ def test_realtime_services_killed_are_restarted_and_the_episode_still_captures(t
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
         recording = out / "recording.mcap"
-        _wait_for(lambda: recording.exists() and recording.stat().st_size > 20_000, 60, "the episode to be going")
+        wait_for(lambda: recording.exists() and recording.stat().st_size > 20_000, 60, "the episode to be going")
         victims = {name: _service_pid(str(out), name) for name in ("perception", "estimator", "planner", "capture")}
         for pid in victims.values():
             os.kill(pid, signal.SIGKILL)
         for name, pid in victims.items():
-            _wait_for(lambda n=name, p=pid: _service_pid(str(out), n) not in (None, p), 30, f"{name} restarted")
+            wait_for(lambda n=name, p=pid: _service_pid(str(out), n) not in (None, p), 30, f"{name} restarted")
         _, stderr = proc.communicate(timeout=150)
     finally:
         if proc.poll() is None:

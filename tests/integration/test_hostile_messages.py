@@ -29,7 +29,7 @@ from services.runtime.graph import load_graph
 from services.runtime.session import TlsFiles, ZenohSettings, open_session
 
 from ..foundation.wire_samples import PUBLISHER, valid
-from .conftest import ROOT, capture_cmd, processes_with, scenario_file
+from .conftest import ROOT, capture_cmd, processes_with, scenario_file, wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -66,17 +66,8 @@ def _service_args(marker: str) -> tuple[str, str] | None:
     return None
 
 
-def _wait(predicate, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if value := predicate():
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
-
-
 def _connect(out: Path, secure: bool):
-    run_id, endpoint = _wait(lambda: _service_args(str(out)), 60, "the services to start")
+    run_id, endpoint = wait_for(lambda: _service_args(str(out)), 60, "the services to start")
     tls = None
     if secure:
         tls = TlsFiles(str(out / "tls" / "ca.pem"), str(out / "tls" / "capture.pem"), str(out / "tls" / "capture.key"))
@@ -129,10 +120,10 @@ def test_hostile_messages_change_nothing_and_are_all_counted_or_kept_out(tmp_pat
         )
         for o in (out, runs["secured"][0]):
             rec = o / "recording.mcap"
-            _wait(lambda rec=rec: rec.exists() and rec.stat().st_size > 50_000, 60, "the episodes to be going")
+            wait_for(lambda rec=rec: rec.exists() and rec.stat().st_size > 50_000, 60, "the episodes to be going")
         _fire_forgeries(member, secured_run, secured_endpoint)
         _fire_garbage(session, run_id, sent)
-        _wait(captured.is_set, 120, "the capture")
+        wait_for(captured.is_set, 120, "the capture")
         session.put(f"capture/{run_id}/evil/x", b"ab")  # the 2-byte message after a captured episode
         watch.undeclare()
         results = {name: p.communicate(timeout=240) for name, (_, p) in runs.items()}
