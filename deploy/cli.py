@@ -517,10 +517,11 @@ def _parser() -> argparse.ArgumentParser:
     stress.add_argument(
         "--links",
         type=lambda t: t.split(","),
-        default=["detection"],
-        help="comma-separated: detection, estimate, wheel_cmd, arm_cmd",
+        help="comma-separated: detection, estimate, wheel_cmd, arm_cmd (default detection, unless only --settings)",
     )
-    stress.add_argument("--delays", type=_floats, default=[0, 100, 200, 300, 500], help="delay_ms values")
+    stress.add_argument(
+        "--delays", type=_floats, help="delay_ms values (default 0,100,200,300,500, unless only --settings)"
+    )
     stress.add_argument("--jitters", type=_floats, default=[], help="jitter_ms values")
     stress.add_argument("--drops", type=_floats, default=[], help="drop probabilities")
     stress.add_argument("--grid", action="store_true", help="every combination of the values, on all the links at once")

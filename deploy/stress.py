@@ -34,16 +34,25 @@ ROW_KEYS = ("episodes", "captured", "success_rate", "success_ci95", "time_ratio_
             "optimality_ratio_median", "optimality_ratio_p90", "optimum_ordered", "failures")  # fmt: skip
 
 
+SWEEP_DEFAULTS = {"links": ["detection"], "delays": [0.0, 100.0, 200.0, 300.0, 500.0]}
+
+
 def settings_of(args) -> list[Setting]:
-    """The settings the flags ask for (ValueError naming the flag on a bad one)."""
-    for link in args.links:
+    """The settings the flags ask for (ValueError naming the flag on a bad one).
+
+    A sweep runs unless ``--settings`` is the only thing asked for; its unset flags take SWEEP_DEFAULTS.
+    """
+    swept = not args.settings or any((args.links, args.delays, args.jitters, args.drops, args.grid))
+    links = (args.links or SWEEP_DEFAULTS["links"]) if swept else []
+    delays = (args.delays if args.delays is not None else SWEEP_DEFAULTS["delays"]) if swept else []
+    for link in links:
         if link not in LINKS:
             raise ValueError(f"--links: unknown link {link!r}; links are {', '.join(LINKS)}")
     for handling in args.handling:
         if handling not in HANDLING:
             raise ValueError(f"--handling: unknown {handling!r}; choose from {', '.join(HANDLING)}")
-    values = {"delay_ms": args.delays, "jitter_ms": args.jitters, "drop": args.drops}
-    chosen = grid(args.links, values) if args.grid else sweep(args.links, values)
+    values = {"delay_ms": delays, "jitter_ms": args.jitters, "drop": args.drops}
+    chosen = grid(links, values) if args.grid else sweep(links, values)
     chosen += from_file(Path(args.settings)) if args.settings else []
     graph = load_graph()
     for setting in chosen:

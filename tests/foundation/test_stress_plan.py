@@ -55,3 +55,20 @@ def test_a_run_writes_its_faults_and_switches_into_the_scenario(tmp_path):
     assert data["faults"]["world/wheel_cmd"]["delay_ms"] == 100.0
     assert data["planner"]["command_compensation"] is False and data["capture"]["command_compensation"] is False
     assert data["estimator"]["delay_compensation"] is True  # it cannot act here: left at its default
+
+
+def _stress_settings(argv):
+    from deploy.cli import _parser
+    from deploy.stress import settings_of
+
+    return [s.name for s in settings_of(_parser().parse_args(["stress", *argv]))]
+
+
+def test_a_settings_file_alone_runs_only_its_settings_and_sweep_flags_add_a_sweep(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('[[setting]]\nname = "late wheels"\n[setting.faults."world/wheel_cmd"]\ndelay_ms = 100\n')
+    assert _stress_settings(["--settings", str(path)]) == ["late wheels"]
+    assert _stress_settings(["--settings", str(path), "--links", "wheel_cmd", "--delays", "250"]) == [
+        "wheel_cmd delay_ms=250", "late wheels"]  # fmt: skip
+    assert _stress_settings([]) == [f"detection delay_ms={d}" for d in (0, 100, 200, 300, 500)]  # the default sweep
+    assert _stress_settings(["--drops", "0.2"])[-1] == "detection drop=0.2"
