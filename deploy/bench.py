@@ -23,7 +23,7 @@ from deploy.evaluation.stats import mean, quantile, wilson_interval
 
 from .batch import Episode, run_all
 from .executors import executor_for
-from .generator import ranges_for, write_scenarios
+from .generator import ranges_of, write_scenarios
 
 #: summary keys measured in wall-clock time: the rest is the same for the same seeds, on any executor
 SUMMARY_WALL_CLOCK_KEYS = ("optimum_wall_s_mean", "wall_s_mean")
@@ -152,10 +152,6 @@ def _optimum_flag(args) -> tuple[str, ...]:
     return ("--no-optimum",) if getattr(args, "no_optimum", False) else ()
 
 
-def _pair(values) -> tuple[float, float] | None:
-    return None if values is None else (float(values[0]), float(values[1]))
-
-
 def bench(args) -> int:
     executor = executor_for(args.jobs, args.scheduler)  # its flags checked before any file is written
     out = Path(args.out)
@@ -165,11 +161,7 @@ def bench(args) -> int:
         if not scenarios:
             raise ValueError(f"{args.folder}: no *.toml scenario files")
     else:
-        ranges = ranges_for(
-            args.generator, distance=_pair(args.distance), speed=_pair(args.speed), turn_rate_deg=args.turn_rate,
-            infeasible_fraction=args.infeasible_fraction, time_limit_s=args.time_limit, camera_mode=args.camera_mode,
-        )  # fmt: skip
-        scenarios = write_scenarios(out / "scenarios", range(args.seed, args.seed + args.episodes), ranges)
+        scenarios = write_scenarios(out / "scenarios", range(args.seed, args.seed + args.episodes), ranges_of(args))
     episodes = [
         Episode(s, out / "episodes" / p / s.stem, ("--planner", p, *_optimum_flag(args)), {"planner": p})
         for s in scenarios for p in planners

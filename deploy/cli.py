@@ -381,13 +381,10 @@ def _batch(verb, args) -> int:
         return 143 if isinstance(exc, Terminated) else 130
 
 
-def _add_batch_flags(p: argparse.ArgumentParser, default_out: str, time_limit_help: str | None = None) -> None:
+def _add_batch_flags(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--episodes", type=int, default=20, help="seeded scenarios (each run by every planner)")
     p.add_argument("--seed", type=int, default=1, help="first seed")
-    if time_limit_help is None:
-        p.add_argument("--time-limit", type=float, default=60.0, metavar="S")
-    else:
-        p.add_argument("--time-limit", type=float, metavar="S", help=time_limit_help)
+    p.add_argument("--time-limit", type=float, metavar="S", help="episode time limit (default: the generator's)")
     p.add_argument("--camera-mode", choices=literal_choices("camera.mode"), default="render")
     p.add_argument("--jobs", type=int, help="episodes in parallel here (default: one per two cores)")
     p.add_argument("--scheduler", metavar="ADDRESS",
@@ -395,6 +392,22 @@ def _add_batch_flags(p: argparse.ArgumentParser, default_out: str, time_limit_he
     p.add_argument("--out", default=default_out)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-optimum", action="store_true", help="skip each episode's computed optimum (~1 s each)")
+
+
+def _add_generator_flags(p: argparse.ArgumentParser) -> None:
+    """The scenario generator and its range overrides (deploy/generator.py ranges_of), for bench and stress."""
+    p.add_argument(
+        "--generator", choices=list(GENERATORS), default="hard",
+        help="scenario generator (default: hard); the flags below override its ranges",
+    )  # fmt: skip
+    p.add_argument("--distance", type=float, nargs=2, metavar=("MIN", "MAX"), help="object start distance, m")
+    p.add_argument("--speed", type=float, nargs=2, metavar=("MIN", "MAX"),
+                   help="feasible objects' leg speeds, m/s (MAX below the robot's v_max)")  # fmt: skip
+    p.add_argument("--turn-rate", type=float, metavar="DEG_S", help="max |turn rate| of a leg")
+    p.add_argument(
+        "--infeasible-fraction", type=float, default=0.0,
+        help="share of episodes with an object faster than the robot running away (default 0)",
+    )  # fmt: skip
 
 
 def _floats(text: str) -> list[float]:
@@ -490,29 +503,22 @@ def _parser() -> argparse.ArgumentParser:
         "bench", help="many seeded episodes, several planners, summary with CIs", description=BENCH_DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )  # fmt: skip
-    _add_batch_flags(bench, "runs/bench", time_limit_help="episode time limit (default: the generator's)")
+    _add_batch_flags(bench, "runs/bench")
     bench.add_argument("--planners", default="intercept,paper", help="comma-separated planner names")
     bench.add_argument("--folder", help="run these scenario files instead of generated ones")
-    bench.add_argument(
-        "--generator", choices=list(GENERATORS), default="hard",
-        help="scenario generator (default: hard, see above); the flags below override its ranges",
-    )  # fmt: skip
-    bench.add_argument("--distance", type=float, nargs=2, metavar=("MIN", "MAX"), help="object start distance, m")
-    bench.add_argument("--speed", type=float, nargs=2, metavar=("MIN", "MAX"),
-                       help="feasible objects' leg speeds, m/s (MAX below the robot's v_max)")  # fmt: skip
-    bench.add_argument("--turn-rate", type=float, metavar="DEG_S", help="max |turn rate| of a leg")
-    bench.add_argument(
-        "--infeasible-fraction", type=float, default=0.0,
-        help="share of episodes with an object faster than the robot running away (default 0)",
-    )  # fmt: skip
+    _add_generator_flags(bench)
     bench.set_defaults(func=cmd_bench)
 
     speed = sub.add_parser("bench-speed", help="lockstep realtime factor of the whole system vs the world alone")
     add_bench_speed_flags(speed)
     speed.set_defaults(func=cmd_bench_speed)
 
-    stress = sub.add_parser("stress", help="capture rate and time ratio vs injected latency, jitter, drops")
+    stress = sub.add_parser(
+        "stress", help="capture rate and time ratio vs injected latency, jitter, drops",
+        description="The same seeded scenarios in every setting, generated as for capture bench (--generator).",
+    )  # fmt: skip
     _add_batch_flags(stress, "runs/stress")
+    _add_generator_flags(stress)
     stress.add_argument("--planner", default="intercept", choices=names("planner.name"))
     stress.add_argument(
         "--links",

@@ -84,6 +84,18 @@ def ranges_for(generator: str, **overrides) -> GeneratorRanges:
     return ranges
 
 
+def ranges_of(args) -> GeneratorRanges:
+    """The ranges that ``capture bench`` / ``capture stress`` flags ask for (--generator and its overrides)."""
+    return ranges_for(
+        args.generator, distance=_pair(args.distance), speed=_pair(args.speed), turn_rate_deg=args.turn_rate,
+        infeasible_fraction=args.infeasible_fraction, time_limit_s=args.time_limit, camera_mode=args.camera_mode,
+    )  # fmt: skip
+
+
+def _pair(values) -> tuple[float, float] | None:
+    return None if values is None else (float(values[0]), float(values[1]))
+
+
 def pursuit_time_s(ranges: GeneratorRanges, v_max: float, a_max: float, geometry) -> float:
     """Time by which a robot pursuing along the line of sight has any feasible object within reach (docstring)."""
     t_turn = math.pi * geometry.half_track / v_max

@@ -26,7 +26,7 @@ from services.runtime.graph import load_graph
 from .batch import Episode, run_all
 from .bench import _f, _optimum_flag, planner_summary
 from .executors import executor_for
-from .generator import GeneratorRanges, write_scenarios
+from .generator import ranges_of, write_scenarios
 from .stress_plan import HANDLING, LINKS, Run, Setting, from_file, grid, plan, sweep
 from .toml_out import to_toml
 
@@ -80,8 +80,7 @@ def scenario_for(base: Path, folder: Path, run: Run) -> Path:
 def stress(args) -> int:
     executor = executor_for(args.jobs, args.scheduler)  # its flags checked before any file is written
     out = Path(args.out)
-    ranges = GeneratorRanges(time_limit_s=args.time_limit, camera_mode=args.camera_mode)
-    bases = write_scenarios(out / "scenarios" / "base", range(args.seed, args.seed + args.episodes), ranges)
+    bases = write_scenarios(out / "scenarios" / "base", range(args.seed, args.seed + args.episodes), ranges_of(args))
     settings = settings_of(args)
     runs, answer = plan(settings, args.handling)
     flags = ("--planner", args.planner, "--clock-mode", args.clock_mode, *_optimum_flag(args))

@@ -72,3 +72,14 @@ def test_a_settings_file_alone_runs_only_its_settings_and_sweep_flags_add_a_swee
         "wheel_cmd delay_ms=250", "late wheels"]  # fmt: skip
     assert _stress_settings([]) == [f"detection delay_ms={d}" for d in (0, 100, 200, 300, 500)]  # the default sweep
     assert _stress_settings(["--drops", "0.2"])[-1] == "detection drop=0.2"
+
+
+def test_stress_generates_its_scenarios_as_bench_does():
+    from deploy.cli import _parser
+    from deploy.generator import GENERATORS, ranges_of
+
+    for command in ("bench", "stress"):
+        default = ranges_of(_parser().parse_args([command]))
+        assert (default.generator, default.time_limit_s) == ("hard", GENERATORS["hard"].time_limit_s)
+        classic = ranges_of(_parser().parse_args([command, "--generator", "classic", "--time-limit", "30"]))
+        assert (classic.generator, classic.time_limit_s, classic.distance) == ("classic", 30.0, (0.8, 2.0))
