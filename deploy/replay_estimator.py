@@ -7,7 +7,8 @@ With the episode's own settings it reproduces the report's estimator figures exa
 (over all estimates, and over free motion only as ``metrics.free_motion_ticks`` picks it), position RMSE, the
 mean per-state e_i^2 / P_ii, and the detections' own NIS against their stated covariance (mean and median, 2 for
 a calibrated perception) and the lag-10 autocorrelation of their x error (0 for white measurement noise, as the
-filters assume).
+filters assume). The robot's pose at each exposure (for ``contact_q``, eq. I1) is the detection's
+``robot_pose``, or the truth's in recordings made before detections carried it.
 
     .venv/bin/python deploy/replay_estimator.py runs/bench/episodes/intercept/gen-0000{1,2} [--set q_speed=1e-4 ...]
 """
@@ -35,15 +36,18 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
     tracker, nees, nees_free, pos, parts, meas, err_x = ObjectTracker(cfg), [], [], [], [], [], []
     for d in sorted(rec["detection"], key=lambda d: d.tick):
         t = truth.get(d.tick)
+        observer = d.robot_pose or (None if t is None else (t.robot_x, t.robot_y, t.robot_heading))
         if d.found and d.x is not None:
             R = np.asarray(d.cov, dtype=float).reshape(2, 2)
-            tracker.update(d.stamp, [d.x, d.y], R, corr_time_s=d.corr_time_s, corr_share=d.corr_share)
+            tracker.update(
+                d.stamp, [d.x, d.y], R, corr_time_s=d.corr_time_s, corr_share=d.corr_share, observer=observer
+            )
             if t is not None:
                 r = np.array([d.x - t.object_x, d.y - t.object_y])
                 meas.append(float(r @ np.linalg.solve(R, r)))
                 err_x.append(r[0])
         else:
-            tracker.miss(d.stamp)
+            tracker.miss(d.stamp, observer=observer)
         e = tracker.estimate(d.stamp)
         if t is None or e.status not in ("tracking", "coasting"):
             continue
@@ -64,6 +68,7 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
         "measurement_nis_mean": float(np.mean(meas)) if meas else None,
         "measurement_nis_median": float(np.median(meas)) if meas else None,
         "measurement_error_autocorr_lag10": autocorr,
+        "contact_predictions": tracker.counters.contact_predictions,
     }
 
 

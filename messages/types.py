@@ -215,8 +215,10 @@ class Detection(Message, kw_only=True):
     The ground-plane position comes whole: ``x`` and ``y`` together, ``cov`` only with them.
     ``flags``: conditions under which the measurement is less trustworthy, its covariance already inflated for
     them (``"edge"``: the object is cut by the image border). ``corr_time_s`` / ``corr_share``: ``corr_share`` of
-    ``cov`` is an error correlated over ``corr_time_s`` (perception's calibration); 0 when it is white. Defaults
-    keep older payloads decoding.
+    ``cov`` is an error correlated over ``corr_time_s`` (perception's calibration); 0 when it is white.
+    ``robot_pose``: the observer's pose (x, y, heading) at the exposure, as a tracker's detection carries its
+    sensor platform's pose (the estimator uses it to tell when the robot may be pushing the object); None when
+    not known. Defaults keep older payloads decoding.
     """
 
     found: bool
@@ -230,6 +232,7 @@ class Detection(Message, kw_only=True):
     flags: Annotated[list[Name], msgspec.Meta(max_length=8)] = []
     corr_time_s: Annotated[float, msgspec.Meta(ge=0, le=MAX_REAL)] = 0.0
     corr_share: Annotated[float, msgspec.Meta(ge=0, le=1)] = 0.0
+    robot_pose: Vec3 | None = None  # x, y, heading of the robot at the exposure
 
     _bounds: ClassVar[dict[str, float]] = {"cov": MAX_VARIANCE}
 

@@ -143,6 +143,9 @@ class EstimatorSection(_Section):
     manoeuvre_memory: Annotated[float, msgspec.Meta(gt=0, lt=1)] | None = None
     manoeuvre_probability: Annotated[float, msgspec.Meta(gt=0, lt=1)] | None = None
     manoeuvre_q_max: Annotated[float, msgspec.Meta(ge=1, le=1e300)] | None = None
+    contact_q: bool | None = None
+    contact_q_scale: Annotated[float, msgspec.Meta(ge=1, le=1e300)] | None = None
+    contact_gap: Annotated[float, msgspec.Meta(ge=-1, le=1)] | None = None  # m
     correlated_r: bool | None = None
     corr_window_s: _Pos | None = None  # s
     init_strategy: Literal["least_squares", "two_point"] | None = None

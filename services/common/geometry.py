@@ -106,6 +106,23 @@ class RobotGeometry:
         ex, ey = np.maximum(fx - half_length, 0.0), np.maximum(fy - half_width, 0.0)
         return np.hypot(ex, ey) - self.object_radius
 
+    @property
+    def arm_envelope(self) -> float:
+        """Radius about the arm mount that holds the fingers in any arm pose: l1 + l2 to the wrist, then the
+        farthest finger point, ``finger_length`` along the fingers and half the open gap across them."""
+        return self.l1 + self.l2 + math.hypot(self.finger_length, self.gripper_open / 2.0)
+
+    def interaction_gap(self, x, y, heading, obj_xy) -> np.ndarray:
+        """Gap between the object's disc at ``obj_xy`` and the nearest part of the robot at pose (x, y, heading)
+        that could touch it: the base box (``base_gap``) or the arm's envelope about its mount, whatever the
+        joints (``arm_envelope``). Above 0 the robot cannot be touching the object; at or below 0 it may (the
+        envelope is conservative: the links pass over the object, only the fingers and palm push it)."""
+        c, s = np.cos(heading), np.sin(heading)
+        mx, my = x + self.mount_x * c, y + self.mount_x * s
+        arm = np.hypot(np.asarray(obj_xy)[..., 0] - mx, np.asarray(obj_xy)[..., 1] - my)
+        arm_gap = arm - self.arm_envelope - self.object_radius
+        return np.minimum(self.base_gap(x, y, heading, obj_xy), arm_gap)
+
 
 @dataclass(frozen=True)
 class RobotLimits:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 INIT_STRATEGIES = ("least_squares", "two_point")
 MIN_HORIZON_S = 10.0  # the planner needs at least this much predicted path
+MAX_CONTACT_GAP = 1.0  # m, |contact_gap| beyond this is no longer "touching"
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,9 @@ class TrackerConfig:
     manoeuvre_memory: float = 0.8  # fading factor alpha of the innovations' mean (eq. M1), in (0, 1)
     manoeuvre_probability: float = 0.99  # chi-square quantile (2 dof) of the bias statistic that declares one
     manoeuvre_q_max: float = 50.0  # largest scale applied to Q (eq. M3)
+    contact_q: bool = False  # scale Q while the robot may be touching the object (contact.py, eq. I1)
+    contact_q_scale: float = 40.0  # kappa_C of (I1), >= 1
+    contact_gap: float = 0.0  # m, g_C of (I1): robot-object gap at or below which a push is possible
     correlated_r: bool = True  # scale R for the error's stated correlation time (correlation.py, eq. C2)
     corr_window_s: float = 0.5  # s, the filter's averaging time in (C2), see below
     init_strategy: str = "least_squares"  # or "two_point" (first and last tentative point)
@@ -68,7 +72,11 @@ class TrackerConfig:
                 raise ValueError(f"{name} must be in (0, 1), got {value!r}")
         if not (_is_real(self.manoeuvre_q_max) and self.manoeuvre_q_max >= 1.0):
             raise ValueError(f"manoeuvre_q_max must be a finite number >= 1, got {self.manoeuvre_q_max!r}")
-        for name in ("delay_compensation", "adaptive_r", "correlated_r", "manoeuvre_q"):
+        if not (_is_real(self.contact_q_scale) and self.contact_q_scale >= 1.0):
+            raise ValueError(f"contact_q_scale must be a finite number >= 1, got {self.contact_q_scale!r}")
+        if not (_is_real(self.contact_gap) and abs(self.contact_gap) <= MAX_CONTACT_GAP):
+            raise ValueError(f"contact_gap must be a finite number in [-1, 1] m, got {self.contact_gap!r}")
+        for name in ("delay_compensation", "adaptive_r", "correlated_r", "manoeuvre_q", "contact_q"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         _integer(self, "adaptive_r_memory", minimum=1)

@@ -28,7 +28,8 @@ class EstimatorStep:
     def __init__(self, ctx: RunContext):
         sc = ctx.scenario.estimator
         self.source = ctx.service
-        self.tracker = ObjectTracker(TrackerConfig.from_scenario(sc))
+        self.geometry = ctx.scenario.geometry
+        self.tracker = ObjectTracker(TrackerConfig.from_scenario(sc), self.geometry)
         self.exposure: float | None = None
         self.refused = 0
         self.node_errors = 0
@@ -57,12 +58,12 @@ class EstimatorStep:
     def _apply(self, det, now: float) -> None:
         self.exposure = det.stamp if self.exposure is None else max(self.exposure, det.stamp)
         if not det.found or det.x is None or det.cov is None:
-            self.tracker.miss(det.stamp, arrival=now)
+            self.tracker.miss(det.stamp, arrival=now, observer=det.robot_pose)
             return
         try:
             self.tracker.update(
                 det.stamp, np.array([det.x, det.y]), np.asarray(det.cov).reshape(2, 2), arrival=now,
-                corr_time_s=det.corr_time_s, corr_share=det.corr_share,
+                corr_time_s=det.corr_time_s, corr_share=det.corr_share, observer=det.robot_pose,
             )  # fmt: skip
         except ValueError as exc:
             self.refused += 1
@@ -78,7 +79,7 @@ class EstimatorStep:
             log.exception("estimator failed, tracker restarted (counted, logged once): %s", exc)
         for name, value in dataclasses.asdict(self.tracker.counters).items():
             self._past[name] = self._past.get(name, 0) + value
-        self.tracker = ObjectTracker(self.tracker.config)
+        self.tracker = ObjectTracker(self.tracker.config, self.geometry)
 
     def counters(self) -> dict[str, int]:
         now = dataclasses.asdict(self.tracker.counters)

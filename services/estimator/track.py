@@ -21,6 +21,10 @@
 - manoeuvres (``manoeuvre_q``): the fading mean of the accepted innovations, whitened, scales the process noise
   of the following predictions while it is biased (``manoeuvre``, eq. M1-M3); it travels in the track
   (``innovation_bias``, ``q_scale``), so replays reproduce it.
+- contact (``contact_q``): an event that carries the robot's pose at its stamp (``observer``) and finds the robot
+  within ``contact_gap`` of the track's position has its prediction's process noise scaled by at least
+  ``contact_q_scale`` (``contact``, eq. I1); ``contact`` in the track says so, and the estimate's prediction to
+  the current time keeps that scale.
 - correlated error (``correlated_r``): a measurement whose error is stated as correlated over time (its
   ``corr_time_s``, ``corr_share``) has its R scaled for the interval since the last one applied (``correlation``,
   eq. C1) before the adaptive scale, the gate and the correction.
@@ -38,7 +42,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import adaptive, correlation, manoeuvre
+from services.common.geometry import RobotGeometry
+
+from . import adaptive, contact, correlation, manoeuvre
 from .config import TrackerConfig
 from .filters import MEAS_DIM, position_std
 from .initiation import Point, fit_position_velocity, span
@@ -52,10 +58,12 @@ class Measurement(NamedTuple):
     R: np.ndarray  # (2, 2) its covariance, m^2
     corr_time_s: float = 0.0  # share corr_share of R is correlated over this time (correlation.py)
     corr_share: float = 0.0
+    observer: tuple[float, float, float] | None = None  # robot pose (x, y, heading) at the stamp
 
 
 class Miss(NamedTuple):
     stamp: float
+    observer: tuple[float, float, float] | None = None
 
 
 class UpdateResult(NamedTuple):
@@ -77,6 +85,7 @@ class Track(NamedTuple):
     r_scale_mean: float = 1.0  # running mean of the measurement-noise scale (adaptive.smoothed)
     innovation_bias: tuple[float, float] = (0.0, 0.0)  # fading mean of the whitened innovations (manoeuvre, M1)
     q_scale: float = 1.0  # the process-noise scale it sets for the next predictions (manoeuvre, M3)
+    contact: bool = False  # the last prediction found the robot close enough to push the object (contact, I1)
 
 
 def nis(y: np.ndarray, S: np.ndarray) -> float:
@@ -100,21 +109,22 @@ def _nis(y0: float, y1: float, a: float, b: float, c: float) -> float:
 class TrackLogic:
     """The transitions, bound to a config and a filter (``filters.CtrvEKF``, ``CtrvUKF`` or ``CvKF``)."""
 
-    def __init__(self, config: TrackerConfig, motion_filter):
+    def __init__(self, config: TrackerConfig, motion_filter, geometry: RobotGeometry | None = None):
         self.config = config
         self.filter = motion_filter
+        self.geometry = geometry or RobotGeometry()
         self.gate = config.gate_threshold
 
     def apply(self, track: Track, event: Measurement | Miss) -> tuple[Track, UpdateResult | None]:
         if isinstance(event, Miss):
-            return self._miss(track, event.stamp), None
+            return self._miss(track, event.stamp, event.observer), None
         return self._measure(track, event)
 
     def _measure(self, track: Track, m: Measurement) -> tuple[Track, UpdateResult]:
         if track.status == TENTATIVE:
             return self._extend(track, m)
         if track.status in (TRACKING, COASTING):
-            track = self._predict(track, m.stamp)
+            track = self._predict(track, m.stamp, m.observer)
         if track.status in (NONE, LOST):
             return self._start(track, m), UpdateResult(True, None, "tentative")
         cfg = self.config
@@ -166,22 +176,35 @@ class TrackLogic:
             return 1.0
         return adaptive.used_scale(track.r_scale_mean, cfg.adaptive_r_memory, cfg.adaptive_r_max)
 
-    def _miss(self, track: Track, stamp: float) -> Track:
+    def _miss(self, track: Track, stamp: float, observer) -> Track:
         if track.status in (TRACKING, COASTING):
-            track = self._predict(track, stamp)
+            track = self._predict(track, stamp, observer)
         if track.status in (NONE, LOST):
             return track
         return self._missed(track)
 
-    def _predict(self, track: Track, stamp: float) -> Track:
-        """eq. 17-18 to ``stamp``; lost when the position has become too uncertain."""
+    def _predict(self, track: Track, stamp: float, observer) -> Track:
+        """eq. 17-18 to ``stamp``, with the process noise scaled for a possible push (eq. I1); lost when the
+        position has become too uncertain."""
         dt = stamp - track.t
         if dt <= 0.0:
             return track
-        x, P = self.filter.predict(track.x, track.P, dt, track.q_scale)
+        touching = self.touching(track.x, observer)
+        x, P = self.filter.predict(track.x, track.P, dt, self.prediction_scale(track, touching))
         if position_std(P) > self.config.max_pos_std:
             return _lose(track)
-        return track._replace(t=stamp, x=x, P=P)
+        return track._replace(t=stamp, x=x, P=P, contact=touching)
+
+    def touching(self, x: np.ndarray, observer) -> bool:
+        """g <= g_C of (I1) for the robot at ``observer`` and the object at the state's position."""
+        cfg = self.config
+        if not cfg.contact_q or observer is None:
+            return False
+        return contact.gap(self.geometry, observer, (x.item(0), x.item(1))) <= cfg.contact_gap
+
+    def prediction_scale(self, track: Track, touching: bool) -> float:
+        """kappa of (I1): the manoeuvre scale, raised to ``contact_q_scale`` while touching."""
+        return contact.q_scale(track.q_scale, touching, self.config.contact_q_scale)
 
     def _missed(self, track: Track) -> Track:
         misses = track.misses_in_row + 1
@@ -216,5 +239,6 @@ def _lose(track: Track) -> Track:
     """Drop the estimate; a track that never got past tentative goes back to "none"."""
     status = LOST if track.ever_tracked else NONE
     return track._replace(
-        status=status, t=None, x=None, P=None, candidates=(), misses_in_row=0, innovation_bias=(0.0, 0.0), q_scale=1.0
-    )
+        status=status, t=None, x=None, P=None, candidates=(), misses_in_row=0, innovation_bias=(0.0, 0.0), q_scale=1.0,
+        contact=False,
+    )  # fmt: skip

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from services.common.geometry import RobotGeometry
 from services.common.planar import wrap
 
 from .config import TrackerConfig
@@ -30,7 +31,7 @@ from .filters import MEAS_DIM, CtrvEKF, CtrvUKF, CvKF, position_std
 from .history import ReplayHistory
 from .models import HEADING, STATE_DIM
 from .track import LOST, NONE, TENTATIVE, Measurement, Miss, Track, TrackLogic, UpdateResult
-from .validation import check_measurement, check_stamp
+from .validation import check_measurement, check_pose, check_stamp
 
 __all__ = ["ObjectTracker", "TrackCounters", "TrackEstimate", "TrackerConfig", "UpdateResult"]
 
@@ -64,6 +65,7 @@ class TrackCounters:
     too_old: int = 0  # late measurements beyond history_s, dropped
     filter_errors: int = 0  # estimator errors caught (the track was re-initiated each time)
     manoeuvre_updates: int = 0  # accepted updates after which the innovations' bias scaled Q (manoeuvre.py)
+    contact_predictions: int = 0  # events predicted with the robot close enough to push the object (contact.py)
 
 
 #: The filters by name (``[estimator] filter``, ``--filter``): the one list of them.
@@ -83,10 +85,12 @@ def make_filter(config: TrackerConfig):
 
 
 class ObjectTracker:
-    def __init__(self, config: TrackerConfig | None = None):
+    """``geometry``: the robot's (``RobotGeometry``, the default one if None), for the contact scale (eq. I1)."""
+
+    def __init__(self, config: TrackerConfig | None = None, geometry: RobotGeometry | None = None):
         self.config = config or TrackerConfig()
         self._filter = make_filter(self.config)
-        self._logic = TrackLogic(self.config, self._filter)
+        self._logic = TrackLogic(self.config, self._filter, geometry)
         self._history = ReplayHistory(Track(), self.config.history_s, self._logic.apply)
         self.last_error: str | None = None  # the most recent estimator error caught, for the log
         n = round(self.config.horizon_s / self.config.path_dt)
@@ -98,11 +102,13 @@ class ObjectTracker:
         return self._history.latest.status
 
     def update(
-        self, stamp: float, z, R, arrival: float | None = None, corr_time_s: float = 0.0, corr_share: float = 0.0
-    ) -> UpdateResult:
+        self, stamp: float, z, R, arrival: float | None = None, corr_time_s: float = 0.0, corr_share: float = 0.0,
+        observer=None,
+    ) -> UpdateResult:  # fmt: skip
         """Apply a ground position ``z`` (2,) m with covariance ``R`` (2, 2) m^2, exposed at ``stamp``.
 
         ``corr_share`` of ``R`` is an error correlated over ``corr_time_s`` (``correlation``; 0: white).
+        ``observer``: the robot's pose (x, y, heading) at ``stamp``, or None (``contact``, eq. I1).
 
         ``arrival`` (optional) is when it reached the estimator; only the naive mode uses it. Raises
         ValueError on a non-finite or badly shaped z or R, or an R that is not symmetric positive definite;
@@ -111,25 +117,29 @@ class ObjectTracker:
         stamp = check_stamp("stamp", stamp)
         z, R = check_measurement(z, R)
         arrival = _optional_stamp("arrival", arrival)
+        observer = check_pose("observer", observer)
         placed = self._place(stamp, arrival)
         if placed is None:
             self.counters.too_old += 1
             return UpdateResult(False, None, "too_old")
         corr_time_s, corr_share = _correlation(corr_time_s, corr_share)
-        result = self._add(placed, Measurement(placed, z, R, corr_time_s, corr_share))
+        result = self._add(placed, Measurement(placed, z, R, corr_time_s, corr_share, observer))
         self.counters.accepted += result.accepted
         self.counters.gated_out += result.reason == "gated_out"
         self.counters.manoeuvre_updates += result.reason == "updated" and self._history.latest.q_scale > 1.0
+        self.counters.contact_predictions += self._history.latest.contact
         return result
 
-    def miss(self, stamp: float, arrival: float | None = None) -> None:
+    def miss(self, stamp: float, arrival: float | None = None, observer=None) -> None:
         """A frame exposed at ``stamp`` had no detection: the track coasts (and may be declared lost)."""
         stamp = check_stamp("stamp", stamp)
         arrival = _optional_stamp("arrival", arrival)
+        observer = check_pose("observer", observer)
         self.counters.misses += 1
         placed = self._place(stamp, arrival)
         if placed is not None:
-            self._add(placed, Miss(placed))
+            self._add(placed, Miss(placed, observer))
+            self.counters.contact_predictions += self._history.latest.contact
 
     def _add(self, stamp: float, event: Measurement | Miss) -> UpdateResult | None:
         """Apply ``event`` through the history; on an estimator error re-initiate and apply it to the new track.
@@ -192,7 +202,10 @@ class ObjectTracker:
         if now == track.t:
             x, P = track.x, track.P
         else:
-            x, P = self._filter.predict(track.x, track.P, now - track.t, track.q_scale)
+            # the last event's contact scale holds until the next event says otherwise (eq. I1)
+            x, P = self._filter.predict(
+                track.x, track.P, now - track.t, self._logic.prediction_scale(track, track.contact)
+            )
         state, cov = self._filter.output(x, P)
         xy, std = self._filter.path(x, P, self._path_dts)
         # the filter has not seen the evidence yet, but a prediction this uncertain is no longer a track

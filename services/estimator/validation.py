@@ -46,3 +46,11 @@ def check_measurement(z, R) -> tuple[np.ndarray, np.ndarray]:
     if b != b2:  # symmetrise exactly (already symmetric, the usual case, needs no write)
         R[0, 1] = R[1, 0] = b
     return z, R
+
+
+def check_pose(name: str, value) -> tuple[float, float, float] | None:
+    """None, or a finite planar pose (x m, y m, heading rad) as a tuple of Python floats."""
+    if value is None:
+        return None
+    _, entries = _array(name, value, (3,))
+    return entries[0], entries[1], entries[2]

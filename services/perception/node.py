@@ -103,7 +103,8 @@ class PerceptionStep:
 
     def _detection(self, frame: CameraFrame, result: PerceptionResult) -> Detection:
         d, m = result.detection, result.measurement
-        common = dict(tick=frame.tick, stamp=frame.stamp, source=self.source, detector=d.detector or "none")
+        common = dict(tick=frame.tick, stamp=frame.stamp, source=self.source, detector=d.detector or "none",
+                      robot_pose=[float(c) for c in frame.robot_pose])  # fmt: skip
         if m is None:
             return Detection(found=False, score=float(d.score), **common)
         return Detection(

@@ -134,9 +134,10 @@ def test_the_node_survives_a_tracker_that_raises_and_reports_its_counters():
 
     from messages import Detection
     from services.common.config import EstimatorSection
+    from services.common.geometry import RobotGeometry
     from services.estimator.node import EstimatorStep
 
-    sc = SimpleNamespace(estimator=EstimatorSection())
+    sc = SimpleNamespace(estimator=EstimatorSection(), geometry=RobotGeometry())
     step = EstimatorStep(SimpleNamespace(scenario=sc, service="estimator"))
 
     def frame(k, x):
