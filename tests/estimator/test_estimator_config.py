@@ -32,6 +32,11 @@ BAD = [
     ("adaptive_r", 1),
     ("adaptive_r_memory", 0),
     ("adaptive_r_max", 0.5),
+    ("contact_q", "on"),
+    ("contact_q_scale", 0.5),
+    ("contact_q_scale", float("inf")),
+    ("contact_gap", 2.0),
+    ("contact_gap", float("nan")),
 ]
 
 

@@ -63,6 +63,19 @@ def test_a_detection_without_the_calibration_fields_still_decodes():
     assert decode("perception", "detection", encode(flagged)) == flagged
 
 
+def test_a_detection_carries_the_robot_pose_optionally_and_checked():
+    """The observer's pose came later: without it a payload decodes to None; with it, three finite numbers."""
+    plain = msgpack.unpackb(encode(_detection()), raw=False)
+    plain.pop("robot_pose")
+    assert decode("perception", "detection", msgpack.packb(plain)).robot_pose is None
+    posed = _detection(robot_pose=[0.5, -1.0, 3.0])
+    assert decode("perception", "detection", encode(posed)).robot_pose == [0.5, -1.0, 3.0]
+    for bad, fragment in (([0.5, 1.0], "length"), ([0.0, math.nan, 0.0], "not a finite")):
+        with pytest.raises(MessageError) as info:
+            decode("perception", "detection", msgpack.packb(plain | {"robot_pose": bad}))
+        assert info.value.field.startswith("$.robot_pose") and fragment in info.value.reason
+
+
 def test_plain_msgpack_reads_and_writes_the_wire():
     wire = encode(_detection())
     plain = msgpack.unpackb(wire, raw=False)
