@@ -146,6 +146,7 @@ class EstimatorSection(_Section):
     contact_q: bool | None = None
     contact_q_scale: Annotated[float, msgspec.Meta(ge=1, le=1e300)] | None = None
     contact_gap: Annotated[float, msgspec.Meta(ge=-1, le=1)] | None = None  # m
+    contact_mode: Literal["filter", "covariance"] | None = None
     correlated_r: bool | None = None
     corr_window_s: _Pos | None = None  # s
     init_strategy: Literal["least_squares", "two_point"] | None = None

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 INIT_STRATEGIES = ("least_squares", "two_point")
+CONTACT_MODES = ("filter", "covariance")  # contact.py: kappa in the filter's gain, or in the reported covariance
 MIN_HORIZON_S = 10.0  # the planner needs at least this much predicted path
 MAX_CONTACT_GAP = 1.0  # m, |contact_gap| beyond this is no longer "touching"
 
@@ -38,9 +39,10 @@ class TrackerConfig:
     manoeuvre_memory: float = 0.8  # fading factor alpha of the innovations' mean (eq. M1), in (0, 1)
     manoeuvre_probability: float = 0.99  # chi-square quantile (2 dof) of the bias statistic that declares one
     manoeuvre_q_max: float = 50.0  # largest scale applied to Q (eq. M3)
-    contact_q: bool = False  # scale Q while the robot may be touching the object (contact.py, eq. I1)
-    contact_q_scale: float = 40.0  # kappa_C of (I1), >= 1
-    contact_gap: float = 0.0  # m, g_C of (I1): robot-object gap at or below which a push is possible
+    contact_q: bool = True  # scale Q while the robot may be touching the object (contact.py, eq. I1)
+    contact_q_scale: float = 20.0  # kappa_C of (I1), >= 1
+    contact_gap: float = 0.05  # m, g_C of (I1): robot-object gap at or below which a push is possible
+    contact_mode: str = "covariance"  # or "filter" (contact.py: where kappa_C acts)
     correlated_r: bool = True  # scale R for the error's stated correlation time (correlation.py, eq. C2)
     corr_window_s: float = 0.5  # s, the filter's averaging time in (C2), see below
     init_strategy: str = "least_squares"  # or "two_point" (first and last tentative point)
@@ -56,6 +58,7 @@ class TrackerConfig:
 
     def __post_init__(self):
         _choice(self, "init_strategy", INIT_STRATEGIES)
+        _choice(self, "contact_mode", CONTACT_MODES)
         for name in ("q_speed", "q_turn_rate", "q_accel", "init_turn_rate_std", "max_speed", "max_pos_std"):
             _positive(self, name)
         _positive(self, "corr_window_s")

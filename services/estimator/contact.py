@@ -20,14 +20,35 @@ chain, heading variance q_w tau^3 / 3) q_w = 3 rad^2/s^3, 90 times q_turn_rate. 
 replays and closed-loop episodes (docs/estimator.md). Far from the robot (or without its pose) kappa is the
 manoeuvre scale alone, so the filter is the same bit for bit.
 
-Pure function of Python floats (it runs before every prediction).
+Two ways to apply kappa (``contact_mode``):
+
+- "filter": the filter's own prediction uses kappa Q. Its gain rises with it, so its state follows a push, but
+  also every detection's noise: the course and turn rate it hands the planner jitter while the robot hovers
+  near the object, and in the closed loop some captures came later (docs/estimator.md).
+- "covariance": the filter keeps its gain (its state, and all the loop does with it, unchanged bit for bit) and
+  reports the covariance that gain's error really has if the object is pushed: the covariance analysis of a
+  suboptimal filter (Gelb 1974, 7.2). A second covariance C is carried beside the filter's P, started from P at
+  the first prediction in reach, propagated with the scaled noise and corrected with the filter's gain
+  K = P^- H^T (H P^- H^T + R)^-1:
+
+      C^- = Phi C Phi^T + kappa Q,   C = (I - K H) C^- (I - K H)^T + K R K^T                     (I2)
+
+  (Phi the model's Jacobian at the prior state, also for the UKF). Away from the robot kappa = kappa_M and C
+  converges back to P at the filter's own rate.
+
+Pure functions (they run before every prediction).
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from services.common.geometry import RobotGeometry
+
+from .covariance import guarded
+from .filters import MEAS_DIM, symmetric
 
 
 def gap(geometry: RobotGeometry, observer: tuple[float, float, float] | None, xy: tuple[float, float]) -> float:
@@ -40,3 +61,13 @@ def gap(geometry: RobotGeometry, observer: tuple[float, float, float] | None, xy
 def q_scale(manoeuvre_scale: float, touching: bool, contact_scale: float) -> float:
     """(I1): the process-noise scale of a prediction, ``touching`` when g <= g_C."""
     return max(manoeuvre_scale, contact_scale) if touching else manoeuvre_scale
+
+
+def corrected(P_prior: np.ndarray, C_prior: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """(I2)'s correction: C after a measurement of covariance R applied with the gain of the filter's P^-."""
+    S = P_prior[:MEAS_DIM, :MEAS_DIM] + R
+    K = np.linalg.solve(S, P_prior[:MEAS_DIM, :]).T  # P H^T S^-1 (S symmetric)
+    I_KH = np.eye(len(P_prior))
+    I_KH[:, :MEAS_DIM] -= K
+    C = I_KH @ C_prior @ I_KH.T + K @ R @ K.T
+    return guarded(np.zeros(len(C)), symmetric(C))[1]

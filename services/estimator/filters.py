@@ -162,6 +162,11 @@ class _CtrvFilter:
     def Q(self, x: np.ndarray, dt):
         return ctrv_process_noise(x, dt, self.q_speed, self.q_turn_rate)
 
+    def propagated_cov(self, x: np.ndarray, P: np.ndarray, dt: float, q_scale: float) -> np.ndarray:
+        """Phi P Phi^T + q_scale Q(dt), Phi = df/dx at x: a covariance carried along the filter's own step (the
+        reported covariance of ``contact``'s "covariance" mode; the EKF's linearisation for the UKF too)."""
+        return _LeanKF.predict_cov(P, ctrv_jacobian(x, dt), q_scale * self.Q(x, dt))
+
     def initial(self, x_cv: np.ndarray, P_cv: np.ndarray, turn_rate_var: float):
         """State from a position/velocity estimate: turn rate 0 with variance ``turn_rate_var``."""
         return guarded(*polar_state(x_cv, P_cv, 0.0, turn_rate_var))
@@ -344,6 +349,10 @@ class CvKF:
 
     def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
         return self._kf.correct(x, P, z, R)
+
+    def propagated_cov(self, x: np.ndarray, P: np.ndarray, dt: float, q_scale: float) -> np.ndarray:
+        """F P F^T + Q(dt) with the white acceleration scaled by ``q_scale`` (see ``_CtrvFilter``)."""
+        return _LeanKF.predict_cov(P, cv_transition(dt), cv_process_noise(dt, self.q_accel * q_scale))
 
     def output(self, x: np.ndarray, P: np.ndarray):
         return polar_state(x, P, 0.0, self.turn_rate_var)

@@ -46,6 +46,7 @@ from services.common.geometry import RobotGeometry
 
 from . import adaptive, contact, correlation, manoeuvre
 from .config import TrackerConfig
+from .covariance import guarded
 from .filters import MEAS_DIM, position_std
 from .initiation import Point, fit_position_velocity, span
 
@@ -86,6 +87,7 @@ class Track(NamedTuple):
     innovation_bias: tuple[float, float] = (0.0, 0.0)  # fading mean of the whitened innovations (manoeuvre, M1)
     q_scale: float = 1.0  # the process-noise scale it sets for the next predictions (manoeuvre, M3)
     contact: bool = False  # the last prediction found the robot close enough to push the object (contact, I1)
+    C: np.ndarray | None = None  # the reported covariance of contact_mode "covariance" (contact, I2); None: P
 
 
 def nis(y: np.ndarray, S: np.ndarray) -> float:
@@ -135,9 +137,12 @@ class TrackLogic:
         if value > self.gate:
             # an outlier, or the model no longer fits (a sudden change of speed or turn rate): widening P lets
             # a run of consistent "outliers" back in after a few frames instead of losing the track
-            track = track._replace(P=track.P * self.config.gate_inflation)
+            inflation = self.config.gate_inflation
+            C = None if track.C is None else track.C * inflation
+            track = track._replace(P=track.P * inflation, C=C)
             return self._missed(track), UpdateResult(False, value, "gated_out")
         x, P = self.filter.correct(track.x, track.P, m.z, R)
+        C = None if track.C is None else contact.corrected(track.P, track.C, R)
         y0, y1 = m.z.item(0) - track.x.item(0), m.z.item(1) - track.x.item(1)
         mean = track.r_scale_mean
         if cfg.adaptive_r:
@@ -145,7 +150,7 @@ class TrackLogic:
         bias, q_scale = self._manoeuvre(track, y0, y1, R)
         track = track._replace(
             status=TRACKING, x=x, P=P, misses_in_row=0, nis=value, last_measurement_stamp=m.stamp,
-            r_scale_mean=mean, innovation_bias=bias, q_scale=q_scale,
+            r_scale_mean=mean, innovation_bias=bias, q_scale=q_scale, C=C,
         )  # fmt: skip
         return track, UpdateResult(True, value, "updated")
 
@@ -190,10 +195,21 @@ class TrackLogic:
         if dt <= 0.0:
             return track
         touching = self.touching(track.x, observer)
-        x, P = self.filter.predict(track.x, track.P, dt, self.prediction_scale(track, touching))
+        scale = self.prediction_scale(track, touching)
+        C = self.reported_cov(track, dt, scale, touching)
+        if C is not None:  # "covariance" mode: the filter itself keeps the manoeuvre scale alone
+            scale = track.q_scale
+        x, P = self.filter.predict(track.x, track.P, dt, scale)
         if position_std(P) > self.config.max_pos_std:
             return _lose(track)
-        return track._replace(t=stamp, x=x, P=P, contact=touching)
+        return track._replace(t=stamp, x=x, P=P, contact=touching, C=C)
+
+    def reported_cov(self, track: Track, dt: float, scale: float, touching: bool) -> np.ndarray | None:
+        """C^- of (I2) over ``dt`` with the scale ``scale``; None outside "covariance" mode or before any contact."""
+        if self.config.contact_mode != "covariance" or (track.C is None and not touching):
+            return None
+        C = track.P if track.C is None else track.C
+        return guarded(track.x, self.filter.propagated_cov(track.x, C, dt, scale))[1]
 
     def touching(self, x: np.ndarray, observer) -> bool:
         """g <= g_C of (I1) for the robot at ``observer`` and the object at the state's position."""
@@ -240,5 +256,5 @@ def _lose(track: Track) -> Track:
     status = LOST if track.ever_tracked else NONE
     return track._replace(
         status=status, t=None, x=None, P=None, candidates=(), misses_in_row=0, innovation_bias=(0.0, 0.0), q_scale=1.0,
-        contact=False,
+        contact=False, C=None,
     )  # fmt: skip

@@ -199,15 +199,20 @@ class ObjectTracker:
         if track.x is None:
             return self._empty_estimate(track, now)
         now = max(now, track.t)
+        logic = self._logic
+        C = track.C
         if now == track.t:
             x, P = track.x, track.P
         else:
             # the last event's contact scale holds until the next event says otherwise (eq. I1)
-            x, P = self._filter.predict(
-                track.x, track.P, now - track.t, self._logic.prediction_scale(track, track.contact)
-            )
+            dt, scale = now - track.t, logic.prediction_scale(track, track.contact)
+            C = logic.reported_cov(track, dt, scale, track.contact)
+            x, P = self._filter.predict(track.x, track.P, dt, track.q_scale if C is not None else scale)
         state, cov = self._filter.output(x, P)
         xy, std = self._filter.path(x, P, self._path_dts)
+        if C is not None:  # contact_mode "covariance": the filter's state, the covariance of (I2)
+            cov = self._filter.output(x, C)[1]
+            std = self._filter.path(x, C, self._path_dts)[1]
         # the filter has not seen the evidence yet, but a prediction this uncertain is no longer a track
         status = LOST if position_std(P) > self.config.max_pos_std else track.status
         return _finite(self._estimate(track, status, now, _wrapped(state), cov.copy(), xy, std))

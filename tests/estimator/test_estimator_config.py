@@ -37,6 +37,7 @@ BAD = [
     ("contact_q_scale", float("inf")),
     ("contact_gap", 2.0),
     ("contact_gap", float("nan")),
+    ("contact_mode", "both"),
 ]
 
 

@@ -45,9 +45,13 @@ def test_far_from_the_robot_nothing_changes_bit_for_bit():
     assert np.array_equal(e.cov, base.cov)
 
 
-def test_near_the_robot_the_prediction_uses_the_contact_scale():
-    cfg = TrackerConfig(contact_q=True, contact_q_scale=25.0, manoeuvre_q=False)
-    tracker = _run(cfg, lambda x: (x - GEOMETRY.grasp_offset, 0.0, 0.0), n=20)  # carried between the fingers
+def _carried(x):
+    return (x - GEOMETRY.grasp_offset, 0.0, 0.0)  # the robot carries the object between its fingers
+
+
+def test_filter_mode_near_the_robot_the_prediction_uses_the_contact_scale():
+    cfg = TrackerConfig(contact_q=True, contact_q_scale=25.0, manoeuvre_q=False, contact_mode="filter")
+    tracker = _run(cfg, _carried, n=20)
     # every prediction once the track has started (5 points spanning init_min_span_s 0.4 s)
     assert tracker.counters.contact_predictions == 15
     track = tracker._history.latest
@@ -62,6 +66,30 @@ def test_near_the_robot_the_prediction_uses_the_contact_scale():
     # the turn rate's variance grows by kappa_C q_w dt (its random walk, eq. 13), 25 times the free growth
     growth = e.cov[4, 4] - tracker.estimate(track.t).cov[4, 4]
     assert growth == pytest.approx(25.0 * cfg.q_turn_rate * 0.4, rel=1e-9)
+
+
+def test_covariance_mode_keeps_the_filters_state_and_reports_the_gains_error_covariance():
+    """(I2): the same state as without the law, bit for bit; C propagated with kappa_C Q, corrected with P's gain."""
+    cfg = TrackerConfig(contact_q=True, contact_q_scale=25.0, manoeuvre_q=False)
+    assert cfg.contact_mode == "covariance"
+    plain, tracker = _run(TrackerConfig(manoeuvre_q=False), None, n=20), _run(cfg, _carried, n=20)
+    a, b = plain.estimate(2.3), tracker.estimate(2.3)
+    assert np.array_equal(a.state, b.state) and np.array_equal(a.path_xy, b.path_xy) and a.status == b.status
+    assert np.all(np.linalg.eigvalsh(b.cov - a.cov) > -1e-15) and b.cov[4, 4] > 1.5 * a.cov[4, 4]
+    assert np.all(b.path_std >= a.path_std)
+    # one more step by hand: the filter's P^-, C^- = Phi C Phi^T + kappa Q, then the Joseph form with P^-'s gain
+    before = tracker._history.latest
+    ekf, dt, z = CtrvEKF(cfg.q_speed, cfg.q_turn_rate), 0.1, np.array([1.2, 0.0])
+    x_prior, P_prior = ekf.predict(before.x, before.P, dt)
+    C_prior = ekf.propagated_cov(before.x, before.C, dt, 25.0)
+    K = P_prior[:, :2] @ np.linalg.inv(P_prior[:2, :2] + R)
+    I_KH = np.eye(5)
+    I_KH[:, :2] -= K
+    C = I_KH @ C_prior @ I_KH.T + K @ R @ K.T
+    tracker.update(before.t + dt, z, R, observer=_carried(1.2))
+    after = tracker._history.latest
+    assert np.allclose(after.C, C, rtol=1e-10, atol=1e-16)
+    assert np.array_equal(after.x, ekf.correct(x_prior, P_prior, z, R)[0])
 
 
 def test_the_contact_scale_never_lowers_the_manoeuvre_scale():
