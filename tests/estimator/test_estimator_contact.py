@@ -35,7 +35,7 @@ def test_interaction_gap_covers_the_base_and_the_arm_and_not_beyond():
 
 def test_far_from_the_robot_nothing_changes_bit_for_bit():
     far = (-5.0, -5.0, 0.0)
-    base = _run(TrackerConfig(), None).estimate(3.5)
+    base = _run(TrackerConfig(contact_q=False), None).estimate(3.5)
     on = _run(TrackerConfig(contact_q=True), far)
     e = on.estimate(3.5)
     assert np.array_equal(e.state, base.state) and np.array_equal(e.cov, base.cov)
@@ -72,7 +72,7 @@ def test_covariance_mode_keeps_the_filters_state_and_reports_the_gains_error_cov
     """(I2): the same state as without the law, bit for bit; C propagated with kappa_C Q, corrected with P's gain."""
     cfg = TrackerConfig(contact_q=True, contact_q_scale=25.0, manoeuvre_q=False)
     assert cfg.contact_mode == "covariance"
-    plain, tracker = _run(TrackerConfig(manoeuvre_q=False), None, n=20), _run(cfg, _carried, n=20)
+    plain, tracker = _run(TrackerConfig(manoeuvre_q=False, contact_q=False), _carried, n=20), _run(cfg, _carried, n=20)
     a, b = plain.estimate(2.3), tracker.estimate(2.3)
     assert np.array_equal(a.state, b.state) and np.array_equal(a.path_xy, b.path_xy) and a.status == b.status
     assert np.all(np.linalg.eigvalsh(b.cov - a.cov) > -1e-15) and b.cov[4, 4] > 1.5 * a.cov[4, 4]
@@ -128,3 +128,11 @@ def test_the_node_hands_the_detections_robot_pose_to_the_tracker():
                         cov=[1e-4, 0.0, 0.0, 1e-4] if k != 8 else None, robot_pose=pose)  # fmt: skip
         out = step(k, 0.1 * k, {"detection": [det]})["estimate"]
     assert out.status == "tracking" and out.counters["contact_predictions"] > 0
+
+
+@pytest.mark.parametrize("name", ["ukf", "cv"])
+def test_covariance_mode_runs_every_filter_and_leaves_its_state_alone(name):
+    plain = _run(TrackerConfig(filter=name, contact_q=False), None, n=20).estimate(2.3)
+    touched = _run(TrackerConfig(filter=name), _carried, n=20).estimate(2.3)
+    assert np.array_equal(plain.state, touched.state) and np.array_equal(plain.path_xy, touched.path_xy)
+    assert np.all(np.linalg.eigvalsh(touched.cov - plain.cov) > -1e-12) and np.trace(touched.cov) > np.trace(plain.cov)
