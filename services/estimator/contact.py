@@ -27,14 +27,14 @@ Two ways to apply kappa (``contact_mode``):
   near the object, and in the closed loop some captures came later (docs/estimator.md).
 - "covariance": the filter keeps its gain (its state, and all the loop does with it, unchanged bit for bit) and
   reports the covariance that gain's error really has if the object is pushed: the covariance analysis of a
-  suboptimal filter (Gelb 1974, 7.2). A second covariance C is carried beside the filter's P, started from P at
+  suboptimal filter (Gelb 1974, ch. 7). A second covariance C is carried beside the filter's P, started from P at
   the first prediction in reach, propagated with the scaled noise and corrected with the filter's gain
   K = P^- H^T (H P^- H^T + R)^-1:
 
       C^- = Phi C Phi^T + kappa Q,   C = (I - K H) C^- (I - K H)^T + K R K^T                     (I2)
 
   (Phi the model's Jacobian at the prior state, also for the UKF). Away from the robot kappa = kappa_M and C
-  converges back to P at the filter's own rate.
+  converges back to P at the filter's own rate. The NIS gate and the lost test keep using P.
 
 Pure functions (they run before every prediction).
 """
