@@ -23,8 +23,10 @@
   (``innovation_bias``, ``q_scale``), so replays reproduce it.
 - contact (``contact_q``): an event that carries the robot's pose at its stamp (``observer``) and finds the robot
   within ``contact_gap`` of the track's position has its prediction's process noise scaled by at least
-  ``contact_q_scale`` (``contact``, eq. I1); ``contact`` in the track says so, and the estimate's prediction to
-  the current time keeps that scale.
+  ``contact_q_scale`` (``contact``, eq. I1): in the filter itself (``contact_mode`` "filter"), or, by default
+  ("covariance"), only in the reported covariance ``C`` that travels beside P from the first such prediction
+  (eq. I2; the state, gate and lost test stay the filter's). ``contact`` in the track says so, and the
+  estimate's prediction to the current time keeps that scale.
 - correlated error (``correlated_r``): a measurement whose error is stated as correlated over time (its
   ``corr_time_s``, ``corr_share``) has its R scaled for the interval since the last one applied (``correlation``,
   eq. C1) before the adaptive scale, the gate and the correction.

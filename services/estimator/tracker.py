@@ -47,7 +47,7 @@ class TrackEstimate:
     status: str  # none | tentative | tracking | coasting | lost
     stamp: float  # s, the time the state describes
     state: np.ndarray  # (5,) [x m, y m, heading rad in [-pi, pi), speed m/s, turn rate rad/s]
-    cov: np.ndarray  # (5, 5)
+    cov: np.ndarray  # (5, 5); with contact_mode "covariance", the push-aware C of contact.py (eq. I2)
     nis: float | None  # NIS of the last accepted measurement
     last_measurement_stamp: float | None
     path_t: np.ndarray  # (N,) absolute times, stamp .. stamp + horizon_s
