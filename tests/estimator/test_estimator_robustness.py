@@ -93,7 +93,7 @@ def _covariance(sx: float, sy: float, rho: float) -> np.ndarray:
     return np.array([[sx * sx, rho * sx * sy], [rho * sx * sy, sy * sy]])
 
 
-def _drive(filter_name: str, compensation: bool, near: bool, events) -> TrackCounters:
+def _drive(filter_name: str, compensation: bool, near: bool, events, pushed: bool = False) -> TrackCounters:
     cfg = TrackerConfig(filter=filter_name, delay_compensation=compensation, init_min_points=2, init_min_span_s=0.0)
     tracker = ObjectTracker(cfg)
     t, z_prev = 0.0, np.zeros(2)
@@ -106,13 +106,15 @@ def _drive(filter_name: str, compensation: bool, near: bool, events) -> TrackCou
             check_measurement(z, R)
         except ValueError:
             continue  # an R that rounds to singular is refused at the door (tested elsewhere), not a filter case
+        # "pushed": the robot holds the last point between its fingers, so the contact law (I1-I2) runs too
+        robot = (z_prev[0] - 0.47, z_prev[1], 0.0) if pushed else None
         if kind == "update":
-            tracker.update(t, z, R, arrival=t)
+            tracker.update(t, z, R, arrival=t, observer=robot)
             z_prev = z
         elif kind == "late":
-            tracker.update(t - min(dt, 1.5), z, R, arrival=t)
+            tracker.update(t - min(dt, 1.5), z, R, arrival=t, observer=robot)
         elif kind == "miss":
-            tracker.miss(t, arrival=t)
+            tracker.miss(t, arrival=t, observer=robot)
         e = tracker.estimate(t)
         assert e.status in ("none", "tentative", "tracking", "coasting", "lost")
         if e.status in ("tracking", "coasting"):
@@ -123,10 +125,13 @@ def _drive(filter_name: str, compensation: bool, near: bool, events) -> TrackCou
 
 @pytest.mark.parametrize("filter_name", ["ekf", "ukf", "cv"])
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(compensation=st.booleans(), near=st.booleans(), events=st.lists(_EVENT, min_size=1, max_size=40))
-def test_no_call_raises_on_random_and_degenerate_sequences(filter_name, compensation, near, events):
+@given(
+    compensation=st.booleans(), near=st.booleans(), pushed=st.booleans(),
+    events=st.lists(_EVENT, min_size=1, max_size=40),
+)  # fmt: skip
+def test_no_call_raises_on_random_and_degenerate_sequences(filter_name, compensation, near, pushed, events):
     with np.errstate(all="ignore"):  # overflow to inf is expected on 1e12 inputs; it is caught, not raised
-        _drive(filter_name, compensation, near, events)
+        _drive(filter_name, compensation, near, events, pushed)
 
 
 def test_the_node_survives_a_tracker_that_raises_and_reports_its_counters():
