@@ -112,6 +112,14 @@ class RobotGeometry:
         farthest finger point, ``finger_length`` along the fingers and half the open gap across them."""
         return self.l1 + self.l2 + math.hypot(self.finger_length, self.gripper_open / 2.0)
 
+    @property
+    def interaction_radius(self) -> float:
+        """Farthest the object's centre can be from the axle midpoint while ``interaction_gap`` <= 0: the farther
+        of the base's corner and the arm envelope's far edge, plus the object's radius. So ``interaction_gap`` >=
+        distance - this, a cheap test that the robot is far away."""
+        half_length, half_width = self.base_half
+        return max(math.hypot(half_length, half_width), self.mount_x + self.arm_envelope) + self.object_radius
+
     def interaction_gap(self, x, y, heading, obj_xy) -> np.ndarray:
         """Gap between the object's disc at ``obj_xy`` and the nearest part of the robot at pose (x, y, heading)
         that could touch it: the base box (``base_gap``) or the arm's envelope about its mount, whatever the

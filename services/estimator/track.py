@@ -40,6 +40,7 @@ keep every intermediate state by reference.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -117,6 +118,7 @@ class TrackLogic:
         self.config = config
         self.filter = motion_filter
         self.geometry = geometry or RobotGeometry()
+        self.reach = self.geometry.interaction_radius
         self.gate = config.gate_threshold
 
     def apply(self, track: Track, event: Measurement | Miss) -> tuple[Track, UpdateResult | None]:
@@ -218,7 +220,10 @@ class TrackLogic:
         cfg = self.config
         if not cfg.contact_q or observer is None:
             return False
-        return contact.gap(self.geometry, observer, (x.item(0), x.item(1))) <= cfg.contact_gap
+        xy = (x.item(0), x.item(1))
+        if math.hypot(xy[0] - observer[0], xy[1] - observer[1]) - self.reach > cfg.contact_gap:
+            return False  # the gap is at least this: far away (the usual case), decided without numpy
+        return contact.gap(self.geometry, observer, xy) <= cfg.contact_gap
 
     def prediction_scale(self, track: Track, touching: bool) -> float:
         """kappa of (I1): the manoeuvre scale, raised to ``contact_q_scale`` while touching."""

@@ -33,6 +33,15 @@ def test_interaction_gap_covers_the_base_and_the_arm_and_not_beyond():
     assert g.interaction_gap(3.0, 0.0, np.pi, [3.0 - g.grasp_offset, 0.0]) < 0.0
 
 
+def test_the_interaction_radius_bounds_the_gap_from_below():
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-1.5, 1.5, size=(4000, 2))
+    gap = GEOMETRY.interaction_gap(0.2, -0.1, 0.7, pts)
+    dist = np.hypot(pts[:, 0] - 0.2, pts[:, 1] + 0.1)
+    assert np.all(gap >= dist - GEOMETRY.interaction_radius - 1e-12)
+    assert np.min(gap - (dist - GEOMETRY.interaction_radius)) < 0.01  # and is tight (the arm's far edge)
+
+
 def test_far_from_the_robot_nothing_changes_bit_for_bit():
     far = (-5.0, -5.0, 0.0)
     base = _run(TrackerConfig(contact_q=False), None).estimate(3.5)
