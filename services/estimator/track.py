@@ -21,6 +21,12 @@
 - manoeuvres (``manoeuvre_q``): the fading mean of the accepted innovations, whitened, scales the process noise
   of the following predictions while it is biased (``manoeuvre``, eq. M1-M3); it travels in the track
   (``innovation_bias``, ``q_scale``), so replays reproduce it.
+- contact (``contact_q``): an event that carries the robot's pose at its stamp (``observer``) and finds the robot
+  within ``contact_gap`` of the track's position has its prediction's process noise scaled by at least
+  ``contact_q_scale`` (``contact``, eq. I1): in the filter itself (``contact_mode`` "filter"), or, by default
+  ("covariance"), only in the reported covariance ``C`` that travels beside P from the first such prediction
+  (eq. I2; the state, gate and lost test stay the filter's). ``contact`` in the track says so, and the
+  estimate's prediction to the current time keeps that scale.
 - correlated error (``correlated_r``): a measurement whose error is stated as correlated over time (its
   ``corr_time_s``, ``corr_share``) has its R scaled for the interval since the last one applied (``correlation``,
   eq. C1) before the adaptive scale, the gate and the correction.
@@ -34,12 +40,16 @@ keep every intermediate state by reference.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 
-from . import adaptive, correlation, manoeuvre
+from services.common.geometry import RobotGeometry
+
+from . import adaptive, contact, correlation, manoeuvre
 from .config import TrackerConfig
+from .covariance import guarded
 from .filters import MEAS_DIM, position_std
 from .initiation import Point, fit_position_velocity, span
 
@@ -52,10 +62,12 @@ class Measurement(NamedTuple):
     R: np.ndarray  # (2, 2) its covariance, m^2
     corr_time_s: float = 0.0  # share corr_share of R is correlated over this time (correlation.py)
     corr_share: float = 0.0
+    observer: tuple[float, float, float] | None = None  # robot pose (x, y, heading) at the stamp
 
 
 class Miss(NamedTuple):
     stamp: float
+    observer: tuple[float, float, float] | None = None
 
 
 class UpdateResult(NamedTuple):
@@ -77,6 +89,8 @@ class Track(NamedTuple):
     r_scale_mean: float = 1.0  # running mean of the measurement-noise scale (adaptive.smoothed)
     innovation_bias: tuple[float, float] = (0.0, 0.0)  # fading mean of the whitened innovations (manoeuvre, M1)
     q_scale: float = 1.0  # the process-noise scale it sets for the next predictions (manoeuvre, M3)
+    contact: bool = False  # the last prediction found the robot close enough to push the object (contact, I1)
+    C: np.ndarray | None = None  # the reported covariance of contact_mode "covariance" (contact, I2); None: P
 
 
 def nis(y: np.ndarray, S: np.ndarray) -> float:
@@ -100,21 +114,23 @@ def _nis(y0: float, y1: float, a: float, b: float, c: float) -> float:
 class TrackLogic:
     """The transitions, bound to a config and a filter (``filters.CtrvEKF``, ``CtrvUKF`` or ``CvKF``)."""
 
-    def __init__(self, config: TrackerConfig, motion_filter):
+    def __init__(self, config: TrackerConfig, motion_filter, geometry: RobotGeometry | None = None):
         self.config = config
         self.filter = motion_filter
+        self.geometry = geometry or RobotGeometry()
+        self.reach = self.geometry.interaction_radius
         self.gate = config.gate_threshold
 
     def apply(self, track: Track, event: Measurement | Miss) -> tuple[Track, UpdateResult | None]:
         if isinstance(event, Miss):
-            return self._miss(track, event.stamp), None
+            return self._miss(track, event.stamp, event.observer), None
         return self._measure(track, event)
 
     def _measure(self, track: Track, m: Measurement) -> tuple[Track, UpdateResult]:
         if track.status == TENTATIVE:
             return self._extend(track, m)
         if track.status in (TRACKING, COASTING):
-            track = self._predict(track, m.stamp)
+            track = self._predict(track, m.stamp, m.observer)
         if track.status in (NONE, LOST):
             return self._start(track, m), UpdateResult(True, None, "tentative")
         cfg = self.config
@@ -125,9 +141,12 @@ class TrackLogic:
         if value > self.gate:
             # an outlier, or the model no longer fits (a sudden change of speed or turn rate): widening P lets
             # a run of consistent "outliers" back in after a few frames instead of losing the track
-            track = track._replace(P=track.P * self.config.gate_inflation)
+            inflation = self.config.gate_inflation
+            C = None if track.C is None else track.C * inflation
+            track = track._replace(P=track.P * inflation, C=C)
             return self._missed(track), UpdateResult(False, value, "gated_out")
         x, P = self.filter.correct(track.x, track.P, m.z, R)
+        C = None if track.C is None else contact.corrected(track.P, track.C, R)
         y0, y1 = m.z.item(0) - track.x.item(0), m.z.item(1) - track.x.item(1)
         mean = track.r_scale_mean
         if cfg.adaptive_r:
@@ -135,7 +154,7 @@ class TrackLogic:
         bias, q_scale = self._manoeuvre(track, y0, y1, R)
         track = track._replace(
             status=TRACKING, x=x, P=P, misses_in_row=0, nis=value, last_measurement_stamp=m.stamp,
-            r_scale_mean=mean, innovation_bias=bias, q_scale=q_scale,
+            r_scale_mean=mean, innovation_bias=bias, q_scale=q_scale, C=C,
         )  # fmt: skip
         return track, UpdateResult(True, value, "updated")
 
@@ -166,22 +185,49 @@ class TrackLogic:
             return 1.0
         return adaptive.used_scale(track.r_scale_mean, cfg.adaptive_r_memory, cfg.adaptive_r_max)
 
-    def _miss(self, track: Track, stamp: float) -> Track:
+    def _miss(self, track: Track, stamp: float, observer) -> Track:
         if track.status in (TRACKING, COASTING):
-            track = self._predict(track, stamp)
+            track = self._predict(track, stamp, observer)
         if track.status in (NONE, LOST):
             return track
         return self._missed(track)
 
-    def _predict(self, track: Track, stamp: float) -> Track:
-        """eq. 17-18 to ``stamp``; lost when the position has become too uncertain."""
+    def _predict(self, track: Track, stamp: float, observer) -> Track:
+        """eq. 17-18 to ``stamp``, with the process noise scaled for a possible push (eq. I1); lost when the
+        position has become too uncertain."""
         dt = stamp - track.t
         if dt <= 0.0:
             return track
-        x, P = self.filter.predict(track.x, track.P, dt, track.q_scale)
+        touching = self.touching(track.x, observer)
+        scale = self.prediction_scale(track, touching)
+        C = self.reported_cov(track, dt, scale, touching)
+        if C is not None:  # "covariance" mode: the filter itself keeps the manoeuvre scale alone
+            scale = track.q_scale
+        x, P = self.filter.predict(track.x, track.P, dt, scale)
         if position_std(P) > self.config.max_pos_std:
             return _lose(track)
-        return track._replace(t=stamp, x=x, P=P)
+        return track._replace(t=stamp, x=x, P=P, contact=touching, C=C)
+
+    def reported_cov(self, track: Track, dt: float, scale: float, touching: bool) -> np.ndarray | None:
+        """C^- of (I2) over ``dt`` with the scale ``scale``; None outside "covariance" mode or before any contact."""
+        if self.config.contact_mode != "covariance" or (track.C is None and not touching):
+            return None
+        C = track.P if track.C is None else track.C
+        return guarded(track.x, self.filter.propagated_cov(track.x, C, dt, scale))[1]
+
+    def touching(self, x: np.ndarray, observer) -> bool:
+        """g <= g_C of (I1) for the robot at ``observer`` and the object at the state's position."""
+        cfg = self.config
+        if not cfg.contact_q or observer is None:
+            return False
+        xy = (x.item(0), x.item(1))
+        if math.hypot(xy[0] - observer[0], xy[1] - observer[1]) - self.reach > cfg.contact_gap:
+            return False  # the gap is at least this: far away (the usual case), decided without numpy
+        return contact.gap(self.geometry, observer, xy) <= cfg.contact_gap
+
+    def prediction_scale(self, track: Track, touching: bool) -> float:
+        """kappa of (I1): the manoeuvre scale, raised to ``contact_q_scale`` while touching."""
+        return contact.q_scale(track.q_scale, touching, self.config.contact_q_scale)
 
     def _missed(self, track: Track) -> Track:
         misses = track.misses_in_row + 1
@@ -216,5 +262,6 @@ def _lose(track: Track) -> Track:
     """Drop the estimate; a track that never got past tentative goes back to "none"."""
     status = LOST if track.ever_tracked else NONE
     return track._replace(
-        status=status, t=None, x=None, P=None, candidates=(), misses_in_row=0, innovation_bias=(0.0, 0.0), q_scale=1.0
-    )
+        status=status, t=None, x=None, P=None, candidates=(), misses_in_row=0, innovation_bias=(0.0, 0.0), q_scale=1.0,
+        contact=False, C=None,
+    )  # fmt: skip
