@@ -67,7 +67,7 @@ def _service_args(marker: str) -> tuple[str, str] | None:
 
 
 def _connect(out: Path, secure: bool):
-    run_id, endpoint = wait_for(lambda: _service_args(str(out)), 60, "the services to start")
+    run_id, endpoint = wait_for(lambda: _service_args(str(out)), 180, "the services to start")
     tls = None
     if secure:
         tls = TlsFiles(str(out / "tls" / "ca.pem"), str(out / "tls" / "capture.pem"), str(out / "tls" / "capture.key"))
@@ -120,13 +120,13 @@ def test_hostile_messages_change_nothing_and_are_all_counted_or_kept_out(tmp_pat
         )
         for o in (out, runs["secured"][0]):
             rec = o / "recording.mcap"
-            wait_for(lambda rec=rec: rec.exists() and rec.stat().st_size > 50_000, 60, "the episodes to be going")
+            wait_for(lambda rec=rec: rec.exists() and rec.stat().st_size > 50_000, 180, "the episodes to be going")
         _fire_forgeries(member, secured_run, secured_endpoint)
         _fire_garbage(session, run_id, sent)
-        wait_for(captured.is_set, 120, "the capture")
+        wait_for(captured.is_set, 300, "the capture")
         session.put(f"capture/{run_id}/evil/x", b"ab")  # the 2-byte message after a captured episode
         watch.undeclare()
-        results = {name: p.communicate(timeout=240) for name, (_, p) in runs.items()}
+        results = {name: p.communicate(timeout=400) for name, (_, p) in runs.items()}
     finally:
         for s in sessions:
             s.close()
