@@ -201,7 +201,7 @@ def test_a_full_disk_ends_the_run_with_status_1_in_one_line_within_seconds(tmp_p
     script = f"mount -t tmpfs -o size=256k tmpfs {disk} && cd {ROOT} && exec {run}"
     start = time.monotonic()
     proc = subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c", script],
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
     took = time.monotonic() - start
     if proc.returncode != 1 and "mount" in proc.stderr:
         pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.strip()}")
@@ -209,7 +209,9 @@ def test_a_full_disk_ends_the_run_with_status_1_in_one_line_within_seconds(tmp_p
     failed = [line for line in proc.stderr.splitlines() if "run failed" in line]
     assert len(failed) == 1 and "No space left on device" in failed[0], proc.stderr
     assert "Traceback" not in proc.stderr
-    assert took < 40, took  # start-up included; on main it hung for the whole wall budget (7.5 minutes)
+    # a hang detector, not a speed figure: it hung for the whole wall budget (450 s) before the fix; an idle machine
+    # takes ~10 s with start-up, one at load 18 took 54 s (a 40 s bound failed there)
+    assert took < 200, took
     assert not processes_with(str(out))
 
 
