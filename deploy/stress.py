@@ -143,27 +143,32 @@ def plot_stress(rows: list[dict], path: Path) -> None:
         axes[0][col].set_title(f"{link}: {parameter}")
         axes[1][col].set_xlabel(parameter)
     if combined:
-        ax = axes[0][-1]
-        labels = [f"{r['setting']}\n{r['handling']}" for r in combined]
-        ax.bar(range(len(combined)), [r["success_rate"] or 0.0 for r in combined])
-        ax.set_xticks(range(len(combined)), labels, fontsize=6, rotation=30, ha="right")
+        bars = [baseline, *combined]  # the baseline beside them, for the eye
+        ax, xs = axes[0][-1], list(range(len(bars)))
+        labels = [f"{r['setting']}\n{r['handling']}" for r in bars]
+        ax.bar(xs, [r["success_rate"] or 0.0 for r in bars], color="0.8")
+        _rate_with_ci(ax, xs, bars, None, fmt="none")  # the Wilson interval on every bar
+        ax.set_xticks(xs, labels, fontsize=6, rotation=30, ha="right")
         ax.set_title("combined settings")
-        axes[1][-1].bar(range(len(combined)), [r["optimality_ratio_median"] or 0.0 for r in combined])
-        axes[1][-1].set_xticks(range(len(combined)), labels, fontsize=6, rotation=30, ha="right")
+        axes[1][-1].bar(xs, [r["optimality_ratio_median"] or 0.0 for r in bars])
+        axes[1][-1].set_xticks(xs, labels, fontsize=6, rotation=30, ha="right")
     for ax in axes[0]:
         ax.set_ylim(0, 1.05)
         ax.set_ylabel("capture rate (95 % Wilson)")
     for ax in axes[1]:
         ax.set_ylabel("median optimality ratio")
-    axes[0][0].legend(fontsize=7)
+    if curves:
+        axes[0][0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
 
 
-def _rate_with_ci(ax, xs, rows, label) -> None:
+def _rate_with_ci(ax, xs, rows, label, fmt="-o") -> None:
     rates = [r["success_rate"] or 0.0 for r in rows]
     cis = [r["success_ci95"] or [rate, rate] for r, rate in zip(rows, rates, strict=True)]
     low = [max(0.0, rate - ci[0]) for rate, ci in zip(rates, cis, strict=True)]
     high = [max(0.0, ci[1] - rate) for rate, ci in zip(rates, cis, strict=True)]
-    ax.errorbar(xs, rates, yerr=[low, high], fmt="-o", ms=3, capsize=3, label=label)
+    ax.errorbar(
+        xs, rates, yerr=[low, high], fmt=fmt, ms=3, capsize=3, label=label, color="k" if fmt == "none" else None
+    )

@@ -83,3 +83,15 @@ def test_stress_generates_its_scenarios_as_bench_does():
         assert (default.generator, default.time_limit_s) == ("hard", GENERATORS["hard"].time_limit_s)
         classic = ranges_of(_parser().parse_args([command, "--generator", "classic", "--time-limit", "30"]))
         assert (classic.generator, classic.time_limit_s, classic.distance) == ("classic", 30.0, (0.8, 2.0))
+
+
+def test_the_plot_of_combined_settings_alone_has_the_baseline_and_an_interval_on_every_bar(tmp_path, recwarn):
+    from deploy.stress import plot_stress
+
+    def row(setting, rate, ci):
+        return {"setting": setting, "handling": "all", "link": None, "parameter": None, "value": None,
+                "success_rate": rate, "success_ci95": ci, "optimality_ratio_median": 1.3}  # fmt: skip
+
+    plot_stress([row("baseline", 1.0, [0.89, 1.0]), row("late", 0.9, [0.74, 0.97])], tmp_path / "s.png")
+    assert (tmp_path / "s.png").stat().st_size > 5_000
+    assert not [w for w in recwarn if "legend" in str(w.message)]  # no empty legend for a plot without curves
