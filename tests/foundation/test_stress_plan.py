@@ -95,3 +95,10 @@ def test_the_plot_of_combined_settings_alone_has_the_baseline_and_an_interval_on
     plot_stress([row("baseline", 1.0, [0.89, 1.0]), row("late", 0.9, [0.74, 0.97])], tmp_path / "s.png")
     assert (tmp_path / "s.png").stat().st_size > 5_000
     assert not [w for w in recwarn if "legend" in str(w.message)]  # no empty legend for a plot without curves
+
+
+def test_the_committed_latency_settings_name_real_edges():
+    from ..integration.conftest import ROOT
+
+    names = _stress_settings(["--settings", str(ROOT / "deploy" / "latency_settings.toml")])  # checked on the graph
+    assert names == ["wheel_cmd 100 ms", "wheel_cmd 250 ms", "detection 300+-50 ms 20 % drop, wheel+arm 100 ms"]
