@@ -8,8 +8,9 @@ and the RawImage's ``frame_id``, from each camera frame's ``cam_pos``/``cam_rot`
 
 Entities: the robot (base box, wheels, mast, arm links, fingers; in ``base``), the object (truth), the estimate
 (position, heading and speed, the 95 % ellipse of its position covariance, its predicted path; coloured by
-track status), the plan (intercept, capture heading, the line to it and the commanded arc ahead; labelled with
-planner and mode). Timestamps are the messages' sim stamps, so transforms and entities line up in time.
+track status), the plan (intercept, capture heading, the line to it, the commanded arc ahead and the planned
+robot path when the planner sends one; labelled with planner and mode). Timestamps are the messages' sim stamps,
+so transforms and entities line up in time.
 """
 
 from __future__ import annotations
@@ -288,6 +289,9 @@ class Scene:
             shapes["lines"].append(line(np.column_stack([ax, ay, np.full(t.size, 0.01)]), PLAN_RGBA, 0.015))
             label = f"{p.planner}: {p.mode}"
             shapes["texts"] = [text(pose(robot.x, robot.y, self.g.camera_height + 0.15), label, PLAN_RGBA)]
+        if p.path_x:  # the robot path the planner plans (the moving planner's), in the world
+            path = np.column_stack([p.path_x, p.path_y, np.full(len(p.path_x), 0.012)])
+            shapes["lines"].append(line(path, PLAN_RGBA, 0.008))
         if p.intercept_x is not None and p.intercept_y is not None:
             ix, iy = p.intercept_x, p.intercept_y
             shapes["cylinders"] = [cylinder(pose(ix, iy, 0.0025), (0.1, 0.1, 0.005), PLAN_RGBA)]

@@ -33,6 +33,7 @@ MAX_TICK = 10**9  # a billion control periods: 58 days at 5 ms
 MAX_COUNT = 2**53  # counters
 MAX_SIDE = 8192  # image width and height, px
 MAX_PATH = 10_000  # samples of a predicted path
+MAX_PLAN_PATH = 64  # samples of the planner's robot path (about 2.5 s at 0.1 s)
 MAX_NAME = 64  # service, detector and planner names
 MAX_TEXT = 4096  # free text (event reasons)
 
@@ -47,6 +48,7 @@ Mat2 = Annotated[list[float], msgspec.Meta(min_length=4, max_length=4)]  # row-m
 Pixel = Annotated[list[float], msgspec.Meta(min_length=2, max_length=2)]  # (u, v)
 Joints = Annotated[list[float], msgspec.Meta(max_length=16)]
 Series = Annotated[list[float], msgspec.Meta(max_length=MAX_PATH)]
+PlanSeries = Annotated[list[float], msgspec.Meta(max_length=MAX_PLAN_PATH)]
 
 
 class Message(msgspec.Struct, kw_only=True):
@@ -294,6 +296,12 @@ class WheelCmd(Message, kw_only=True):
 
 
 class Plan(Message, kw_only=True):
+    """What the planner commands and aims at. ``path_*``: the robot's path it plans, sampled at absolute sim
+    times ``path_t`` (strictly increasing) in the world frame: pose (x, y, heading) and the twist (v, omega) it
+    moves on from each sample (services/common/robot_path.py); all six one length, empty when the planner plans
+    no path (the capture service then predicts the robot at constant twist). Defaults keep older payloads
+    decoding."""
+
     mode: Literal["search", "rotate", "curve", "straight", "capture"]
     planner: Name
     v: float
@@ -305,6 +313,22 @@ class Plan(Message, kw_only=True):
     intercept_y: float | None = None
     intercept_t: float | None = None
     compute_ms: float | None = None  # wall-clock ms the planner's step took (a benchmark figure, not deterministic)
+    path_t: PlanSeries = []
+    path_x: PlanSeries = []
+    path_y: PlanSeries = []
+    path_heading: PlanSeries = []
+    path_v: PlanSeries = []
+    path_omega: PlanSeries = []
+
+    def _check(self) -> None:
+        names = ("path_t", "path_x", "path_y", "path_heading", "path_v", "path_omega")
+        lengths = [len(getattr(self, n)) for n in names]
+        if len(set(lengths)) > 1:
+            raise _bad("path_x", f"{', '.join(names)} must have one length, got {', '.join(map(str, lengths))}")
+        t = self.path_t
+        for i in range(1, len(t)):
+            if not t[i] > t[i - 1]:
+                raise _bad(f"path_t[{i}]", f"path_t must increase strictly, got {t[i - 1]:g} then {t[i]:g}")
 
 
 class ArmCmd(Message, kw_only=True):

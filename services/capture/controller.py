@@ -40,9 +40,18 @@ from numpy.typing import NDArray
 from services.common.capture_set import CaptureSet, GraspTolerances
 from services.common.forecast import CONFIRMED_STATUSES, TargetForecast
 from services.common.geometry import RobotGeometry
+from services.common.robot_path import RobotPath
 
 from .arm_kinematics import READY, ArmKinematics
-from .grasp import GraspPlan, RelativePath, SelectParams, in_gripper_frame, relative_path, select_grasp
+from .grasp import (
+    GraspPlan,
+    RelativePath,
+    SelectParams,
+    in_gripper_frame,
+    relative_path,
+    select_grasp,
+    steady_direction,
+)
 
 PHASES = ("idle", "reach", "grasp", "holding", "missed")
 
@@ -127,13 +136,16 @@ class CaptureController:
         arm_joints: Any = None,
         gripper: float | None = None,
         beam: bool = False,
+        robot_path: RobotPath | None = None,
     ) -> ArmCommand:
         """Advance to ``now`` and return the command for the coming tick.
 
         ``target``: the object's forecast (:class:`services.common.forecast.TargetForecast`), or None.
         ``robot_pose`` None (no robot state yet) is treated like an unusable target. ``arm_joints`` / ``gripper``:
         measured joint angles and finger opening (``RobotState.arm``/``.gripper``), when available. ``beam``: the
-        gripper's beam-break sensor (``RobotState.beam``): something is between the fingers.
+        gripper's beam-break sensor (``RobotState.beam``): something is between the fingers. ``robot_path``: the
+        planner's planned path (services/common/robot_path.py); where it is fresh at ``now`` the robot is
+        predicted along it from ``robot_pose``, else at constant twist (``robot_v``, ``robot_omega``).
         """
         self._advance_actuators(now, arm_joints, gripper)
         if beam and self._g_est >= self.geometry.object_size and self.phase in ("idle", "reach", "missed"):
@@ -149,7 +161,8 @@ class CaptureController:
             self._on_unusable(now)
         else:
             self._lost_since = None
-            rel = relative_path(now, robot_pose, robot_v, robot_omega, forecast, self.params.horizon, self.params.dtau)
+            p = self.params
+            rel = relative_path(now, robot_pose, robot_v, robot_omega, forecast, p.horizon, p.dtau, robot_path)
             getattr(self, f"_on_{self.phase}")(now, rel)
         return self._command()
 
@@ -185,8 +198,8 @@ class CaptureController:
         plan = select_grasp(rel, self.kin, self._q_est, self.select, anchor=self.plan.point)
         if plan is None:
             self._enter("missed", now)
-        else:
-            self.plan = plan
+        else:  # the wrist turns only as fast as the time to the arrival requires (grasp.steady_direction)
+            self.plan = steady_direction(plan, self.plan, now, self._tick, self.kin, self._q_est, self.select)
 
     def _on_grasp(self, now: float, rel: RelativePath) -> None:
         if now - self._since < self.close_time:

@@ -1,7 +1,10 @@
 """Where and when the gripper should wait for the object: the object's path relative to the moving robot.
 
-The robot is assumed to keep its current speed ``v`` and turn rate ``omega`` over the horizon, so its pose at
-``now + tau`` is the constant-twist pose ``P(tau)``. The object's world position ``o(tau)`` comes from the forecast.
+The robot's pose at ``now + tau`` is ``P(tau)``: along the planner's planned path where the controller is given a
+fresh one (services/common/robot_path.py: the measured pose carried along the plan's displacement; past the
+path's end at its last twist), else at its current speed ``v`` and turn rate ``omega`` (the constant-twist arc).
+While the plan accelerates or turns the constant twist is wrong by ``a tau^2 / 2`` (0.3 m over the 2 s horizon
+at 0.15 m/s^2), which puts the grasp point late. The object's world position ``o(tau)`` comes from the forecast.
 The arm is fixed in the base frame, so what matters is the object in the base frame of the *predicted* pose::
 
     r(tau) = R(-h(tau)) (o(tau) - p(tau)),      u(tau) = dr / dtau
@@ -18,13 +21,14 @@ the arm can get there first: ``tau >= max_i |q_i - q_now_i| / joint_speed + sett
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from services.common.forecast import ObjectPath, TargetForecast
-from services.common.planar import advance_arc, base_to_world, unit, world_to_base, wrap
+from services.common.planar import base_to_world, unit, world_to_base, wrap
+from services.common.robot_path import RobotPath, predict_robot
 
 from .arm_kinematics import ArmKinematics
 
@@ -71,10 +75,12 @@ def relative_path(
     target: TargetForecast,
     horizon: float,
     dtau: float,
+    path: RobotPath | None = None,
 ) -> RelativePath:
-    """Sample ``r(tau)`` and ``u(tau)`` over ``[0, horizon]`` every ``dtau``."""
+    """Sample ``r(tau)`` and ``u(tau)`` over ``[0, horizon]`` every ``dtau``; the robot along ``path`` when it is
+    fresh at ``now`` (:func:`services.common.robot_path.predict_robot`), else at constant twist."""
     tau = np.arange(0.0, horizon + 0.5 * dtau, dtau)
-    rx, ry, rh = advance_arc(pose[0], pose[1], pose[2], v, omega, tau)
+    rx, ry, rh = predict_robot(pose, now, v, omega, now + tau, path)
     obj, _ = ObjectPath.from_forecast(target, now + horizon).at(now + tau)
     xy = world_to_base(obj, rx, ry, rh)
     return RelativePath(now, tau, xy, np.gradient(xy, dtau, axis=0), (rx, ry, rh))
@@ -120,6 +126,48 @@ def select_grasp(
         arrival_t=rel.now + float(rel.tau[k]),
         world_xy=base_to_world(rel.xy[k], rx, ry, rh),
     )
+
+
+def steady_direction(
+    plan: GraspPlan,
+    held: GraspPlan,
+    now: float,
+    tick: float,
+    kin: ArmKinematics,
+    q_now: NDArray[np.float64],
+    p: SelectParams,
+) -> GraspPlan:
+    """The chosen plan with its finger direction moved from the held plan's towards it only as fast as the time
+    to the arrival requires (the wrist-chatter rule).
+
+    Where the object moves slowly relative to the gripper (the robot driving beside it), the direction of its
+    relative velocity ``u`` is poorly known: an error e of ``u`` turns it by about ``e / |u|`` (0.02 m/s at
+    0.05 m/s: 0.4 rad), so re-chosen every tick the wanted direction jumps and the wrist followed it at full
+    speed (a 1.1 rad reversal within two ticks), its reaction pushing the base over its speed limit. Holding the
+    direction while it is within tolerance left the fingers 9-19 deg off the motion at the grasp. What counts is
+    the direction at the arrival, so each tick the direction moves the share
+
+        alpha = tick / max(t_a - now - settle - t_move, tick)
+
+    of the way from the held to the chosen one: t_a is the arrival, t_move the time the arm needs at full speed
+    to reach the chosen pose, so the denominator is the slack the arm has. A steady choice is reached at a
+    constant wrist rate by the time the slack runs out (then alpha = 1: today's rule, just in time); a noisy one
+    is averaged over the slack (a first-order filter whose time constant is the time left), so a flip lasting a
+    tick moves the wrist by tick / slack of it. Near the arrival, where the object is close and its relative
+    motion best known, the filter follows closely; with no slack the chosen plan goes through unchanged. The
+    grasp point is the chosen one; where the arm cannot reach it with the intermediate direction the chosen
+    plan is taken as it is.
+    """
+    t_move = float(np.max(np.abs(plan.joints - q_now))) / kin.g.arm_joint_speed
+    slack = plan.arrival_t - now - p.settle - t_move
+    alpha = min(1.0, tick / max(slack, tick))
+    if alpha >= 1.0:
+        return plan
+    phi = float(wrap(held.phi + alpha * wrap(plan.phi - held.phi)))
+    q = kin.ik(plan.point, phi, prefer=q_now, margin=p.margin)
+    if q is None:
+        return plan
+    return replace(plan, phi=phi, joints=q)
 
 
 def _plausible(rel: RelativePath, kin: ArmKinematics, p: SelectParams) -> NDArray[np.intp]:

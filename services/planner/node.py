@@ -66,7 +66,16 @@ def _plan(tick, now, source, name, cmd, compute_ms=None) -> Plan:
         tick=tick, stamp=now, source=source, mode=cmd.mode, planner=name, v=float(cmd.v), omega=float(cmd.omega),
         speed=float(cmd.speed), curvature=float(cmd.curvature), heading_target=_opt(cmd.heading_target),
         intercept_x=ix, intercept_y=iy, intercept_t=_opt(cmd.intercept_t), compute_ms=_opt(compute_ms),
+        **_path_fields(cmd.path),
     )  # fmt: skip
+
+
+def _path_fields(path) -> dict:
+    """The planned robot path as the Plan message's ``path_*`` lists (none: no fields, the defaults)."""
+    if path is None:
+        return {}
+    names = ("t", "x", "y", "heading", "v", "omega")
+    return {f"path_{n}": [float(a) for a in getattr(path, n)] for n in names}
 
 
 def main(ctx: RunContext) -> int:

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Literal, Protocol
 
 from services.common.forecast import TargetForecast
+from services.common.robot_path import RobotPath
 
 Mode = Literal["search", "rotate", "curve", "straight", "capture"]
 
@@ -27,7 +28,8 @@ class PlanCommand:
 
     ``speed`` is the cosine-law speed V of eq. 32 for the paper planner's straight segments, else the
     commanded speed |v|; ``curvature`` is omega / v (0 for a turn on the spot); ``intercept_*`` the planned
-    meeting point and time, ``heading_target`` the heading the plan steers to (both may be None).
+    meeting point and time, ``heading_target`` the heading the plan steers to (both may be None); ``path`` the
+    robot's path the planner plans from now (services/common/robot_path.py), None where it plans none.
     """
 
     mode: Mode
@@ -40,6 +42,7 @@ class PlanCommand:
     speed: float
     curvature: float
     heading_target: float | None
+    path: RobotPath | None = None
 
 
 class Planner(Protocol):

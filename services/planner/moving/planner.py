@@ -10,7 +10,9 @@ Each call (docs/planner.md, "The moving planner"):
    of one call stays bounded, and in lockstep the same seed gives the same iterates (no clock is read).
 3. A finished solve (converged, or its iterate feasible) becomes the plan; the robot then gets the plan's wheel
    speeds at the middle of the coming tick (ocp.Solution.wheels_at), through the clearance guard.
-4. Fallback: no plan yet, a plan older than PLAN_STALE, or the progress rule (below) tripped: the ``intercept``
+4. The command carries the robot path the plan drives (:func:`tracked_path`: the tracker rolled out over
+   PATH_AHEAD s), which the capture service predicts the robot by.
+5. Fallback: no plan yet, a plan older than PLAN_STALE, or the progress rule (below) tripped: the ``intercept``
    planner's command for this tick (a planner of its own, kept here, never copied).
 Progress rule (no stalls): a plan whose meeting is near (SLIDE_NEAR) but slides later about as fast as the clock
 (less than SLIDE of the elapsed time gained over SLIDE_WINDOW) is replaced: the next solves start cold, the
@@ -21,14 +23,18 @@ the intercept planner drives for HAND_OVER s, and the plan is replaced likewise.
 
 from __future__ import annotations
 
+import math
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 
 from services.common.capture_set import CaptureSet
 from services.common.forecast import ObjectPath
 from services.common.geometry import RobotGeometry, RobotLimits
-from services.common.wheels import body_speeds, wheel_speeds
+from services.common.planar import advance_arc
+from services.common.robot_path import PATH_AHEAD, PATH_DT, RobotPath
+from services.common.wheels import body_speeds, limit_wheels, wheel_speeds
 from services.planner.guided.guidance import motion_mode
 from services.planner.intercept.planner import InterceptPlanner
 from services.planner.stages.command import command
@@ -94,8 +100,9 @@ class MovingPlanner(PlannerFrame):
         v, omega = self.guard(*body_speeds(left, right, self.limits.half_track), robot, path, now)
         t_meet = plan.t0 + plan.T
         mode = "capture" if t_meet - now < CAPTURE_MODE_T else motion_mode(v, omega)
-        return command(mode, v, omega, robot, self.limits, dt, intercept_xy=path.at(t_meet)[0],
-                       intercept_t=t_meet, heading_target=float(plan.X[-1, 2]))  # fmt: skip
+        cmd = command(mode, v, omega, robot, self.limits, dt, intercept_xy=path.at(t_meet)[0],
+                      intercept_t=t_meet, heading_target=float(plan.X[-1, 2]))  # fmt: skip
+        return replace(cmd, path=tracked_path(plan, now, dt, robot, cmd, self.limits))
 
     # -- the solve ---------------------------------------------------------------------------------------
     def _solve(self, now: float, robot: RobotSnapshot, path: ObjectPath, t_hint: float | None) -> None:
@@ -184,3 +191,29 @@ class MovingPlanner(PlannerFrame):
         """Back away from the object along the heading, slowly, the guard watching."""
         v, omega = self.guard(-0.5 * self.limits.v_max, 0.0, robot, path, now)
         return command("straight", v, omega, robot, self.limits, dt)
+
+
+def tracked_path(plan: Solution, now: float, dt: float, robot: RobotSnapshot, cmd: PlanCommand,
+                 limits: RobotLimits, ahead: float = PATH_AHEAD, every: float = PATH_DT) -> RobotPath:  # fmt: skip
+    """The robot's path if the plan is tracked as :meth:`MovingPlanner.chase` tracks it: this tick the command
+    just made, each later tick the plan's wheel speeds at the tick's middle, through the wheel limiter as the
+    world applies them, on the tick's arc (the guard's future interventions are not foreseen). Sampled every
+    ``every`` s (whole ticks) over ``ahead`` s from ``now``, each sample with the twist of the tick it begins;
+    past the plan's end its wheel speeds are held, as the tracker holds them."""
+    b, v_max, dv = limits.half_track, limits.v_max, limits.a_max * dt
+    n, stride = math.ceil(ahead / dt - 1e-9), max(1, round(every / dt))
+    tn = plan.t0 + np.linspace(0.0, plan.T, len(plan.X))
+    mid = now + (np.arange(n) + 0.5) * dt
+    wish_l, wish_r = np.interp(mid, tn, plan.X[:, 3]), np.interp(mid, tn, plan.X[:, 4])
+    wish_l[0], wish_r[0] = cmd.wheel_left, cmd.wheel_right
+    left, right = wheel_speeds(robot.v, robot.omega, b)
+    x, y, h = robot.x, robot.y, robot.heading
+    rows = []
+    for j in range(n):
+        left, right = limit_wheels(float(wish_l[j]), float(wish_r[j]), left, right, v_max, dv)
+        v, w = body_speeds(left, right, b)
+        if j % stride == 0:
+            rows.append((now + j * dt, x, y, h, v, w))
+        x, y, h = advance_arc(x, y, h, v, w, dt)
+    rows.append((now + n * dt, x, y, h, v, w))
+    return RobotPath.of(*np.array(rows).T)
