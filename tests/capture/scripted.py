@@ -19,6 +19,7 @@ from services.capture.controller import ArmCommand, CaptureController
 from services.common.forecast import TargetForecast
 from services.common.geometry import RobotGeometry
 from services.common.planar import advance_arc, base_to_world, world_to_base
+from services.common.robot_path import RobotPath
 
 TICK = 0.05
 
@@ -44,6 +45,8 @@ class ScriptedRun:
     hide: tuple[float, float] | None = None  # time span in which the estimate is None
     measured: bool = True  # pass the actuators' readings (else the controller relies on its own model)
     geometry: RobotGeometry = field(default_factory=RobotGeometry)
+    robot_path: RobotPath | None = None  # the robot moves along this (planned) path instead of a constant twist
+    give_path: bool = True  # ... and the controller is told the path
     contact: list[tuple[float, float, float]] = field(default_factory=list)
 
     def object_state(self, t: float) -> np.ndarray:
@@ -60,8 +63,18 @@ class ScriptedRun:
         raise ValueError("no legs")
 
     def robot_at(self, t):
-        """Robot pose ``(x, y, heading)`` at time(s) ``t``: constant speed and turn rate from the start pose."""
+        """Robot pose ``(x, y, heading)`` at time(s) ``t``: constant speed and turn rate from the start pose, or
+        along ``robot_path``."""
+        if self.robot_path is not None:
+            return tuple(float(a) if np.ndim(a) == 0 else a for a in self.robot_path.poses(t))
         return advance_arc(*self.robot_pose, self.robot_v, self.robot_omega, t)
+
+    def twist_at(self, t: float) -> tuple[float, float]:
+        """The robot's measured speed and turn rate at ``t``."""
+        path = self.robot_path
+        if path is None:
+            return self.robot_v, self.robot_omega
+        return float(np.interp(t, path.t, path.v)), float(np.interp(t, path.t, path.omega))
 
     def run(self, duration: float, controller: CaptureController | None = None) -> list[Record]:
         g = self.geometry
@@ -75,11 +88,14 @@ class ScriptedRun:
             pose = self.robot_at(t)
             grasp = base_to_world(kin.fk(q)[0], *pose)
             state = self.object_state(t)
+            v, omega = self.twist_at(t)
             if held is not None:
-                state = np.array([*base_to_world(held, *pose), pose[2], self.robot_v, self.robot_omega])
+                state = np.array([*base_to_world(held, *pose), pose[2], v, omega])
             target = self._forecast(t, state, held is not None)
             readings = {"arm_joints": q, "gripper": opening} if self.measured else {}
-            cmd = ctl.step(t, pose, self.robot_v, self.robot_omega, target, **readings)
+            if self.robot_path is not None and self.give_path:
+                readings["robot_path"] = self._published_path(t)
+            cmd = ctl.step(t, pose, v, omega, target, **readings)
             records.append(Record(t, cmd, state[:2].copy(), grasp, opening))
             # actuators over the coming tick; the fingers stop on a caught object
             q = q + np.clip(np.array(cmd.joints) - q, -g.arm_joint_speed * TICK, g.arm_joint_speed * TICK)
@@ -95,6 +111,13 @@ class ScriptedRun:
                 if self.sticky and miss <= self.catch_tol:
                     held, opening = base_grasp, g.object_size
         return records
+
+    def _published_path(self, t: float) -> RobotPath:
+        """What the planner would have published a tick ago: 2.5 s of the robot's path at 0.1 s from t - TICK."""
+        times = max(t - TICK, 0.0) + 0.1 * np.arange(26)
+        x, y, h = self.robot_path.poses(times)
+        twist = [np.interp(times, self.robot_path.t, a) for a in (self.robot_path.v, self.robot_path.omega)]
+        return RobotPath.of(times, x, y, h, *twist)
 
     def _forecast(self, t: float, state: np.ndarray, held: bool) -> TargetForecast | None:
         if self.hide is not None and self.hide[0] <= t < self.hide[1]:

@@ -8,6 +8,8 @@ import pytest
 from messages import TOPICS, MessageError, decode, encode, parse_key, topic_key
 from messages.types import CameraFrame, Detection, Estimate, WheelCmd
 
+from .wire_samples import valid
+
 
 def _detection(**kw):
     base = dict(
@@ -130,3 +132,33 @@ def test_keys_are_namespaced_by_run():
         parse_key("capture/run42/alive")
     with pytest.raises(ValueError, match="unknown topic"):
         decode("world", "nope", b"")
+
+
+PATH = {"path_t": [0.2, 0.3], "path_x": [0.1, 0.11], "path_y": [0.2, 0.2], "path_heading": [1.0, 1.02],
+        "path_v": [0.1, 0.1], "path_omega": [0.2, 0.2]}  # fmt: skip
+
+
+def _plan(**kw) -> bytes:
+    return msgpack.packb(valid("plan") | PATH | kw)
+
+
+def test_a_plan_carries_its_robot_path_and_an_old_plan_without_one_still_decodes():
+    plan = decode("planner", "plan", _plan())
+    assert plan.path_t == [0.2, 0.3] and plan.path_omega == [0.2, 0.2]
+    assert decode("planner", "plan", msgpack.packb(valid("plan"))).path_t == []  # a payload from before the path
+
+
+@pytest.mark.parametrize(
+    ("change", "field", "fragment"),
+    [
+        ({"path_v": [0.1]}, "$.path_x", "one length"),
+        ({"path_t": [0.3, 0.3]}, "$.path_t[1]", "increase strictly"),
+        ({"path_x": [0.1, math.inf]}, "$.path_x[1]", "not a finite"),
+        ({name: [0.1 * i for i in range(65)] for name in ("path_t", "path_x", "path_y", "path_heading", "path_v",
+                                                          "path_omega")}, "$.path_t", "length"),
+    ],
+)  # fmt: skip
+def test_a_bad_plan_path_is_rejected_naming_the_field(change, field, fragment):
+    with pytest.raises(MessageError) as info:
+        decode("planner", "plan", _plan(**change))
+    assert info.value.field == field and fragment in info.value.reason

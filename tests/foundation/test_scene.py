@@ -138,6 +138,16 @@ def test_the_plan_arc_starts_at_the_robot_and_the_intercept_is_marked():
     assert plan["cylinders"][0]["pose"]["position"]["x"] == 1.5 and plan["texts"][0]["text"] == "intercept: curve"
 
 
+def test_the_planned_robot_path_is_drawn_when_the_plan_carries_one():
+    channels = Channels(RobotGeometry(), PUBLISHER)
+    _outputs(channels, "robot_state")
+    path = {"path_t": [0.2, 0.3], "path_x": [0.1, 0.12], "path_y": [0.2, 0.21], "path_heading": [1.0, 1.0],
+            "path_v": [0.1, 0.1], "path_omega": [0.0, 0.0]}  # fmt: skip
+    (plan,) = _outputs(channels, "plan", **path)[PLAN]["entities"]
+    drawn = plan["lines"][-1]["points"]
+    assert [(p["x"], p["y"]) for p in drawn] == [(0.1, 0.2), (0.12, 0.21)]
+
+
 def test_the_robot_is_drawn_in_its_base_frame_with_its_arm_where_the_joints_put_it():
     g = RobotGeometry()
     out = _outputs(Channels(g, PUBLISHER), "robot_state", arm=[0.0, 0.0, 0.0], gripper=0.1)

@@ -17,6 +17,7 @@ from services.common.geometry import RobotGeometry
 from services.planner import make_planner
 from services.planner.moving import planner as mp
 from services.planner.moving.ocp import T_MAX, Solution, fit_legs
+from services.planner.stages.command import command
 from services.planner.types import RobotSnapshot
 
 GEOMETRY = RobotGeometry()
@@ -145,3 +146,23 @@ def test_object_near_but_not_taken_backs_the_robot_off():
             backing.append(cmd.v)
     assert max(stalls) > 0.0
     assert len(backing) >= 2 and max(backing) <= 0.0 and min(backing) < 0.0
+
+
+def test_the_published_path_is_the_plan_tracked_through_the_wheel_limiter():
+    """A plan that speeds up straight from rest: the path the command carries starts at the robot, every 0.1 s
+    over 2.5 s, accelerates at a_max (the limiter) to the plan's speed and lies where that drive takes it."""
+    lim, dt, vm = PAPER_LIMITS, 0.05, 0.18
+    X = np.zeros((13, 5))
+    X[:, 0] = np.linspace(0.0, 1.0, 13)  # positions are not used: the path follows the plan's wheel speeds
+    X[1:, 3:5] = vm
+    plan = Solution(t0=3.0, T=6.0, X=X, A=np.zeros((12, 2)), q=np.zeros(3), ok=True, iterations=0)
+    robot = RobotSnapshot(x=1.0, y=2.0, heading=math.pi / 2, v=0.0, omega=0.0)
+    cmd = command("straight", vm, 0.0, robot, lim, dt)
+    path = mp.tracked_path(plan, 3.0, dt, robot, cmd, lim)
+    np.testing.assert_allclose(path.t, 3.0 + 0.1 * np.arange(26), atol=1e-9)
+    assert (path.x[0], path.y[0], path.v[0]) == (1.0, 2.0, pytest.approx(lim.a_max * dt))
+    assert np.all(np.diff(path.v) <= 2 * lim.a_max * dt + 1e-9) and path.v[-1] == pytest.approx(vm)
+    ticks = np.arange(1, 51) * dt
+    d = float(np.sum(np.minimum(lim.a_max * ticks, vm) * dt))  # each tick at its limited speed
+    assert path.y[-1] - 2.0 == pytest.approx(d, abs=1e-6) and path.x[-1] == pytest.approx(1.0, abs=1e-9)
+    assert float(path.poses(6.0)[1]) > path.y[-1]  # past its end it drives on at its last speed
