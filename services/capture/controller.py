@@ -198,8 +198,12 @@ class CaptureController:
         plan = select_grasp(rel, self.kin, self._q_est, self.select, anchor=self.plan.point)
         if plan is None:
             self._enter("missed", now)
-        else:  # the wrist turns only as fast as the time to the arrival requires (grasp.steady_direction)
-            self.plan = steady_direction(plan, self.plan, now, self._tick, self.kin, self._q_est, self.select)
+            return
+        # the wrist turns only as fast as the time to the arrival requires (grasp.steady_direction); with the
+        # object at the finger tips the grasp point stays (moved, a finger would sweep into the object)
+        held = self.plan.point if self._at_the_tips(rel) else None
+        plan = steady_direction(plan, self.plan, now, self._tick, self.kin, self._q_est, self.select, held)
+        self.plan = self.plan if plan is None else plan
 
     def _on_grasp(self, now: float, rel: RelativePath) -> None:
         if now - self._since < self.close_time:
@@ -260,6 +264,19 @@ class CaptureController:
             return False
         time_to_grasp = max(along, 0.0) / closing if closing > 1e-6 else (0.0 if along <= 0.0 else math.inf)
         return time_to_grasp <= self.close_time + 0.5 * self._tick
+
+    def _at_the_tips(self, rel: RelativePath) -> bool:
+        """Is the object at the open fingers' tips, overlapping their span: its leading face within one object
+        size of the tips (centre within ``finger_length + object_size`` of the grasp point, ahead of the palm)
+        and its centre within ``(gripper_open + object_size) / 2`` of the gripper's axis? Re-choosing the grasp
+        point there moves the fingers across it (a 4.5 cm step of the point beside a robot overtaking the object
+        at 0.06 m/s put a finger tip against its corner); so the point stays, the fingers turning about it."""
+        g = self.geometry
+        grasp, phi = self._gripper_pose()
+        along, lateral, _ = in_gripper_frame(rel.xy[0], rel.vel[0], grasp, phi)
+        return -0.5 * g.object_size <= along <= g.finger_length + g.object_size and lateral <= 0.5 * (
+            g.gripper_open + g.object_size
+        )
 
     def _object_at_gripper(self, rel: RelativePath) -> tuple[float, float]:
         """Estimated distance of the object from the grasp point, and its speed relative to the gripper."""

@@ -136,7 +136,8 @@ def steady_direction(
     kin: ArmKinematics,
     q_now: NDArray[np.float64],
     p: SelectParams,
-) -> GraspPlan:
+    point: NDArray[np.float64] | None = None,
+) -> GraspPlan | None:
     """The chosen plan with its finger direction moved from the held plan's towards it only as fast as the time
     to the arrival requires (the wrist-chatter rule).
 
@@ -154,20 +155,24 @@ def steady_direction(
     constant wrist rate by the time the slack runs out (then alpha = 1: today's rule, just in time); a noisy one
     is averaged over the slack (a first-order filter whose time constant is the time left), so a flip lasting a
     tick moves the wrist by tick / slack of it. Near the arrival, where the object is close and its relative
-    motion best known, the filter follows closely; with no slack the chosen plan goes through unchanged. The
-    grasp point is the chosen one; where the arm cannot reach it with the intermediate direction the chosen
-    plan is taken as it is.
+    motion best known, the filter follows closely; with no slack the chosen plan goes through unchanged. (Clipped
+    to ``max_phi_error`` of each tick's wish, noise beyond the tolerance came through: +-25 deg of noise against
+    20 deg of tolerance flipped the wrist by 10 deg every tick.) The grasp point is the chosen one, or ``point`` when given (the controller holds the point while the object
+    is at the finger tips); where the arm cannot reach it with the filtered direction the chosen plan is taken
+    as it is, or, for a held point, None.
     """
     t_move = float(np.max(np.abs(plan.joints - q_now))) / kin.g.arm_joint_speed
     slack = plan.arrival_t - now - p.settle - t_move
     alpha = min(1.0, tick / max(slack, tick))
-    if alpha >= 1.0:
+    if alpha >= 1.0 and point is None:
         return plan
     phi = float(wrap(held.phi + alpha * wrap(plan.phi - held.phi)))
-    q = kin.ik(plan.point, phi, prefer=q_now, margin=p.margin)
+    q = kin.ik(plan.point if point is None else point, phi, prefer=q_now, margin=p.margin)
     if q is None:
-        return plan
-    return replace(plan, phi=phi, joints=q)
+        return plan if point is None else None
+    if point is None:
+        return replace(plan, phi=phi, joints=q)
+    return replace(plan, point=point, phi=phi, joints=q, world_xy=held.world_xy)
 
 
 def _plausible(rel: RelativePath, kin: ArmKinematics, p: SelectParams) -> NDArray[np.intp]:

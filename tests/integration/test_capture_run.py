@@ -33,12 +33,10 @@ def test_paper_scenario_is_caught_physically_within_the_limits(tmp_path):
     for a, b in itertools.pairwise(truth):
         assert max(abs(b.wheel_left), abs(b.wheel_right)) <= v_max + 1e-9
         assert max(abs(b.wheel_left - a.wheel_left), abs(b.wheel_right - a.wheel_right)) <= a_max * tick_s + 1e-9
-    # and the body as physics moved it, until the fingers closed on the object (contact forces there); 3 %: the
-    # arm's swing pushes the base too (the capture service's wrist reverses within a tick while the robot drives
-    # at v_max: 2.1 % over for one tick, the wheels at 0.1998 and 0.2 m/s)
+    # and the body as physics moved it, until the fingers closed on the object (contact forces there)
     caught = next(t.tick for t in truth if t.captured)
     free = [t for t in truth if t.tick < caught - 5]
-    assert max(abs(t.robot_v) for t in free) <= v_max * 1.03
+    assert max(abs(t.robot_v) for t in free) <= v_max * 1.02
     assert max(abs(b.robot_v - a.robot_v) for a, b in itertools.pairwise(free)) <= a_max * tick_s * 1.2
     phases = [s.phase for s in Recording(tmp_path / "run" / "recording.mcap", skip=("camera",))["capture_status"]]
     assert "reach" in phases and "grasp" in phases
