@@ -148,24 +148,22 @@ def steady_direction(
     direction while it is within tolerance left the fingers 9-19 deg off the motion at the grasp. What counts is
     the direction at the arrival, so each tick the direction moves the share
 
-        alpha = tick / max(t_a - now - settle - t_move, tick)
+        alpha = tick / max(t_a - now - settle - t_move, 2 tick)
 
     of the way from the held to the chosen one: t_a is the arrival, t_move the time the arm needs at full speed
     to reach the chosen pose, so the denominator is the slack the arm has. A steady choice is reached at a
-    constant wrist rate by the time the slack runs out (then alpha = 1: today's rule, just in time); a noisy one
-    is averaged over the slack (a first-order filter whose time constant is the time left), so a flip lasting a
-    tick moves the wrist by tick / slack of it. Near the arrival, where the object is close and its relative
-    motion best known, the filter follows closely; with no slack the chosen plan goes through unchanged. (Clipped
-    to ``max_phi_error`` of each tick's wish, noise beyond the tolerance came through: +-25 deg of noise against
-    20 deg of tolerance flipped the wrist by 10 deg every tick.) The grasp point is the chosen one, or ``point`` when given (the controller holds the point while the object
-    is at the finger tips); where the arm cannot reach it with the filtered direction the chosen plan is taken
-    as it is, or, for a held point, None.
+    constant wrist rate as the slack runs out; a noisy one is averaged over the slack (a first-order filter
+    whose time constant is the time left), so a flip lasting a tick moves the wrist by tick / slack of it. Near
+    the arrival, where the object is close and its relative motion best known, the filter follows closely, but
+    never more than halfway in a tick (noise then passes at half its size, a steady change is taken within a
+    few ticks). Not clipped to ``max_phi_error`` of each tick's wish: noise beyond the tolerance would come
+    through (+-25 deg against 20 deg flipped the wrist by 10 deg every tick). The grasp point is the chosen one,
+    or ``point`` when given (the controller holds it while the object is at the finger tips); where the arm
+    cannot reach it with the filtered direction, the chosen plan is taken as it is, or, for a held point, None.
     """
     t_move = float(np.max(np.abs(plan.joints - q_now))) / kin.g.arm_joint_speed
     slack = plan.arrival_t - now - p.settle - t_move
-    alpha = min(1.0, tick / max(slack, tick))
-    if alpha >= 1.0 and point is None:
-        return plan
+    alpha = min(1.0, tick / max(slack, 2.0 * tick))
     phi = float(wrap(held.phi + alpha * wrap(plan.phi - held.phi)))
     q = kin.ik(plan.point if point is None else point, phi, prefer=q_now, margin=p.margin)
     if q is None:
