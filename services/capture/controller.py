@@ -10,8 +10,10 @@ Phases (exact strings, as in ``messages.CaptureStatus``)::
 
 * idle: arm in the ready pose ``q = 0`` (straight ahead: the centre of every joint range, so any reach pose is
   at most one joint limit away, and the pose ``RobotGeometry.grasp_offset`` and the planner assume), gripper open.
-* reach: the open gripper waits across the object's predicted relative path (:mod:`.intercept`), re-planned
-  every step; ``attempts`` counts the entries into reach.
+* reach: the open gripper waits across the object's predicted relative path (:mod:`.grasp`), re-planned
+  every step; ``attempts`` counts the entries into reach. The fingers' direction turns only as fast as the
+  time to the arrival requires (``grasp.steady_direction``), and with the object at the finger tips the grasp
+  point stays (``_at_the_tips``).
 * grasp: closing. Closing to the object's width takes ``T_c = (gripper_open - object_size) / gripper_speed``, so
   the close starts when the object is between the finger tips and will reach the grasp point within
   ``T_c + tick / 2`` (the half tick makes the decision, taken only at steps, as often early as late).
