@@ -44,7 +44,7 @@ def advance_arc(x, y, heading, v, omega, t):
     ``math`` path (the per-step loops call it often, and numpy's overhead would dominate).
     """
     if all(np.ndim(a) == 0 for a in (x, y, heading, v, omega, t)):
-        return _advance_arc_scalar(float(x), float(y), float(heading), float(v), float(omega), float(t))
+        return advance_arc_scalar(float(x), float(y), float(heading), float(v), float(omega), float(t))
     arrays = (np.asarray(a, dtype=float) for a in (x, y, heading, v, omega, t))
     x, y, heading, v, omega, t = np.broadcast_arrays(*arrays)
     turn = omega * t
@@ -57,7 +57,8 @@ def advance_arc(x, y, heading, v, omega, t):
     return x + dx, y + dy, heading + turn
 
 
-def _advance_arc_scalar(x: float, y: float, heading: float, v: float, omega: float, t: float):
+def advance_arc_scalar(x: float, y: float, heading: float, v: float, omega: float, t: float):
+    """:func:`advance_arc` for plain floats, without its dispatch (tick-by-tick rollouts call it often)."""
     turn = omega * t
     if abs(turn) < SMALL_TURN:
         half = turn / 2.0

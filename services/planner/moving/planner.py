@@ -32,7 +32,7 @@ import numpy as np
 from services.common.capture_set import CaptureSet
 from services.common.forecast import ObjectPath
 from services.common.geometry import RobotGeometry, RobotLimits
-from services.common.planar import advance_arc
+from services.common.planar import advance_arc_scalar
 from services.common.robot_path import PATH_AHEAD, PATH_DT, RobotPath
 from services.common.wheels import body_speeds, limit_wheels, wheel_speeds
 from services.planner.guided.guidance import motion_mode
@@ -204,16 +204,16 @@ def tracked_path(plan: Solution, now: float, dt: float, robot: RobotSnapshot, cm
     n, stride = math.ceil(ahead / dt - 1e-9), max(1, round(every / dt))
     tn = plan.t0 + np.linspace(0.0, plan.T, len(plan.X))
     mid = now + (np.arange(n) + 0.5) * dt
-    wish_l, wish_r = np.interp(mid, tn, plan.X[:, 3]), np.interp(mid, tn, plan.X[:, 4])
+    wish_l, wish_r = np.interp(mid, tn, plan.X[:, 3]).tolist(), np.interp(mid, tn, plan.X[:, 4]).tolist()
     wish_l[0], wish_r[0] = cmd.wheel_left, cmd.wheel_right
     left, right = wheel_speeds(robot.v, robot.omega, b)
     x, y, h = robot.x, robot.y, robot.heading
     rows = []
-    for j in range(n):
-        left, right = limit_wheels(float(wish_l[j]), float(wish_r[j]), left, right, v_max, dv)
+    for j in range(n):  # plain floats: 50 ticks in well under a millisecond
+        left, right = limit_wheels(wish_l[j], wish_r[j], left, right, v_max, dv)
         v, w = body_speeds(left, right, b)
         if j % stride == 0:
             rows.append((now + j * dt, x, y, h, v, w))
-        x, y, h = advance_arc(x, y, h, v, w, dt)
+        x, y, h = advance_arc_scalar(x, y, h, v, w, dt)
     rows.append((now + n * dt, x, y, h, v, w))
     return RobotPath.of(*np.array(rows).T)
