@@ -92,7 +92,7 @@ def test_a_noisy_small_relative_velocity_does_not_flip_the_wrist():
     """The robot beside the object: 0.04 m/s relative, its direction off by +-25 deg alternately each tick."""
     ctl = CaptureController(G)
     q = np.zeros(3)
-    wrist, wish = [], []
+    wrist, wish, points = [], [], set()
     base = np.array([0.5, 0.05])  # ahead of the gripper, drifting in along -x at 0.04 m/s
     for k in range(30):
         t = k * TICK
@@ -101,6 +101,7 @@ def test_a_noisy_small_relative_velocity_does_not_flip_the_wrist():
         cmd = ctl.step(t, POSE, 0.0, 0.0, forecast(np.array([*xy, heading, 0.04, 0.0]), t), arm_joints=q)
         q = q + np.clip(np.array(cmd.joints) - q, -G.arm_joint_speed * TICK, G.arm_joint_speed * TICK)
         if cmd.phase == "reach":
+            points.add(tuple(np.round(ctl.plan.point, 9)))
             wrist.append(sum(cmd.joints))
             wish.append(heading + math.pi - POSE[2])  # against the motion, in the base frame
     assert len(wrist) > 20
@@ -110,3 +111,4 @@ def test_a_noisy_small_relative_velocity_does_not_flip_the_wrist():
     # averaged over the arm's slack, never more than halfway a tick: no reversal, a fifth of the wish's travel
     assert max(jumps) < math.radians(25.0), f"the wrist jumped {math.degrees(max(jumps)):.1f} deg in a tick"
     assert sum(jumps) < 0.2 * sum(wish_jumps)
+    assert len(points) == 1  # the object at the finger tips from the start: the grasp point stays
