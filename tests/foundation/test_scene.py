@@ -146,6 +146,9 @@ def test_the_planned_robot_path_is_drawn_when_the_plan_carries_one():
     (plan,) = _outputs(channels, "plan", **path)[PLAN]["entities"]
     drawn = plan["lines"][-1]["points"]
     assert [(p["x"], p["y"]) for p in drawn] == [(0.1, 0.2), (0.12, 0.21)]
+    key, payload, msg = _msg("plan", **path)  # the recorded JSON with the path validates against its schema
+    for spec, _, data in channels.messages(key, payload, msg, log_ns=0)[1:]:
+        jsonschema.validate(json.loads(data), json.loads(spec.schema))
 
 
 def test_the_robot_is_drawn_in_its_base_frame_with_its_arm_where_the_joints_put_it():
