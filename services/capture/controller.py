@@ -268,17 +268,18 @@ class CaptureController:
         return time_to_grasp <= self.close_time + 0.5 * self._tick
 
     def _at_the_tips(self, rel: RelativePath) -> bool:
-        """Is the object at the open fingers' tips, overlapping their span: its leading face within one object
-        size of the tips (centre within ``finger_length + object_size`` of the grasp point, ahead of the palm)
-        and its centre within ``(gripper_open + object_size) / 2`` of the gripper's axis? Re-choosing the grasp
-        point there moves the fingers across it (a 4.5 cm step of the point beside a robot overtaking the object
-        at 0.06 m/s put a finger tip against its corner); so the point stays, the fingers turning about it."""
+        """Is the object at the open fingers' tips, overlapping their span: its leading face within half an
+        object size of the tips (centre within ``finger_length + object_size / 2`` of the grasp point, ahead of
+        the palm) and its centre within ``(gripper_open + object_size) / 2`` of the gripper's axis? Re-choosing
+        the grasp point there moves the fingers across it (a 4.5 cm step of the point beside a robot overtaking
+        the object at 0.06 m/s put a finger tip against its corner); so the point stays, the fingers turning
+        about it. (Within a whole object size the point was held too early: 1.2 s before an arrival 12 cm
+        beside it, seed 505.)"""
         g = self.geometry
         grasp, phi = self._gripper_pose()
         along, lateral, _ = in_gripper_frame(rel.xy[0], rel.vel[0], grasp, phi)
-        return -0.5 * g.object_size <= along <= g.finger_length + g.object_size and lateral <= 0.5 * (
-            g.gripper_open + g.object_size
-        )
+        near = -0.5 * g.object_size <= along <= g.finger_length + 0.5 * g.object_size
+        return near and lateral <= 0.5 * (g.gripper_open + g.object_size)
 
     def _object_at_gripper(self, rel: RelativePath) -> tuple[float, float]:
         """Estimated distance of the object from the grasp point, and its speed relative to the gripper."""
