@@ -10,8 +10,10 @@ Phases (exact strings, as in ``messages.CaptureStatus``)::
 
 * idle: arm in the ready pose ``q = 0`` (straight ahead: the centre of every joint range, so any reach pose is
   at most one joint limit away, and the pose ``RobotGeometry.grasp_offset`` and the planner assume), gripper open.
-* reach: the open gripper waits across the object's predicted relative path (:mod:`.intercept`), re-planned
-  every step; ``attempts`` counts the entries into reach.
+* reach: the open gripper waits across the object's predicted relative path (:mod:`.grasp`), re-planned
+  every step; ``attempts`` counts the entries into reach. The fingers' direction turns only as fast as the
+  time to the arrival requires (``grasp.steady_direction``), and with the object at the finger tips the grasp
+  point stays (``_at_the_tips``).
 * grasp: closing. Closing to the object's width takes ``T_c = (gripper_open - object_size) / gripper_speed``, so
   the close starts when the object is between the finger tips and will reach the grasp point within
   ``T_c + tick / 2`` (the half tick makes the decision, taken only at steps, as often early as late).
@@ -40,9 +42,18 @@ from numpy.typing import NDArray
 from services.common.capture_set import CaptureSet, GraspTolerances
 from services.common.forecast import CONFIRMED_STATUSES, TargetForecast
 from services.common.geometry import RobotGeometry
+from services.common.robot_path import RobotPath
 
 from .arm_kinematics import READY, ArmKinematics
-from .grasp import GraspPlan, RelativePath, SelectParams, in_gripper_frame, relative_path, select_grasp
+from .grasp import (
+    GraspPlan,
+    RelativePath,
+    SelectParams,
+    in_gripper_frame,
+    relative_path,
+    select_grasp,
+    steady_direction,
+)
 
 PHASES = ("idle", "reach", "grasp", "holding", "missed")
 
@@ -127,13 +138,16 @@ class CaptureController:
         arm_joints: Any = None,
         gripper: float | None = None,
         beam: bool = False,
+        robot_path: RobotPath | None = None,
     ) -> ArmCommand:
         """Advance to ``now`` and return the command for the coming tick.
 
         ``target``: the object's forecast (:class:`services.common.forecast.TargetForecast`), or None.
         ``robot_pose`` None (no robot state yet) is treated like an unusable target. ``arm_joints`` / ``gripper``:
         measured joint angles and finger opening (``RobotState.arm``/``.gripper``), when available. ``beam``: the
-        gripper's beam-break sensor (``RobotState.beam``): something is between the fingers.
+        gripper's beam-break sensor (``RobotState.beam``): something is between the fingers. ``robot_path``: the
+        planner's planned path (services/common/robot_path.py); where it is fresh at ``now`` the robot is
+        predicted along it from ``robot_pose``, else at constant twist (``robot_v``, ``robot_omega``).
         """
         self._advance_actuators(now, arm_joints, gripper)
         if beam and self._g_est >= self.geometry.object_size and self.phase in ("idle", "reach", "missed"):
@@ -149,7 +163,8 @@ class CaptureController:
             self._on_unusable(now)
         else:
             self._lost_since = None
-            rel = relative_path(now, robot_pose, robot_v, robot_omega, forecast, self.params.horizon, self.params.dtau)
+            p = self.params
+            rel = relative_path(now, robot_pose, robot_v, robot_omega, forecast, p.horizon, p.dtau, robot_path)
             getattr(self, f"_on_{self.phase}")(now, rel)
         return self._command()
 
@@ -185,8 +200,12 @@ class CaptureController:
         plan = select_grasp(rel, self.kin, self._q_est, self.select, anchor=self.plan.point)
         if plan is None:
             self._enter("missed", now)
-        else:
-            self.plan = plan
+            return
+        # the wrist turns only as fast as the time to the arrival requires (grasp.steady_direction); with the
+        # object at the finger tips the grasp point stays (moved, a finger would sweep into the object)
+        held = self.plan.point if self._at_the_tips(rel) else None
+        plan = steady_direction(plan, self.plan, now, self._tick, self.kin, self._q_est, self.select, held)
+        self.plan = self.plan if plan is None else plan
 
     def _on_grasp(self, now: float, rel: RelativePath) -> None:
         if now - self._since < self.close_time:
@@ -247,6 +266,20 @@ class CaptureController:
             return False
         time_to_grasp = max(along, 0.0) / closing if closing > 1e-6 else (0.0 if along <= 0.0 else math.inf)
         return time_to_grasp <= self.close_time + 0.5 * self._tick
+
+    def _at_the_tips(self, rel: RelativePath) -> bool:
+        """Is the object at the open fingers' tips, overlapping their span: its leading face within half an
+        object size of the tips (centre within ``finger_length + object_size / 2`` of the grasp point, ahead of
+        the palm) and its centre within ``(gripper_open + object_size) / 2`` of the gripper's axis? Re-choosing
+        the grasp point there moves the fingers across it (a 4.5 cm step of the point beside a robot overtaking
+        the object at 0.06 m/s put a finger tip against its corner); so the point stays, the fingers turning
+        about it. (Within a whole object size the point was held too early: 1.2 s before an arrival 12 cm
+        beside it, seed 505.)"""
+        g = self.geometry
+        grasp, phi = self._gripper_pose()
+        along, lateral, _ = in_gripper_frame(rel.xy[0], rel.vel[0], grasp, phi)
+        near = -0.5 * g.object_size <= along <= g.finger_length + 0.5 * g.object_size
+        return near and lateral <= 0.5 * (g.gripper_open + g.object_size)
 
     def _object_at_gripper(self, rel: RelativePath) -> tuple[float, float]:
         """Estimated distance of the object from the grasp point, and its speed relative to the gripper."""
