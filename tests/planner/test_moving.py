@@ -166,3 +166,17 @@ def test_the_published_path_is_the_plan_tracked_through_the_wheel_limiter():
     d = float(np.sum(np.minimum(lim.a_max * ticks, vm) * dt))  # each tick at its limited speed
     assert path.y[-1] - 2.0 == pytest.approx(d, abs=1e-6) and path.x[-1] == pytest.approx(1.0, abs=1e-9)
     assert float(path.poses(6.0)[1]) > path.y[-1]  # past its end it drives on at its last speed
+
+
+@pytest.mark.parametrize("v, omega", [(0.19, 0.12), (-0.19, 0.12)])
+def test_a_wheel_speed_past_the_limit_is_solved_from_the_limit(v, omega):
+    """A measured twist whose outer wheel runs past v_max (a push: 0.204 m/s seen in the paper run) crossed the
+    first node's bounds and IPOPT raised on every warm solve."""
+    planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    sc = SHAPES["robot ahead, parallel line 0.5 m off"]
+    for k in range(12):  # cold starts, resumed ones, then warm re-solves of the plan
+        now = 0.05 * k
+        speed, turn = (0.05, 0.0) if k < 10 else (v, omega)
+        cmd = planner.plan(now, 0.05, RobotSnapshot(*sc.robot_pose, v=speed, omega=turn), perfect_forecast(sc, now))
+        assert abs(cmd.v) <= PAPER_LIMITS.v_max + 1e-9
+    assert planner.plan_ is not None and planner.solves >= 3

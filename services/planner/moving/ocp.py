@@ -129,9 +129,13 @@ class CaptureOCP:
         """Solve from ``state`` = (x, y, heading, u_l, u_r) at ``t0`` with forecast parameters P, from ``guess``."""
         lbx, ubx = self._lbx.copy(), self._ubx.copy()
         half = self.limits.a_max * self.dt / 2
+        vm = self.limits.v_max
+        # a measured wheel speed past the limit (a push, the physics overshooting: 0.204 m/s seen) is taken
+        # at the limit: else the first node's bounds cross and IPOPT refuses the problem
         x, y, th, ul, ur = (float(s) for s in state)
-        lbx[1:6] = [x, y, th, max(ul - half, -self.limits.v_max), max(ur - half, -self.limits.v_max)]
-        ubx[1:6] = [x, y, th, min(ul + half, self.limits.v_max), min(ur + half, self.limits.v_max)]
+        ul, ur = min(max(ul, -vm), vm), min(max(ur, -vm), vm)
+        lbx[1:6] = [x, y, th, max(ul - half, -vm), max(ur - half, -vm)]
+        ubx[1:6] = [x, y, th, min(ul + half, vm), min(ur + half, vm)]
         w0 = np.r_[guess.T, guess.X.ravel(order="C"), guess.A.ravel(order="C"), guess.q]
         w0 = np.clip(w0, lbx, ubx)  # ca.vec of a (5, N+1) matrix is node-major: the row-major ravel
         kw = {} if lam is None else {"lam_x0": lam[0], "lam_g0": lam[1]}
