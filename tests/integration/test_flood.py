@@ -17,7 +17,9 @@ def test_every_flooded_message_is_processed_or_counted(tmp_path):
     result = flood_episode(out, rate=10_000, seconds=1.0, time_limit=8.0)
     print("\n".join(result.lines()))
     assert result.status == 0, result.report.get("end_reason")
-    assert sum(result.sent.values()) == 10_000 and len(result.sent) == 7
+    assert sum(result.sent.values()) == 10_000
+    assert sorted(result.sent) == ["arm_cmd", "camera", "detection", "estimate", "pan_tilt_cmd", "plan", "robot_state",
+                                   "wheel_cmd"]  # every service input of deploy/graph.toml  # fmt: skip
     assert result.uncounted and not any(result.uncounted.values()), result.uncounted
     for topics in result.accounted.values():
         for topic, counts in topics.items():  # every kind of message met its counter
