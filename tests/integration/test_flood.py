@@ -23,7 +23,8 @@ def test_every_flooded_message_is_processed_or_counted(tmp_path):
     assert result.uncounted and not any(result.uncounted.values()), result.uncounted
     for topics in result.accounted.values():
         for topic, counts in topics.items():  # every kind of message met its counter
-            assert counts["rejected"] >= result.sent[topic] // 2 and counts["shed"] and counts["stale"], counts
+            # three of the six kinds, sent in turn, cannot decode (garbage, truncated, a bad tick)
+            assert counts["rejected"] >= 3 * (result.sent[topic] // 6) and counts["shed"] and counts["stale"], counts
     assert all(result.recorded[t] >= n for t, n in result.sent.items())  # the router heard them all
     before, after = result.world_rss_mb
     assert after - before < 50, result.world_rss_mb  # bounded queues: on main 300k commands grew it by 220 MB
