@@ -180,3 +180,24 @@ def test_a_wheel_speed_past_the_limit_is_solved_from_the_limit(v, omega):
         cmd = planner.plan(now, 0.05, RobotSnapshot(*sc.robot_pose, v=speed, omega=turn), perfect_forecast(sc, now))
         assert abs(cmd.v) <= PAPER_LIMITS.v_max + 1e-9
     assert planner.plan_ is not None and planner.solves >= 3
+
+
+@pytest.mark.parametrize("T, fallback", [(mp.FAR_MEETING + 2.0, True), (mp.FAR_MEETING - 2.0, False)])
+def test_a_far_meeting_is_driven_to_by_the_intercept_planner(monkeypatch, T, fallback):
+    """A plan meeting the object beyond FAR_MEETING aims through a forecast that will change: the intercept
+    planner's command, exactly; a near one drives the plan's wheel speeds."""
+    planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    X = np.zeros((13, 5))
+    X[:, 3:5] = 0.12  # the plan drives straight at 0.12 m/s
+
+    def solved(t0, state, P, guess, lam=None, kind="warm"):
+        planner.ocp.last_lam = None
+        return Solution(t0, T, X, np.zeros((12, 2)), np.zeros(3), ok=True, iterations=5)
+
+    monkeypatch.setattr(planner.ocp, "solve", solved)
+    reference = make_planner("intercept", PAPER_LIMITS, GEOMETRY)
+    args = _inputs(0.0)
+    planner.plan(*args), reference.plan(*args)  # the first call solves; the plan drives from the next
+    args = _inputs(0.05)
+    assert planner.plan_ is not None
+    assert (planner.plan(*args) == reference.plan(*args)) is fallback

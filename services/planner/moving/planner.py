@@ -12,8 +12,9 @@ Each call (docs/planner.md, "The moving planner"):
    speeds at the middle of the coming tick (ocp.Solution.wheels_at), through the clearance guard.
 4. The command carries the robot path the plan drives (:func:`tracked_path`: the tracker rolled out over
    PATH_AHEAD s), which the capture service predicts the robot by.
-5. Fallback: no plan yet, a plan older than PLAN_STALE, or the progress rule (below) tripped: the ``intercept``
-   planner's command for this tick (a planner of its own, kept here, never copied).
+5. Fallback: no plan yet, a plan older than PLAN_STALE, a meeting more than FAR_MEETING ahead, or the progress
+   rule (below) tripped: the ``intercept`` planner's command for this tick (a planner of its own, kept here, never
+   copied). The solves go on meanwhile, so the plan takes over once its meeting comes near.
 Progress rule (no stalls): a plan whose meeting is near (SLIDE_NEAR) but slides later about as fast as the clock
 (less than SLIDE of the elapsed time gained over SLIDE_WINDOW) is replaced: the next solves start cold, the
 guess beside the path on the other side, the intercept planner driving meanwhile. An object near the gripper
@@ -53,6 +54,9 @@ SLIDE_NEAR = 4.0  # s: ... when the meeting is this close (farther out a forecas
 NEAR_STALL = 5.0  # s the object may be within the arm's reach of the axle without being taken
 BACK_OFF = 1.0  # s of backing away once stalled
 HAND_OVER = 1.0  # s the intercept planner drives after a back-off, while the new cold starts are solved
+FAR_MEETING = 6.0  # s: a meeting farther ahead is aimed at through a forecast the object will have changed by
+# then (the paper's case: plans 11-26 s ahead flipped sides of the path, 63.5 s against intercept's 22.2 s); the
+# intercept planner (straight past the forecast, tail chase) drives until the meeting comes within this
 SIDE_OFFSET = 0.3  # m beside the object's path where a cold guess ends
 DT_DEFAULT = 0.05  # s: the tick the NLP's first-node bounds assume (the world's default clock)
 
@@ -92,7 +96,8 @@ class MovingPlanner(PlannerFrame):
         if now - self._stalled_at < BACK_OFF:
             return self._back_off(now, dt, robot, path)
         plan = self.plan_
-        if plan is None or now - plan.t0 > PLAN_STALE or now - self._stalled_at < BACK_OFF + HAND_OVER:
+        far = plan is not None and plan.t0 + plan.T - now > FAR_MEETING
+        if plan is None or far or now - plan.t0 > PLAN_STALE or now - self._stalled_at < BACK_OFF + HAND_OVER:
             cmd = self.fallback.chase(now, dt, robot, path)
             self._hint = cmd.intercept_t
             return cmd
