@@ -17,6 +17,7 @@ from pathlib import Path
 
 from services.common.config import (
     PAPER_SCENARIO,
+    PlannerSection,
     Scenario,
     ScenarioError,
     literal_choices,
@@ -381,6 +382,9 @@ def _batch(verb, args) -> int:
         return 143 if isinstance(exc, Terminated) else 130
 
 
+DEFAULT_PLANNER = PlannerSection().name  # the scenario's default, so the benches measure what a run runs
+
+
 def _add_batch_flags(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--episodes", type=int, default=20, help="seeded scenarios (each run by every planner)")
     p.add_argument("--seed", type=int, default=1, help="first seed")
@@ -504,7 +508,8 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )  # fmt: skip
     _add_batch_flags(bench, "runs/bench")
-    bench.add_argument("--planners", default="intercept,paper", help="comma-separated planner names")
+    bench.add_argument("--planners", default=f"{DEFAULT_PLANNER},intercept,paper",
+                       help=f"comma-separated planner names (default: {DEFAULT_PLANNER},intercept,paper)")  # fmt: skip
     bench.add_argument("--folder", help="run these scenario files instead of generated ones")
     _add_generator_flags(bench)
     bench.set_defaults(func=cmd_bench)
@@ -519,7 +524,7 @@ def _parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     _add_batch_flags(stress, "runs/stress")
     _add_generator_flags(stress)
-    stress.add_argument("--planner", default="intercept", choices=names("planner.name"))
+    stress.add_argument("--planner", default=DEFAULT_PLANNER, choices=names("planner.name"))
     stress.add_argument(
         "--links",
         type=lambda t: t.split(","),

@@ -165,7 +165,7 @@ class EstimatorSection(_Section):
 
 
 class PlannerSection(_Section):
-    name: ChoiceName = "intercept"
+    name: ChoiceName = "moving"  # docs/planner.md "The default"; intercept (its fallback) and paper are baselines
     command_compensation: bool = True  # plan for the moment the wheel command takes effect (docs/latency.md)
 
 
