@@ -27,7 +27,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from services.common.geometry import RobotGeometry
+from services.common.geometry import FINGER_THICKNESS, PALM_THICKNESS, RobotGeometry
 
 MODELS_DIR = Path(__file__).parent / "models"
 
@@ -39,8 +39,6 @@ _GREY = "0.55 0.56 0.58 1"
 _DARK = "0.18 0.18 0.20 1"
 _BLACK = "0.06 0.06 0.07 1"
 
-FINGER_THICKNESS = 0.008
-PALM_THICKNESS = 0.01
 FINGER_BOTTOM = 0.005  # finger and palm collision boxes span FINGER_BOTTOM..FINGER_TOP above the ground
 FINGER_TOP = 0.06
 LINK_THICKNESS = 0.012
@@ -179,7 +177,7 @@ def _part_moments(g: RobotGeometry, m: Masses) -> list[tuple[float, float]]:
         (m.arm_link, g.mount_x + g.l1 / 2.0),
         (m.arm_link, g.mount_x + g.l1 + g.l2 / 2.0),
         (m.arm_link, wrist + g.l3 / 2.0),
-        (2 * m.finger, wrist + palm_x(g) + g.finger_length / 2.0),
+        (2 * m.finger, wrist + g.palm_x + g.finger_length / 2.0),
     ]
 
 
@@ -260,14 +258,9 @@ def _arm(g: RobotGeometry, m: Masses) -> list[str]:
     return parts
 
 
-def palm_x(g: RobotGeometry) -> float:
-    """The palm's face: the object's back face when its centre is at the grasp point (l3 beyond the wrist)."""
-    return g.l3 - g.object_size / 2.0
-
-
 def _hand_body(g: RobotGeometry) -> str:
     """The wrist link at arm_z: a bar out to the palm plate that hangs down to the fingers' height."""
-    px = palm_x(g)
+    px = g.palm_x
     bar = _box((px, 0.025, LINK_THICKNESS), (px / 2.0, 0, 0), _DARK)
     z_lo, z_hi = FINGER_BOTTOM - g.arm_z, FINGER_TOP - g.arm_z
     width = g.gripper_open + 2 * FINGER_THICKNESS
@@ -279,7 +272,7 @@ def _hand_body(g: RobotGeometry) -> str:
 def _fingers(g: RobotGeometry, m: Masses) -> list[str]:
     """Two plates along the hand's x from the palm; joint position q puts the inner face at y = ±q."""
     parts = []
-    x0 = palm_x(g)
+    x0 = g.palm_x
     z_lo, z_hi = FINGER_BOTTOM - g.arm_z, FINGER_TOP - g.arm_z
     half_open = g.gripper_open / 2.0
     lim = _limit(0.0, half_open, 20.0, g.gripper_speed / 2.0)

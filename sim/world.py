@@ -350,7 +350,7 @@ class World:
         hand_pos, hand_orn = self._link_frame("arm3")
         obj_pos, _ = self._p.getBasePositionAndOrientation(self._object)
         local = cam.quat_to_matrix(hand_orn).T @ (np.asarray(obj_pos) - hand_pos)
-        palm_x = model.palm_x(g)
+        palm_x = g.palm_x
         along = palm_x <= local[0] <= palm_x + g.finger_length
         across = abs(local[1]) < self._joint_readings()["gripper"] / 2.0
         height = model.FINGER_BOTTOM <= obj_pos[2] <= model.FINGER_TOP

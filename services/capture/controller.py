@@ -9,7 +9,8 @@ Phases (exact strings, as in ``messages.CaptureStatus``)::
                                                                                   └──▶ reach (retry) or idle
 
 * idle: arm in the ready pose ``q = 0`` (straight ahead: the centre of every joint range, so any reach pose is
-  at most one joint limit away, and the pose ``RobotGeometry.grasp_offset`` and the planner assume), gripper open.
+  at most one joint limit away, and the pose ``RobotGeometry.grasp_offset`` and the planner assume), gripper open;
+  the arm stays where it is while its way back would sweep the gripper into the object (:mod:`.sweep`).
 * reach: the open gripper waits across the object's predicted relative path (:mod:`.grasp`), re-planned
   every step; ``attempts`` counts the entries into reach. The fingers' direction turns only as fast as the
   time to the arrival requires (``grasp.steady_direction``), and with the object at the finger tips the grasp
@@ -18,8 +19,8 @@ Phases (exact strings, as in ``messages.CaptureStatus``)::
   the close starts when the object is between the finger tips and will reach the grasp point within
   ``T_c + tick / 2`` (the half tick makes the decision, taken only at steps, as often early as late).
 * holding: the estimate puts the object at the grasp point and no longer moving relative to the gripper.
-* missed: the object is estimated away from the gripper, or its path stopped passing within reach: open, and
-  once open retry (reach) or wait (idle).
+* missed: the object is estimated away from the gripper, or its path stopped passing within reach (no grasp plan
+  for ``miss_dwell``; the plan under way is kept meanwhile): open, and once open retry (reach) or wait (idle).
 * the beam: the gripper's beam-break sensor across the open fingers overrides the estimate. Broken while open
   (idle, reach, missed), the gripper closes at once; broken while closing or holding, nothing is missed. The
   camera looks at the object over the arm, which hides its near half when it is in the gripper: the estimate
@@ -54,6 +55,7 @@ from .grasp import (
     select_grasp,
     steady_direction,
 )
+from .sweep import move_clear
 
 PHASES = ("idle", "reach", "grasp", "holding", "missed")
 
@@ -125,7 +127,9 @@ class CaptureController:
         self._since = 0.0  # time the current phase was entered
         self._reopen = 0.0  # s the gripper needs to open again after a miss
         self._away_since: float | None = None
+        self._none_since: float | None = None  # reach: since when no grasp plan has been found
         self._lost_since: float | None = None
+        self._rel: RelativePath | None = None  # this step's relative path (None: no usable forecast)
 
     # ------------------------------------------------------------ the step
     def step(
@@ -157,6 +161,7 @@ class CaptureController:
             return self._command()
         usable = robot_pose is not None and target is not None and target.status in self.params.statuses
         forecast = target if usable else None  # no pose: no frame to see the object in
+        self._rel = None
         if beam and self.phase in ("grasp", "holding"):
             return self._command()  # the sensor sees it held: an estimate that says otherwise is wrong
         if forecast is None:
@@ -165,6 +170,7 @@ class CaptureController:
             self._lost_since = None
             p = self.params
             rel = relative_path(now, robot_pose, robot_v, robot_omega, forecast, p.horizon, p.dtau, robot_path)
+            self._rel = rel
             getattr(self, f"_on_{self.phase}")(now, rel)
         return self._command()
 
@@ -198,9 +204,12 @@ class CaptureController:
             self._enter("grasp", now)
             return
         plan = select_grasp(rel, self.kin, self._q_est, self.select, anchor=self.plan.point)
-        if plan is None:
-            self._enter("missed", now)
-            return
+        if plan is None:  # missed once none has been found for miss_dwell (one noisy tick is not a miss)
+            self._none_since = now if self._none_since is None else self._none_since
+            if now - self._none_since >= self.params.miss_dwell:
+                self._enter("missed", now)
+            return  # meanwhile the plan under way is kept, the arm going on to it
+        self._none_since = None
         # the wrist turns only as fast as the time to the arrival requires (grasp.steady_direction); with the
         # object at the finger tips the grasp point stays (moved, a finger would sweep into the object)
         held = self.plan.point if self._at_the_tips(rel) else None
@@ -241,7 +250,7 @@ class CaptureController:
             self._reopen = max(self.geometry.gripper_open - self._g_est, 0.0) / self.geometry.gripper_speed
         if phase == "idle":
             self.plan = None
-        self.phase, self._since, self._away_since = phase, now, None
+        self.phase, self._since, self._away_since, self._none_since = phase, now, None, None
 
     def _gripper_pose(self) -> tuple[NDArray[np.float64], float]:
         return self.kin.fk(self._q_est)
@@ -294,10 +303,19 @@ class CaptureController:
         self._away_since = now if self._away_since is None else self._away_since
         return now - self._away_since >= self.params.miss_dwell
 
+    def _ready_or_hold(self) -> NDArray[np.float64]:
+        """The ready pose, unless the way there would sweep the gripper into the object: then stay put."""
+        rel = self._rel
+        if rel is None or np.allclose(self._q_est, READY):
+            return READY.copy()
+        if move_clear(self.kin, self._q_est, READY[None, :], self._g_est, rel.tau, rel.xy)[0]:
+            return READY.copy()
+        return self._q_est.copy()
+
     def _command(self) -> ArmCommand:
         g = self.geometry
         if self.phase == "idle":
-            self._q_cmd, self._g_cmd = READY.copy(), g.gripper_open
+            self._q_cmd, self._g_cmd = self._ready_or_hold(), g.gripper_open
         elif self.phase == "reach":
             self._q_cmd, self._g_cmd = self.plan.joints.copy(), g.gripper_open
         elif self.phase in ("grasp", "holding"):

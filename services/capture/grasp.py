@@ -16,7 +16,8 @@ it is what actually slides the object between the fingers.
 
 A sample ``r(tau)`` is a feasible grasp point when the arm reaches it with a direction within ``max_phi_error``
 of ``atan2(-u)`` (the arm taking up what it can of the heading error), the object there is clear of the base, and
-the arm can get there first: ``tau >= max_i |q_i - q_now_i| / joint_speed + settle``.
+the arm can get there first: ``tau >= max_i |q_i - q_now_i| / joint_speed + settle``, and its way there keeps the
+palm and fingers off the object (:mod:`.sweep`).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from services.common.planar import base_to_world, unit, world_to_base, wrap
 from services.common.robot_path import RobotPath, predict_robot
 
 from .arm_kinematics import ArmKinematics
+from .sweep import move_clear
 
 
 @dataclass(frozen=True)
@@ -107,6 +109,8 @@ def select_grasp(
     phi, q, ok = kin.closest_reachable_phi_batch(rel.xy[idx], phi_want, p.max_phi_error, q_now, p.margin)
     t_move = np.max(np.abs(q - q_now), axis=-1) / kin.g.arm_joint_speed
     ok &= rel.tau[idx] >= t_move + p.settle
+    if ok.any():  # the gripper must not sweep into the object on its way there (sweep.py)
+        ok[ok] = move_clear(kin, q_now, q[ok], kin.g.gripper_open, rel.tau, rel.xy)
     if not ok.any():
         return None
     idx, phi, q = idx[ok], phi[ok], q[ok]

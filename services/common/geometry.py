@@ -25,6 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+FINGER_THICKNESS = 0.008  # m: the finger plates (sim/robot_model.py builds them; the capture service's sweep check)
+PALM_THICKNESS = 0.01  # m: the palm plate, behind its face (``RobotGeometry.palm_x``)
+
 
 @dataclass(frozen=True)
 class RobotGeometry:
@@ -88,6 +91,12 @@ class RobotGeometry:
     def base_half(self) -> tuple[float, float]:
         """Half length and half width of the base box, centred on the axle midpoint."""
         return self.base_length / 2.0, self.base_width / 2.0
+
+    @property
+    def palm_x(self) -> float:
+        """The palm's face, from the wrist along the fingers: the object's back face when its centre is at the
+        grasp point (``l3`` beyond the wrist). The fingers run from here ``finger_length`` on."""
+        return self.l3 - self.object_size / 2.0
 
     @property
     def object_radius(self) -> float:

@@ -51,7 +51,7 @@ def grasp_error(plan, state: np.ndarray, truth: RobotPath) -> float:
 
 def test_an_accelerating_planned_path_gives_the_right_grasp_time_where_constant_twist_is_late():
     ctl, truth = CaptureController(G), accelerating()
-    state = crossing_state(0.42, 0.25)
+    state = crossing_state(0.42, 0.35)  # nearer (0.25 m) the early grasp's swing would sweep a finger through it
     target = forecast(state)
     planned = relative_path(0.0, POSE, 0.0, 0.0, target, 2.0, 0.02, truth)
     twist = relative_path(0.0, POSE, 0.0, 0.0, target, 2.0, 0.02, None)  # at rest now: stays, it assumes

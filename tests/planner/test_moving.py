@@ -201,3 +201,31 @@ def test_a_far_meeting_is_driven_to_by_the_intercept_planner(monkeypatch, T, fal
     args = _inputs(0.05)
     assert planner.plan_ is not None
     assert (planner.plan(*args) == reference.plan(*args)) is fallback
+
+
+@pytest.mark.parametrize("challenge", [True, False])
+def test_a_far_plan_is_challenged_by_a_cold_start_at_the_fallbacks_meeting(monkeypatch, challenge):
+    """Warm re-solves stay in their basin (seed 903: a plan 10 s past the intercept planner's meeting for 20 s):
+    a cold start at the fallback's meeting, when that is CHALLENGE_MARGIN earlier, replaces the plan if it
+    finishes earlier; at most once per CHALLENGE_EVERY."""
+    planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    far_meeting, colds = 25.0, []
+
+    def solve(t0, state, P, guess, lam=None, kind="warm"):  # every solve converges in its guess's basin
+        planner.ocp.last_lam = None
+        if kind == "cold":
+            colds.append(t0)
+        return Solution(t0, guess.T, guess.X, guess.A, guess.q, ok=True, iterations=5)
+
+    monkeypatch.setattr(planner.ocp, "solve", solve)
+    if not challenge:
+        monkeypatch.setattr(mp, "CHALLENGE_MARGIN", math.inf)
+    planner.plan_, planner._plan_lam = _solution(0.0, far_meeting), None
+    for k in range(1, 41):  # 2 s: the far plan lets the intercept planner drive, its meeting the hint
+        planner.plan(*_inputs(0.05 * k))
+    meet = planner.plan_.t0 + planner.plan_.T
+    if challenge:
+        assert meet < far_meeting - mp.CHALLENGE_MARGIN and planner._hint == pytest.approx(meet, abs=1.0)
+        assert len(colds) == 1  # the near plan is kept: no second challenge while it is the earlier
+    else:
+        assert meet == pytest.approx(far_meeting) and colds == []

@@ -57,6 +57,9 @@ HAND_OVER = 1.0  # s the intercept planner drives after a back-off, while the ne
 FAR_MEETING = 6.0  # s: a meeting farther ahead is aimed at through a forecast the object will have changed by
 # then (the paper's case: plans 11-26 s ahead flipped sides of the path, 63.5 s against intercept's 22.2 s); the
 # intercept planner (straight past the forecast, tail chase) drives until the meeting comes within this
+CHALLENGE_MARGIN = 1.0  # s: a fallback meeting this much before the plan's is tried as a cold start ...
+CHALLENGE_EVERY = 1.0  # s: ... at most this often (a warm re-solve stays in its basin: seed 903 planned 10 s past
+# the intercept planner's meeting for 20 s, every far plan refined, the near basin never tried)
 SIDE_OFFSET = 0.3  # m beside the object's path where a cold guess ends
 DT_DEFAULT = 0.05  # s: the tick the NLP's first-node bounds assume (the world's default clock)
 
@@ -81,6 +84,7 @@ class MovingPlanner(PlannerFrame):
         self._history: deque[tuple[float, float]] = deque()  # (now, capture time) of each renewed plan
         self._near_since: float | None = None
         self._stalled_at = -np.inf
+        self._challenged_at = -np.inf  # when a cold start at the fallback's meeting was last queued
         self._side = 1.0  # the side of the object's path the next cold guess aims from (flipped by a stall)
         self.solves = self.failures = self.replaced = 0  # finished, abandoned, dropped plans (for the benchmark)
 
@@ -117,6 +121,7 @@ class MovingPlanner(PlannerFrame):
         if self._iterate is None and not self._queue and (self.plan_ is None or now - self.plan_.t0 >= self.plan_.T):
             self._queue = self._cold_guesses(now, state, robot, path, t_hint)  # nothing to go on: start afresh
             self.plan_ = None
+        self._challenge(now, state, path, t_hint)
         if self._iterate is not None:  # a solve under way goes on
             guess, lam, cold = shift(self._iterate, now, state, self.ocp.n), self._lam, self._cold
             kind = "resume" if cold else "warm"
@@ -139,6 +144,17 @@ class MovingPlanner(PlannerFrame):
             self.failures += 1
         else:
             self._iterate, self._lam, self._cold = sol, self.ocp.last_lam, cold  # goes on at the next call
+
+    def _challenge(self, now: float, state, path: ObjectPath, t_hint: float | None) -> None:
+        """Queue a cold start at the fallback's meeting when that is CHALLENGE_MARGIN before the plan's: the warm
+        re-solves refine the plan within its basin and never look at another; the cold solve replaces the plan
+        only if it finishes with an earlier meeting (``_solve``)."""
+        if self._queue or self.plan_ is None or t_hint is None or now - self._challenged_at < CHALLENGE_EVERY:
+            return
+        if t_hint - now < 1.0 or t_hint > self._plan_meet(now) - CHALLENGE_MARGIN:
+            return
+        self._queue = [straight_guess(now, state, lambda t: path.at(now + t)[0], t_hint - now, self.ocp.n)]
+        self._challenged_at = now
 
     def _plan_meet(self, now: float) -> float:
         return np.inf if self.plan_ is None else self.plan_.t0 + self.plan_.T
