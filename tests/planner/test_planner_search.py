@@ -8,7 +8,9 @@ import pytest
 
 from deploy.evaluation.closed_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast
 from services.common.geometry import RobotGeometry
+from services.common.planar import advance_arc
 from services.planner.registry import PLANNERS, make_planner
+from services.planner.stages import frame
 from services.planner.stages.search_turn import SearchTurn
 from services.planner.types import RobotSnapshot
 
@@ -56,3 +58,26 @@ def test_no_turn_with_the_object_last_known_within_the_fingers_sweep():
     assert turn.direction(far) == 1.0
     behind_right = RobotSnapshot(1.5, 1.0, np.radians(30.0), 0.0, 0.0)  # object behind and to the right
     assert turn.direction(behind_right) == -1.0
+
+
+@pytest.mark.parametrize("name", sorted(PLANNERS))
+@pytest.mark.parametrize("guarded", [True, False])
+def test_an_object_lost_near_the_base_does_not_walk_into_it(monkeypatch, name, guarded):
+    """Lost 0.4 m ahead (too near to turn, so the search stands), coming straight at the base at 0.1 m/s: the
+    last forecast, coasted, guards the base and the robot backs out of its way; without it the object hits."""
+    if not guarded:
+        monkeypatch.setattr(frame, "LOST_GUARD", -1.0)
+    planner = make_planner(name, PAPER_LIMITS, GEOMETRY)
+    scenario = Scenario((0.0, 0.0, 0.0), (0.4, 0.0, math.pi), (Leg(30.0, 0.1, 0.0),))
+    robot = RobotSnapshot(0.0, 0.0, 0.0, 0.0, 0.0)
+    planner.plan(0.0, 0.05, robot, perfect_forecast(scenario, 0.0))  # seen once, then lost
+    gaps = []
+    for k in range(1, 60):
+        t = 0.05 * k
+        cmd = planner.plan(t, 0.05, robot, None)
+        assert cmd.mode == "search"
+        x, y, h = advance_arc(robot.x, robot.y, robot.heading, cmd.v, cmd.omega, 0.05)
+        robot = RobotSnapshot(float(x), float(y), float(h), cmd.v, cmd.omega)
+        obj = advance_arc(0.4, 0.0, math.pi, 0.1, 0.0, t + 0.05)[:2]
+        gaps.append(float(GEOMETRY.base_gap(robot.x, robot.y, robot.heading, np.array(obj))))
+    assert (min(gaps) > 0.0) is guarded

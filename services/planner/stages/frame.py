@@ -9,8 +9,10 @@ from services.common.forecast import CHASED_STATUSES, ObjectPath, TargetForecast
 from services.common.geometry import RobotGeometry, RobotLimits
 from services.planner.types import PlanCommand, RobotSnapshot
 
-from .clearance import guard
+from .clearance import GUARD_HORIZON, guard
 from .search_turn import SearchTurn
+
+LOST_GUARD = 4.0  # s after the last tracked estimate that its forecast, coasted, still guards the base (below)
 
 
 class PlannerFrame:
@@ -25,7 +27,7 @@ class PlannerFrame:
     def plan(self, now: float, dt: float, robot: RobotSnapshot, target: TargetForecast | None) -> PlanCommand:
         if target is None or target.status not in CHASED_STATUSES:
             self.target_lost()
-            return self._search.command(robot, dt)
+            return self._guarded_search(now, dt, robot)
         self._search.saw(target)
         return self.chase(now, dt, robot, ObjectPath.from_forecast(target, now + self.horizon).after(now))
 
@@ -33,6 +35,17 @@ class PlannerFrame:
               stop_after: float = np.inf) -> tuple[float, float]:  # fmt: skip
         """The wish, or a safer one if it would carry the base into the object (clearance.guard)."""
         return guard(v, omega, robot, self.limits, self.geometry, lambda t: path.at(now + t)[0], stop_after)
+
+    def _guarded_search(self, now: float, dt: float, robot: RobotSnapshot) -> PlanCommand:
+        """The search turn, through the clearance guard with the last tracked forecast coasted for LOST_GUARD s.
+        A near object is lost where the camera cannot see it (under the camera's view, behind the arm), and the
+        search stands still there rather than sweep it with the fingers: the object then walked into the
+        standing base (rendered hard seeds 703 and 726, -1.4 cm). The guard backs the robot out of its way."""
+        last = self._search.last
+        if last is None or now - last.stamp > LOST_GUARD:
+            return self._search.command(robot, dt)
+        path = ObjectPath.from_forecast(last, now + GUARD_HORIZON + 1.0)
+        return self._search.command(robot, dt, lambda v, omega: self.guard(v, omega, robot, path, now))
 
     def target_lost(self) -> None:
         """Forget what was kept between calls: there is nothing to chase."""

@@ -14,14 +14,17 @@ way has gained the time.
 
 The fingers reach ``reach_max`` ahead of the axle and would sweep the floor round it, so the robot does not
 turn with the object last known within ``reach_max + SPIN_MARGIN`` (0.73 m); it then brakes to a stop as it
-always did. An object never seen cannot be kept clear of so: one that starts out of the camera's view and
-within that circle would be swept. The bench's objects start 0.8 to 2 m away, the paper's farther; and the
-camera, tilted to see the floor from 0.3 m on, sees a near object ahead in its first frame.
+always did, and the clearance guard, given the last forecast coasted (``PlannerFrame``, LOST_GUARD), backs it out
+of the way of an object that would walk into the standing base. An object never seen cannot be kept clear of
+so: one that starts out of the camera's view and within that circle would be swept. The bench's objects start
+0.5 to 2.5 m away (hard generator), the paper's farther; and the camera, tilted to see the floor from 0.3 m on,
+sees a near object ahead in its first frame.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from services.common.geometry import RobotGeometry, RobotLimits
 from services.planner.stages.command import command
@@ -37,10 +40,12 @@ class SearchTurn:
         self.limits = limits
         self.spin_clear = geometry.reach_max + SPIN_MARGIN
         self._last_xy: tuple[float, float] | None = None
+        self.last: TargetForecast | None = None  # the last tracked target's forecast
 
     def saw(self, target: TargetForecast) -> None:
-        """Remember a tracked target's position."""
+        """Remember a tracked target's position and forecast."""
         self._last_xy = (target.x, target.y)
+        self.last = target
 
     def direction(self, robot: RobotSnapshot) -> float:
         """+1 (left), -1 (right) or 0 (stand still: the object was last known too close to turn)."""
@@ -52,7 +57,10 @@ class SearchTurn:
         bearing = math.atan2(dy, dx) - robot.heading
         return 1.0 if math.sin(bearing) >= 0.0 else -1.0
 
-    def command(self, robot: RobotSnapshot, dt: float) -> PlanCommand:
-        """Brake the linear speed and turn on the spot at the full rate the wheels allow."""
-        omega = self.direction(robot) * self.limits.turn_rate_max
-        return command("search", 0.0, omega, robot, self.limits, dt)
+    def command(self, robot: RobotSnapshot, dt: float, guard: Callable | None = None) -> PlanCommand:
+        """Brake the linear speed and turn on the spot at the full rate the wheels allow; ``guard`` (v, omega) ->
+        (v, omega), when given, may replace that wish with a safer one (PlannerFrame)."""
+        v, omega = 0.0, self.direction(robot) * self.limits.turn_rate_max
+        if guard is not None:
+            v, omega = guard(v, omega)
+        return command("search", v, omega, robot, self.limits, dt)
