@@ -15,6 +15,8 @@ Each call (docs/planner.md, "The moving planner"):
 5. Fallback: no plan yet, a plan older than PLAN_STALE, a meeting more than FAR_MEETING ahead, or the progress
    rule (below) tripped: the ``intercept`` planner's command for this tick (a planner of its own, kept here, never
    copied). The solves go on meanwhile, so the plan takes over once its meeting comes near.
+Challenge: a warm re-solve stays in its plan's basin, so a fallback meeting CHALLENGE_MARGIN earlier than the
+plan's is tried as a cold start (at most every CHALLENGE_EVERY s); it replaces the plan only if it meets earlier.
 Progress rule (no stalls): a plan whose meeting is near (SLIDE_NEAR) but slides later about as fast as the clock
 (less than SLIDE of the elapsed time gained over SLIDE_WINDOW) is replaced: the next solves start cold, the
 guess beside the path on the other side, the intercept planner driving meanwhile. An object near the gripper
