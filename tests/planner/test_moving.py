@@ -229,3 +229,26 @@ def test_a_far_plan_is_challenged_by_a_cold_start_at_the_fallbacks_meeting(monke
         assert len(colds) == 1  # the near plan is kept: no second challenge while it is the earlier
     else:
         assert meet == pytest.approx(far_meeting) and colds == []
+
+
+def test_a_plan_no_solve_renews_is_dropped_for_cold_starts_after_plan_stale(monkeypatch):
+    """Seed 1123: every re-solve from a far plan failed, and the plan, its meeting 26 s ahead, blocked the cold
+    starts until its time ran out. Once not renewed for PLAN_STALE it is not warm-started from any more."""
+    planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    colds = []
+
+    def solve(t0, state, P, guess, lam=None, kind="warm"):
+        planner.ocp.last_lam = None
+        if kind == "cold":
+            colds.append(t0)
+            return Solution(t0, guess.T, guess.X, guess.A, guess.q, ok=True, iterations=5)
+        status = "Infeasible_Problem_Detected"  # every re-solve from the plan fails
+        return Solution(t0, guess.T, guess.X, guess.A, guess.q, ok=False, iterations=8, status=status)
+
+    monkeypatch.setattr(planner.ocp, "solve", solve)
+    monkeypatch.setattr(mp, "CHALLENGE_MARGIN", math.inf)  # this test is about the stale plan alone
+    planner.plan_, planner._plan_lam = _solution(0.0, 25.0), None
+    for k in range(1, 31):
+        planner.plan(*_inputs(0.05 * k))
+    assert colds and min(colds) >= mp.PLAN_STALE - 1e-9  # not before the plan went stale
+    assert planner.plan_.t0 >= mp.PLAN_STALE - 1e-9 and planner.plan_.T < 25.0 - mp.PLAN_STALE

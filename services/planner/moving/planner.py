@@ -120,7 +120,7 @@ class MovingPlanner(PlannerFrame):
         """ITER_PER_TICK iterations of the solve under way: the next cold start while any are queued, else the
         plan's warm re-solve. A finished cold solve becomes the plan if it meets the object earlier."""
         state = np.r_[robot.x, robot.y, robot.heading, wheel_speeds(robot.v, robot.omega, self.limits.half_track)]
-        if self._iterate is None and not self._queue and (self.plan_ is None or now - self.plan_.t0 >= self.plan_.T):
+        if self._iterate is None and not self._queue and not self._trusted(now):
             self._queue = self._cold_guesses(now, state, robot, path, t_hint)  # nothing to go on: start afresh
             self.plan_ = None
         self._challenge(now, state, path, t_hint)
@@ -157,6 +157,13 @@ class MovingPlanner(PlannerFrame):
             return
         self._queue = [straight_guess(now, state, lambda t: path.at(now + t)[0], t_hint - now, self.ocp.n)]
         self._challenged_at = now
+
+    def _trusted(self, now: float) -> bool:
+        """Whether the plan is one to warm-start from: there is one, its meeting is ahead, and a solve renewed it
+        within PLAN_STALE (seed 1123: a warm solve slid the plan to a meeting 26 s ahead, every later re-solve
+        from it failed, and for 9 s none started cold: the intercept planner drove the whole episode)."""
+        plan = self.plan_
+        return plan is not None and now - plan.t0 < min(plan.T, PLAN_STALE)
 
     def _plan_meet(self, now: float) -> float:
         return np.inf if self.plan_ is None else self.plan_.t0 + self.plan_.T
