@@ -154,7 +154,7 @@ class MovingPlanner(PlannerFrame):
         if self._queue or self.plan_ is None or t_hint is None or now - self._challenged_at < CHALLENGE_EVERY:
             return
         if t_hint - now < 1.0 or t_hint > self._plan_meet(now) - CHALLENGE_MARGIN:
-            return
+            return  # a meeting within 1 s is the capture's now; a cold solve (2-3 calls) would land after it
         self._queue = [straight_guess(now, state, lambda t: path.at(now + t)[0], t_hint - now, self.ocp.n)]
         self._challenged_at = now
 
