@@ -39,19 +39,17 @@ class SearchTurn:
     def __init__(self, limits: RobotLimits, geometry: RobotGeometry):
         self.limits = limits
         self.spin_clear = geometry.reach_max + SPIN_MARGIN
-        self._last_xy: tuple[float, float] | None = None
         self.last: TargetForecast | None = None  # the last tracked target's forecast
 
     def saw(self, target: TargetForecast) -> None:
-        """Remember a tracked target's position and forecast."""
-        self._last_xy = (target.x, target.y)
+        """Remember a tracked target's forecast (where it was, where it was going)."""
         self.last = target
 
     def direction(self, robot: RobotSnapshot) -> float:
         """+1 (left), -1 (right) or 0 (stand still: the object was last known too close to turn)."""
-        if self._last_xy is None:
+        if self.last is None:
             return 1.0
-        dx, dy = self._last_xy[0] - robot.x, self._last_xy[1] - robot.y
+        dx, dy = self.last.x - robot.x, self.last.y - robot.y
         if math.hypot(dx, dy) < self.spin_clear:
             return 0.0
         bearing = math.atan2(dy, dx) - robot.heading
