@@ -21,7 +21,7 @@ import sys
 import threading
 import time
 import uuid
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .executors import Executor, LocalExecutor
@@ -39,6 +39,7 @@ class Episode:
     out: Path
     flags: tuple[str, ...] = ()
     label: dict = field(default_factory=dict)  # what the summary groups by (planner, delay, ...)
+    hosts: tuple[str, ...] | None = None  # None: one host; else across three (deploy/multihost.py) with these flags
 
 
 def run_episode_process(ep: Episode, scenario_text: str, timeout: float = 1800.0) -> dict:
@@ -51,7 +52,7 @@ def run_episode_process(ep: Episode, scenario_text: str, timeout: float = 1800.0
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         scenario.write_text(scenario_text)
-        status, stderr = _run_in_group(_run_cmd(scenario, part, ep.flags), timeout)
+        status, stderr = _run_in_group(_run_cmd(scenario, part, ep.flags, ep.hosts), timeout)
         report = _read_report(part / "report.json")
         replace_folder(part, out)
     except OSError as exc:
@@ -77,9 +78,15 @@ def _read_report(path: Path) -> dict:
         return {}
 
 
-def _run_cmd(scenario: Path, out: Path, flags: tuple[str, ...]) -> list[str]:
-    """`capture run` under the episode's guard (deploy/episode_guard.py), the leader of its process group."""
-    run = [sys.executable, "-m", "deploy.cli", "run", str(scenario), "--out", str(out), "--no-images", *flags]
+def _run_cmd(scenario: Path, out: Path, flags: tuple[str, ...], hosts: tuple[str, ...] | None = None) -> list[str]:
+    """`capture run` (or the three-host run with ``hosts``' flags) under the episode's guard
+    (deploy/episode_guard.py), the leader of its process group."""
+    where = (
+        ["deploy.cli", "run", str(scenario)]
+        if hosts is None
+        else ["deploy.multihost", *hosts, "--scenario", str(scenario)]
+    )
+    run = [sys.executable, "-m", *where, "--out", str(out), "--no-images", *flags]
     return [sys.executable, "-m", "deploy.episode_guard", "--grace", f"{GUARD_GRACE_S:g}", "--", *run]
 
 
@@ -150,7 +157,7 @@ def run_all(episodes: list[Episode], executor: Executor | None = None, progress:
             per_episode: bool = False) -> list[dict]:  # fmt: skip
     """Every episode's result, in order. ``per_episode``: the progress shows a line per running episode."""
     executor = executor or LocalExecutor()
-    tasks = [(Episode(ep.scenario, Path(ep.out).resolve(), ep.flags, ep.label), Path(ep.scenario).read_text())
+    tasks = [(replace(ep, out=Path(ep.out).resolve()), Path(ep.scenario).read_text())
              for ep in episodes]  # fmt: skip
     names = [_name(ep) for ep in episodes]
 

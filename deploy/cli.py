@@ -528,7 +528,8 @@ def _parser() -> argparse.ArgumentParser:
     stress.add_argument(
         "--links",
         type=lambda t: t.split(","),
-        help="comma-separated: detection, estimate, wheel_cmd, arm_cmd (default detection, unless only --settings)",
+        help="comma-separated: detection, estimate, wheel_cmd, arm_cmd, and with --multihost the wires h2, h3 "
+        "(default detection, unless only --settings)",
     )
     stress.add_argument(
         "--delays", type=_floats, help="delay_ms values (default 0,100,200,300,500, unless only --settings)"
@@ -546,6 +547,10 @@ def _parser() -> argparse.ArgumentParser:
         help="latency handling per setting: all (the whole chain), estimator, commands, none; comma-separated",
     )
     stress.add_argument("--clock-mode", choices=literal_choices("clock.mode"), default="lockstep")
+    stress.add_argument(
+        "--multihost", action="store_true",
+        help="every episode across three network-namespace hosts (deploy/multihost.py; root); enables wire settings",
+    )  # fmt: skip
     stress.set_defaults(func=cmd_stress)
     return parser
 

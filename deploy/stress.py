@@ -5,7 +5,9 @@ several links at once (``--grid``), or named combinations from a TOML file (``--
 latency handling asked for (``--handling all,none``: the whole chain on, or off; ``estimator`` or ``commands``
 alone shows what each part buys). The zero-fault baseline runs once; a handling that cannot change a setting's
 result shares its run with the one that can. Every run uses the same seeded scenarios, in lockstep unless
-``--clock-mode realtime`` (the faults then act in wall time). Output folder:
+``--clock-mode realtime`` (the faults then act in wall time). With ``--multihost`` every episode runs across
+three network-namespace hosts (deploy/multihost.py, root only), and a setting may delay a host's whole wire
+(``--links h3`` or ``[setting.wire.h3]``): latency as a network makes it, measured in realtime. Output folder:
 
     scenarios/<run>/...   the scenario files of every run
     episodes/<run>/...    each episode's run folder
@@ -27,7 +29,8 @@ from .batch import Episode, run_all
 from .bench import _f, _optimum_flag, planner_summary
 from .executors import executor_for
 from .generator import ranges_of, write_scenarios
-from .stress_plan import HANDLING, LINKS, Run, Setting, from_file, grid, plan, sweep
+from .multihost import impair_flags, namespaces_available
+from .stress_plan import HANDLING, LINKS, WIRES, Run, Setting, from_file, grid, plan, sweep
 from .toml_out import to_toml
 
 ROW_KEYS = ("episodes", "captured", "success_rate", "success_ci95", "time_ratio_median", "time_ratio_p90",
@@ -46,8 +49,9 @@ def settings_of(args) -> list[Setting]:
     links = (args.links or SWEEP_DEFAULTS["links"]) if swept else []
     delays = (args.delays if args.delays is not None else SWEEP_DEFAULTS["delays"]) if swept else []
     for link in links:
-        if link not in LINKS:
-            raise ValueError(f"--links: unknown link {link!r}; links are {', '.join(LINKS)}")
+        if link not in LINKS and link not in WIRES:
+            raise ValueError(f"--links: unknown link {link!r}; links are {', '.join(LINKS)} (and, with "
+                             f"--multihost, the wires {', '.join(WIRES)})")  # fmt: skip
     for handling in args.handling:
         if handling not in HANDLING:
             raise ValueError(f"--handling: unknown {handling!r}; choose from {', '.join(HANDLING)}")
@@ -59,6 +63,13 @@ def settings_of(args) -> list[Setting]:
         for edge, _ in setting.faults:
             if (reason := graph.check_fault_key(edge)) is not None:
                 raise ValueError(f"setting {setting.name!r}: faults.{edge}: {reason}")
+        if setting.wire and not args.multihost:
+            raise ValueError(f"setting {setting.name!r}: a wire delay needs --multihost (the hosts it is the wire of)")
+        if setting.wire and args.clock_mode != "realtime":
+            raise ValueError(f"setting {setting.name!r}: a wire delay changes no lockstep result (the world waits "
+                             "for every message); use --clock-mode realtime")  # fmt: skip
+    if args.multihost and (reason := namespaces_available()) is not None:
+        raise ValueError(f"--multihost: {reason}")
     return chosen
 
 
@@ -85,14 +96,16 @@ def stress(args) -> int:
     runs, answer = plan(settings, args.handling)
     flags = ("--planner", args.planner, "--clock-mode", args.clock_mode, *_optimum_flag(args))
     episodes = [Episode(scenario_for(b, out / "scenarios" / r.tag, r), out / "episodes" / r.tag / b.stem, flags,
-                        {"run": r.tag}) for r in runs for b in bases]  # fmt: skip
+                        {"run": r.tag}, impair_flags(r.wire) if args.multihost else None)
+                for r in runs for b in bases]  # fmt: skip
     print(f"stress: {len(settings)} settings x {len(args.handling)} handlings -> {len(runs)} runs "
           f"({len(runs) - 1} + the baseline) x {len(bases)} episodes = {len(episodes)}")  # fmt: skip
     results = run_all(episodes, executor, progress=not args.quiet, per_episode=True)
     summary = {r.tag: planner_summary([x for x in results if x["label"]["run"] == r.tag]) for r in runs}
     rows = [_row(s, h, answer[(s.name, h)], summary) for s in settings for h in args.handling]
     rows.insert(0, _row(Setting("baseline", ()), "all", Run((), ()), summary))
-    report = {"planner": args.planner, "clock_mode": args.clock_mode, "episodes_run": len(episodes), "rows": rows}
+    report = {"planner": args.planner, "clock_mode": args.clock_mode, "multihost": args.multihost,
+              "episodes_run": len(episodes), "rows": rows}  # fmt: skip
     (out / "stress.json").write_text(json.dumps(report, indent=2) + "\n")
     _print(rows)
     plot_stress(rows, out / "stress.png")

@@ -102,3 +102,65 @@ def test_the_committed_latency_settings_name_real_edges():
 
     names = _stress_settings(["--settings", str(ROOT / "deploy" / "latency_settings.toml")])  # checked on the graph
     assert names == ["wheel_cmd 100 ms", "wheel_cmd 250 ms", "detection 300+-50 ms 20 % drop, wheel+arm 100 ms"]
+
+
+def test_a_wire_delay_is_answered_by_the_part_whose_inputs_it_makes_late(tmp_path):
+    path = tmp_path / "w.toml"
+    path.write_text('[[setting]]\nname = "far planner"\n[setting.wire.h3]\ndelay_ms = 50\njitter_ms = 10\n'
+                    '[[setting]]\nname = "far estimator"\n[setting.wire.h2]\ndelay_ms = 150\n')  # fmt: skip
+    settings = from_file(path) + sweep(["h3"], {"delay_ms": [0, 125]})
+    runs, answer = plan(settings, ["all", "none"])
+    assert len(runs) == 1 + 3 * 2  # "h3 delay_ms=0" is the baseline
+    far = answer[("far planner", "all")]
+    assert far.parts == ("commands",) and far.wire == (("h3", (("delay_ms", 50.0), ("jitter_ms", 10.0))),)
+    assert far.tag == "wire.h3-delay_ms50-jitter_ms10--commands"
+    assert answer[("far estimator", "all")].parts == ("estimator",)
+    assert answer[("far estimator", "none")].switches()["estimator.delay_compensation"] is False
+    assert answer[("h3 delay_ms=0", "none")] is runs[0]
+
+
+def test_a_wire_cannot_drop_and_names_only_the_hosts_on_a_wire(tmp_path):
+    with pytest.raises(ValueError, match=r"--links h3: wire h3: only .*cannot drop"):
+        sweep(["h3"], {"drop": [0.1]})
+    with pytest.raises(ValueError, match="wire h2: only"):
+        grid(["h2", "wheel_cmd"], {"delay_ms": [50], "drop": [0.1]})
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[[setting]]\n[setting.wire.h1]\ndelay_ms = 5\n")
+    with pytest.raises(ValueError, match=r"setting\[0\]\.wire: unknown host \['h1'\]"):
+        from_file(bad)
+    bad.write_text("[[setting]]\n[setting.wire.h3]\ndrop = 0.1\n")
+    with pytest.raises(ValueError, match=r"wire\.h3: unknown \['drop'\]"):
+        from_file(bad)
+
+
+def test_a_wire_setting_asks_for_the_hosts_and_the_realtime_clock():
+    with pytest.raises(ValueError, match="needs --multihost"):
+        _stress_settings(["--links", "h3", "--delays", "50", "--clock-mode", "realtime"])
+    with pytest.raises(ValueError, match="changes no lockstep result"):
+        _stress_settings(["--links", "h3", "--delays", "50", "--multihost"])
+    with pytest.raises(ValueError, match=r"unknown link 'h4'.*the wires h2, h3"):
+        _stress_settings(["--links", "h4"])
+
+
+def test_a_multihost_episode_runs_through_the_three_hosts_with_its_wire_flags(tmp_path):
+    from deploy.batch import Episode, _run_cmd
+    from deploy.multihost import impair_flags, parse_impair
+
+    _, answer = plan(sweep(["h3"], {"delay_ms": [50]}), ["all"])
+    flags = impair_flags(answer[("h3 delay_ms=50", "all")].wire)
+    assert flags == ("--impair", "h3=50~0") and parse_impair(flags[1]) == (3, (50.0, 0.0))
+    cmd = _run_cmd(tmp_path / "s.toml", tmp_path / "out", ("--clock-mode", "realtime"), flags)
+    assert cmd[cmd.index("-m", 3) + 1 :][:4] == ["deploy.multihost", "--impair", "h3=50~0", "--scenario"]
+    assert Episode(tmp_path / "s.toml", tmp_path / "out").hosts is None  # one host unless asked
+    for bad, why in (("h1=5", "unknown host 'h1'"), ("h3=fast", "could not convert"), ("h2=-1", ">= 0")):
+        with pytest.raises(ValueError, match=why):
+            parse_impair(bad)
+
+
+def test_only_an_impaired_hosts_services_reach_the_router_through_the_impairer(tmp_path):
+    from deploy.multihost import IMPAIRER_PORT, ROUTER_PORT, run_command
+
+    cmd = run_command(["n1", "n2", "n3"], None, tmp_path, {3}, [])
+    places = dict(cmd[i + 1].split("=", 1) for i, a in enumerate(cmd) if a == "--place")
+    assert places["planner"] == f"n3@tcp/10.201.2.1:{IMPAIRER_PORT}" == places["capture"]
+    assert places["perception"] == f"n2@tcp/10.201.1.1:{ROUTER_PORT}" == places["estimator"]

@@ -11,7 +11,7 @@ import pytest
 from deploy.multihost import namespaces_available
 from deploy.report import WALL_CLOCK_KEYS
 
-from .conftest import ROOT, processes_with, run_capture, scenario_file
+from .conftest import ROOT, capture_cmd, processes_with, run_capture, scenario_file
 
 pytestmark = pytest.mark.slow
 
@@ -43,3 +43,27 @@ def test_three_hosts_give_the_single_host_report(tmp_path, delay_ms):
     assert multi["messages"]["published"] == single["messages"]["published"]
     assert _namespaces() == before, "the namespaces were not torn down"
     assert not processes_with(str(multi_out))
+
+
+@pytest.mark.skipif(REASON is not None, reason=f"no network namespaces here: {REASON}")
+def test_a_realtime_stress_across_hosts_delays_the_planners_wire(tmp_path):
+    """`capture stress --multihost`: 50 ms on h3's wire each way puts >= 100 ms between the camera frame a wheel
+    command was planned from and the world applying it (the chain's own latency is ~25 ms); the baseline is the
+    same three hosts unimpaired."""
+    before = _namespaces()
+    out = tmp_path / "stress"
+    cmd = capture_cmd("stress", "--multihost", "--clock-mode", "realtime", "--links", "h3", "--delays", "50",
+                      "--handling", "commands", "--episodes", "1", "--time-limit", "3", "--camera-mode", "model",
+                      "--no-optimum", "--quiet", "--jobs", "1", "--out", str(out))  # fmt: skip
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    report = json.loads((out / "stress.json").read_text())
+    assert report["multihost"] and report["episodes_run"] == 2
+    latency = {}
+    for run in ("baseline", "wire.h3-delay_ms50--commands"):
+        episode = json.loads(next((out / "episodes" / run).glob("*/report.json")).read_text())
+        assert episode["secure"] and episode["clock"] == "realtime"
+        latency[run] = episode["latency_ms"]["p50"]
+    assert latency["wire.h3-delay_ms50--commands"] >= 100.0 > latency["baseline"]
+    assert _namespaces() == before, "the namespaces were not torn down"
+    assert not processes_with(str(out))
