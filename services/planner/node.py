@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import threading
 import time
+from contextlib import nullcontext
 
 from messages import Plan, WheelCmd
 from services.common.forecast import TargetForecast
@@ -10,6 +12,7 @@ from services.planner.stages.in_flight import LatencyCompensated
 from services.runtime.node import Inbox, Latest, RunContext, run_service
 
 from .registry import make_planner
+from .solve_worker import SolveWorker
 from .types import RobotSnapshot
 
 
@@ -26,6 +29,14 @@ class PlannerStep:
         planner = make_planner(self.name, sc.limits, sc.geometry)
         self.planner = LatencyCompensated(planner, sc.limits, sc.clock.tick_s, sc.planner.command_compensation)
         self.latest = Latest()
+        # realtime: a planner with solve steps runs them off the tick (solve_worker.py); lockstep keeps them in it
+        off_tick = sc.clock.mode == "realtime" and hasattr(planner, "solve_off_tick")
+        self._lock = threading.Lock() if off_tick else nullcontext()
+        self.worker = SolveWorker(planner, self._lock) if off_tick else None
+
+    def close(self) -> None:
+        if self.worker is not None:
+            self.worker.close()
 
     def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
         self.latest.update(inbox)
@@ -34,8 +45,11 @@ class PlannerStep:
             return self.fallback(tick, now)
         target = TargetForecast.from_estimate(est)
         start = time.perf_counter()  # the step's computing time, reported (planner_tick_ms), never acted on
-        cmd = self.planner.plan(now, self.dt, snapshot(rs), rs.stamp, target, rs.cmd_stamp, rs.cmd_received_stamp)
+        with self._lock:
+            cmd = self.planner.plan(now, self.dt, snapshot(rs), rs.stamp, target, rs.cmd_stamp, rs.cmd_received_stamp)
         compute_ms = (time.perf_counter() - start) * 1e3
+        if self.worker is not None:
+            self.worker.poke()
         exposure = est.exposure_stamp if est is not None else None
         return {
             "wheel_cmd": WheelCmd(

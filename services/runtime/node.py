@@ -482,5 +482,7 @@ def run_service(ctx: RunContext, make_step: Callable[[RunContext], Step]) -> int
     try:
         node.serve(step)
     finally:
+        if callable(close := getattr(step, "close", None)):
+            close()  # the step's own threads (the planner's solve worker)
         node.close()
     return 0

@@ -21,6 +21,7 @@ The shared guard (clearance.py) backs every command up against a forecast that c
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
@@ -77,6 +78,19 @@ class Phase(Enum):
     TAIL = "tail"  # the tail chase
 
 
+@dataclass(frozen=True)
+class SearchJob:
+    """One search for the earliest capture: up to ``until``, for an earlier plan than the one held (``holding``)
+    or for any; ``epoch``: the planner state it was asked from."""
+
+    epoch: int
+    now: float
+    robot: RobotSnapshot
+    path: ObjectPath
+    until: float
+    holding: bool
+
+
 class InterceptPlanner(PlannerFrame):
     """Earliest-intercept planner (see module doc)."""
 
@@ -91,9 +105,13 @@ class InterceptPlanner(PlannerFrame):
         self._searcher = CaptureSearch(limits, geometry)
         self._late_until = -np.inf  # the full search found nothing in time: it waits until then to look again
         self._tailing = False  # the last choice between a tail chase and the reference (hysteresis, _chase_tail)
+        self.solve_off_tick = False  # realtime: a worker runs the searches the ticks ask for (solve_worker.py)
+        self._asked: SearchJob | None = None  # the newest tick's search, off the tick
+        self._epoch = 0  # bumped when the target is lost: a search asked for before then is not committed
 
     def target_lost(self) -> None:
         self.phase, self._ref = Phase.SEARCH, None
+        self._asked, self._epoch = None, self._epoch + 1
 
     def chase(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> PlanCommand:
         """The transitions: an APPROACH holds while its target works; otherwise the plan is renewed and the
@@ -193,26 +211,49 @@ class InterceptPlanner(PlannerFrame):
 
     # -- 2. re-plan -------------------------------------------------------------------------------------
     def _replan(self, now: float, robot: RobotSnapshot, path: ObjectPath) -> None:
-        """Keep the reference if it still holds, take a (sufficiently) earlier plan if there is one."""
+        """Keep the reference if it still holds, take a (sufficiently) earlier plan if there is one: the search
+        in the tick (lockstep), or left for the worker (``solve_off_tick``: realtime, ../solve_worker.py)."""
+        job = self._search_job(now, robot, path)
+        if job is None:
+            return
+        if self.solve_off_tick:
+            self._asked = job
+        else:
+            self.commit_solve(job, self.run_solve(job))
+
+    def _search_job(self, now: float, robot: RobotSnapshot, path: ObjectPath) -> SearchJob | None:
         keep = self._ref is not None and self._still_holds(now, robot, path)
         if not keep:
             self._ref = None
-        holding = keep
-        if not holding and now < self._late_until:
-            return  # the full search found nothing in time a moment ago: it waits a little before the next
+        if not keep and now < self._late_until:
+            return None  # the full search found nothing in time a moment ago: it waits a little before the next
         # holding a plan in time, a new one must be SWITCH earlier; the nearest EARLIER_WINDOW is searched for it
         # (later ones come into it soon enough), clearly feasible ones only
-        until = min(self._ref.chain.t_capture - SWITCH, now + EARLIER_WINDOW) if holding else now + HORIZON
-        if until <= now:
+        until = min(self._ref.chain.t_capture - SWITCH, now + EARLIER_WINDOW) if keep else now + HORIZON
+        return SearchJob(self._epoch, now, robot, path, until, keep) if until > now else None
+
+    def take_solve(self) -> SearchJob | None:
+        """Off the tick: the search the newest tick asked for (called under the ticks' lock)."""
+        job, self._asked = self._asked, None
+        return job
+
+    def run_solve(self, job: SearchJob):
+        """The search (only the searcher's own cache is touched: off the tick it runs outside the lock)."""
+        if job.holding:
+            return self._searcher.earliest(job.now, job.robot, job.path, job.until, near=0.0, refines=1)
+        return self._searcher.earliest(job.now, job.robot, job.path, job.until)
+
+    def commit_solve(self, job: SearchJob, chain) -> None:
+        """The chain found becomes the reference: in the tick always; off it only if the target was not lost
+        since and the chain still beats the reference the ticks hold by SWITCH."""
+        if job.epoch != self._epoch:
             return
-        if holding:
-            chain = self._searcher.earliest(now, robot, path, until, near=0.0, refines=1)
-        else:
-            chain = self._searcher.earliest(now, robot, path, until)
-            self._late_until = -np.inf if chain is not None else now + LATE_RESEARCH
-        if chain is not None:
-            self._ref = Reference.from_chain(chain, self.limits.half_track)
-            self._k = 0
+        if not job.holding:
+            self._late_until = -np.inf if chain is not None else job.now + LATE_RESEARCH
+        if chain is None or (self._ref is not None and chain.t_capture > self._ref.chain.t_capture - SWITCH):
+            return
+        self._ref = Reference.from_chain(chain, self.limits.half_track)
+        self._k = 0
 
     def _still_holds(self, now: float, robot: RobotSnapshot, path: ObjectPath) -> bool:
         """Is the robot on the reference, in time, and is the capture pose still where the forecast puts it?"""

@@ -7,7 +7,8 @@ Each call (docs/planner.md, "The moving planner"):
 2. The NLP runs at most ITER_PER_TICK IPOPT iterations from the last iterate shifted to now (primal and dual
    warm start), or, with none, from a straight drive to the object timed at the fallback's meeting. A solve
    that does not finish goes on from its iterate at the next call: a long solve is spread over ticks, the cost
-   of one call stays bounded, and in lockstep the same seed gives the same iterates (no clock is read).
+   of one call stays bounded, and in lockstep the same seed gives the same iterates (no clock is read). In
+   realtime (``solve_off_tick``) the step runs after the tick, on a worker (../solve_worker.py).
 3. A finished solve (converged, or its iterate feasible) becomes the plan; the robot then gets the plan's wheel
    speeds at the middle of the coming tick (ocp.Solution.wheels_at), through the clearance guard.
 4. The command carries the robot path the plan drives (:func:`tracked_path`: the tracker rolled out over
@@ -28,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -66,6 +67,20 @@ SIDE_OFFSET = 0.3  # m beside the object's path where a cold guess ends
 DT_DEFAULT = 0.05  # s: the tick the NLP's first-node bounds assume (the world's default clock)
 
 
+@dataclass(frozen=True)
+class SolveJob:
+    """One solve step's inputs, prepared from the planner's state (``epoch``: the state they were taken from)."""
+
+    epoch: int
+    now: float
+    state: np.ndarray
+    legs: np.ndarray
+    guess: Solution
+    lam: tuple | None
+    kind: str
+    cold: bool
+
+
 class MovingPlanner(PlannerFrame):
     """Receding-horizon minimum-time planner (module doc)."""
 
@@ -89,16 +104,23 @@ class MovingPlanner(PlannerFrame):
         self._challenged_at = -np.inf  # when a cold start at the fallback's meeting was last queued
         self._side = 1.0  # the side of the object's path the next cold guess aims from (flipped by a stall)
         self.solves = self.failures = self.replaced = 0  # finished, abandoned, dropped plans (for the benchmark)
+        self.solve_off_tick = False  # the steps in the tick (lockstep) unless a worker takes them (realtime)
+        self._asked: tuple | None = None  # the newest tick's solve inputs, off the tick
+        self._epoch = 0  # bumped whenever the plan is dropped: a solve prepared before then is not committed
 
     def target_lost(self) -> None:
         self.plan_, self._iterate, self._lam, self._spent, self._queue = None, None, None, 0, []
+        self._epoch += 1
         self._history.clear()
         self._near_since = None
         self.fallback.target_lost()
 
     def chase(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> PlanCommand:
         self._watch_near(now, robot, path)
-        self._solve(now, robot, path, self._hint)  # during a back-off too: the next plan is ready after it
+        if self.solve_off_tick:  # during a back-off too: the next plan is ready after it
+            self._asked = (now, robot, path, self._hint)
+        else:
+            self._solve(now, robot, path, self._hint)
         if now - self._stalled_at < BACK_OFF:
             return self._back_off(now, dt, robot, path)
         plan = self.plan_
@@ -117,8 +139,44 @@ class MovingPlanner(PlannerFrame):
 
     # -- the solve ---------------------------------------------------------------------------------------
     def _solve(self, now: float, robot: RobotSnapshot, path: ObjectPath, t_hint: float | None) -> None:
-        """ITER_PER_TICK iterations of the solve under way: the next cold start while any are queued, else the
-        plan's warm re-solve. A finished cold solve becomes the plan if it meets the object earlier."""
+        """One solve step in the tick (lockstep): prepared, run and committed at once."""
+        job = self.prepare_solve(now, robot, path, t_hint)
+        self._commit_ipopt(job, *self._run_ipopt(job))
+
+    @property
+    def solve_off_tick(self) -> bool:
+        """Realtime: a worker runs the solve steps, and the fallback's searches, that the ticks ask for."""
+        return self._off_tick
+
+    @solve_off_tick.setter
+    def solve_off_tick(self, on: bool) -> None:
+        self._off_tick = self.fallback.solve_off_tick = on
+
+    def take_solve(self) -> tuple[SolveJob | None, object] | None:
+        """Off the tick: the solve step the newest tick asked for, prepared, and the fallback's search; None if
+        neither. Called under the lock the ticks hold (solve_worker.py)."""
+        asked, self._asked = self._asked, None
+        step = None if asked is None else self.prepare_solve(*asked)
+        search = self.fallback.take_solve()
+        return None if step is None and search is None else (step, search)
+
+    def run_solve(self, job: tuple[SolveJob | None, object]) -> tuple:
+        """The IPOPT call and the fallback's search (no planner state touched: run outside the lock)."""
+        step, search = job
+        return (None if step is None else self._run_ipopt(step)), (
+            None if search is None else self.fallback.run_solve(search)
+        )
+
+    def commit_solve(self, job: tuple[SolveJob | None, object], result: tuple) -> None:
+        (step, search), (solved, found) = job, result
+        if step is not None:
+            self._commit_ipopt(step, *solved)
+        if search is not None:
+            self.fallback.commit_solve(search, found)
+
+    def prepare_solve(self, now: float, robot: RobotSnapshot, path: ObjectPath, t_hint: float | None) -> SolveJob:
+        """The next ITER_PER_TICK iterations: the next cold start while any are queued, else the solve under way,
+        else the plan's warm re-solve."""
         state = np.r_[robot.x, robot.y, robot.heading, wheel_speeds(robot.v, robot.omega, self.limits.half_track)]
         if self._iterate is None and not self._queue and not self._trusted(now):
             self._queue = self._cold_guesses(now, state, robot, path, t_hint)  # nothing to go on: start afresh
@@ -133,19 +191,29 @@ class MovingPlanner(PlannerFrame):
             guess, lam, cold, kind = shift(self.plan_, now, state, self.ocp.n), self._plan_lam, False, "warm"
             self._spent = 0
         legs = fit_legs(path.at, now).ravel(order="F")
-        sol = self.ocp.solve(now, state, legs, guess, lam, kind)
+        return SolveJob(self._epoch, now, state, legs, guess, lam, kind, cold)
+
+    def _run_ipopt(self, job: SolveJob) -> tuple[Solution, tuple | None]:
+        sol = self.ocp.solve(job.now, job.state, job.legs, job.guess, job.lam, job.kind)
+        return sol, self.ocp.last_lam
+
+    def _commit_ipopt(self, job: SolveJob, sol: Solution, lam) -> None:
+        """A finished solve becomes the plan (a cold one only if it meets the object earlier); an unfinished one
+        goes on at the next step; one prepared before a replace or a lost target is dropped."""
+        if job.epoch != self._epoch:
+            return
         self._spent += sol.iterations
         if sol.ok:
             self._iterate = None
             self.solves += 1
-            if not cold or self.plan_ is None or sol.t0 + sol.T < self._plan_meet(now) - 0.05:
-                self.plan_, self._plan_lam = sol, self.ocp.last_lam
-                self._check_progress(now, sol)
+            if not job.cold or self.plan_ is None or sol.t0 + sol.T < self._plan_meet(job.now) - 0.05:
+                self.plan_, self._plan_lam = sol, lam
+                self._check_progress(job.now, sol)
         elif self._spent >= COLD_ITER_LIMIT or not sol.converging:
             self._iterate = None  # abandoned
             self.failures += 1
         else:
-            self._iterate, self._lam, self._cold = sol, self.ocp.last_lam, cold  # goes on at the next call
+            self._iterate, self._lam, self._cold = sol, lam, job.cold  # goes on at the next step
 
     def _challenge(self, now: float, state, path: ObjectPath, t_hint: float | None) -> None:
         """Queue a cold start at the fallback's meeting when that is CHALLENGE_MARGIN before the plan's: the warm
@@ -208,6 +276,7 @@ class MovingPlanner(PlannerFrame):
     def _replace(self) -> None:
         """Drop the plan and the solve under way: the next call starts cold, from the other side."""
         self.plan_, self._iterate, self._lam, self._spent, self._queue = None, None, None, 0, []
+        self._epoch += 1
         self._history.clear()
         self._side = -self._side
         self.replaced += 1
