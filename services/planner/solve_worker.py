@@ -28,6 +28,7 @@ class SolveWorker:
         self.planner, self.lock = planner, lock
         self.errors = 0
         planner.solve_off_tick = True
+        self._switch_interval = sys.getswitchinterval()  # given back by close()
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         self._wake, self._stopping = threading.Event(), False
         self._thread = threading.Thread(target=self._loop, name="solve", daemon=True)
@@ -41,6 +42,7 @@ class SolveWorker:
         self._stopping = True
         self._wake.set()
         self._thread.join(timeout=5.0)
+        sys.setswitchinterval(self._switch_interval)
 
     def _loop(self) -> None:
         while True:

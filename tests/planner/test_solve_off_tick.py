@@ -1,5 +1,6 @@
 """Realtime: the moving planner's solve steps off the tick (services/planner/solve_worker.py)."""
 
+import sys
 import threading
 import time
 
@@ -67,7 +68,9 @@ def test_a_solve_prepared_before_the_plan_was_dropped_is_not_committed():
 def test_the_worker_solves_what_the_ticks_leave_and_stops_when_closed():
     planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
     lock = threading.Lock()
+    switch_interval = sys.getswitchinterval()
     worker = SolveWorker(planner, lock)
+    assert sys.getswitchinterval() < switch_interval  # the tick takes the GIL back from the search quickly
     now, dt, robot, target = _inputs()
     deadline = time.monotonic() + 60.0  # a hang detector, not a speed figure
     while planner.solves == 0 and time.monotonic() < deadline:
@@ -77,7 +80,7 @@ def test_the_worker_solves_what_the_ticks_leave_and_stops_when_closed():
         time.sleep(0.05)
     worker.close()
     assert planner.solves > 0 and planner.plan_ is not None and worker.errors == 0
-    assert not worker._thread.is_alive()
+    assert not worker._thread.is_alive() and sys.getswitchinterval() == switch_interval
 
 
 class FailingOnce:
