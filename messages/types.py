@@ -260,8 +260,10 @@ class Estimate(Message, kw_only=True):
 
     state = [x, y, heading, speed, turn_rate] (paper eq. 9-13); ``cov`` is 5x5 row-major. A track (status
     tentative, tracking, coasting) has both; ``none`` has neither; ``lost`` has neither, or the last state whose
-    prediction grew too uncertain to keep. ``path_t``/``path_x``/``path_y`` have one length.
-    ``exposure_stamp`` is the exposure of the newest detection applied (carried on for latency accounting).
+    prediction grew too uncertain to keep. ``path_t``/``path_x``/``path_y`` have one length; ``path_std`` (m, the
+    predicted position's standard deviation at each path time, the filter's covariance and process noise carried
+    along the path) has it too, or is empty (not known). ``exposure_stamp`` is the exposure of the newest
+    detection applied (carried on for latency accounting).
     ``counters``: the estimator's running totals (gated_out, filter_errors, refused, ...), for the report.
     """
 
@@ -274,9 +276,10 @@ class Estimate(Message, kw_only=True):
     path_t: Series = []
     path_x: Series = []
     path_y: Series = []
+    path_std: Series = []
     counters: dict[Name, NonNegInt] = {}
 
-    _bounds: ClassVar[dict[str, float]] = {"cov": MAX_VARIANCE, "nis": MAX_VARIANCE}
+    _bounds: ClassVar[dict[str, float]] = {"cov": MAX_VARIANCE, "nis": MAX_VARIANCE, "path_std": MAX_VARIANCE}
 
     def _check(self) -> None:
         shape = (len(self.state), len(self.cov))
@@ -290,6 +293,10 @@ class Estimate(Message, kw_only=True):
         if not len(self.path_t) == len(self.path_x) == len(self.path_y):
             lengths = f"{len(self.path_t)}, {len(self.path_x)}, {len(self.path_y)}"
             raise _bad("path_x", f"path_t, path_x and path_y must have one length, got {lengths}")
+        if self.path_std and len(self.path_std) != len(self.path_t):
+            raise _bad("path_std", f"must be empty or as long as path_t ({len(self.path_t)}), got {len(self.path_std)}")
+        if any(s < 0.0 for s in self.path_std):
+            raise _bad("path_std", "a standard deviation is >= 0")
 
 
 class WheelCmd(Message, kw_only=True):

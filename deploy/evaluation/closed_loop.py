@@ -11,7 +11,7 @@ end so; so does an object that passes within the arm's reach on its way.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -60,10 +60,11 @@ class Scenario:
 
 
 def perfect_forecast(scenario: Scenario, now: float, horizon: float = FORECAST_HORIZON) -> TargetForecast:
-    """What a perfect estimator would publish at ``now``: the true state and the true future path."""
+    """What a perfect estimator would publish at ``now``: the true state and the true future path, known for
+    certain (its std 0 all along)."""
     path_t = now + FORECAST_SPACING * np.arange(round(horizon / FORECAST_SPACING) + 1)
     xy, heading, speed, turn = scenario.object_state(path_t)
-    return _forecast(now, path_t, xy, heading, speed, turn)
+    return replace(_forecast(now, path_t, xy, heading, speed, turn), path_std=np.zeros(len(path_t)))
 
 
 def model_forecast(scenario: Scenario, now: float, horizon: float = FORECAST_HORIZON) -> TargetForecast:

@@ -37,17 +37,19 @@ class TargetForecast:
     turn_rate: float
     path_t: np.ndarray
     path_xy: np.ndarray
+    path_std: np.ndarray | None = None  # m at each path_t: how unsure the prediction is there (None: not known)
 
     @property
     def state(self) -> tuple[float, float, float, float, float]:
         return self.x, self.y, self.heading, self.speed, self.turn_rate
 
     @classmethod
-    def from_state(cls, status: str, state, stamp: float, path_t=(), path_xy=()) -> TargetForecast:
+    def from_state(cls, status: str, state, stamp: float, path_t=(), path_xy=(), path_std=None) -> TargetForecast:
         x, y, heading, speed, turn_rate = (float(v) for v in state)
         path_t = np.asarray(path_t, dtype=float).reshape(-1)
         path_xy = np.asarray(path_xy, dtype=float).reshape(-1, 2) if np.size(path_xy) else np.zeros((0, 2))
-        return cls(float(stamp), status, x, y, heading, speed, turn_rate, path_t, path_xy)
+        std = None if path_std is None or len(path_std) != len(path_t) else np.asarray(path_std, dtype=float)
+        return cls(float(stamp), status, x, y, heading, speed, turn_rate, path_t, path_xy, std)
 
     @classmethod
     def from_estimate(cls, est, statuses: tuple[str, ...] = CHASED_STATUSES) -> TargetForecast | None:
@@ -58,8 +60,9 @@ class TargetForecast:
         if not all(math.isfinite(v) for v in est.state):
             return None
         n = min(len(est.path_t), len(est.path_x), len(est.path_y))
+        std = est.path_std[:n] if len(est.path_std) >= n > 0 else None
         return cls.from_state(est.status, est.state, est.stamp, est.path_t[:n],
-                              np.column_stack([est.path_x[:n], est.path_y[:n]]))  # fmt: skip
+                              np.column_stack([est.path_x[:n], est.path_y[:n]]), std)  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +74,8 @@ class ObjectPath:
     heading: np.ndarray
     speed: float
     turn_rate: float
+    std_t: np.ndarray | None = None  # the forecast's own times and position std there (None: not known)
+    std: np.ndarray | None = None
 
     @classmethod
     def from_forecast(cls, f: TargetForecast, until: float) -> ObjectPath:
@@ -93,7 +98,18 @@ class ObjectPath:
             t = np.concatenate([t, t_ext])
             xy = np.concatenate([xy, np.column_stack([ex, ey])])
             heading = np.concatenate([heading, eh])
-        return cls(t=t, xy=xy, heading=np.unwrap(heading), speed=float(f.speed), turn_rate=float(f.turn_rate))
+        std_t, std = (None, None) if f.path_std is None else (np.asarray(f.path_t, dtype=float), f.path_std)
+        return cls(t=t, xy=xy, heading=np.unwrap(heading), speed=float(f.speed), turn_rate=float(f.turn_rate),
+                   std_t=std_t, std=std)  # fmt: skip
+
+    def std_at(self, when: float) -> float | None:
+        """The forecast's position std (m) at ``when``: None when the forecast gave none, inf past its horizon
+        (the straight continuation beyond it is nobody's prediction)."""
+        if self.std is None or len(self.std) == 0:
+            return None
+        if when > self.std_t[-1]:
+            return np.inf
+        return float(np.interp(when, self.std_t, self.std))
 
     def at(self, when):
         """(xy, heading) at time(s) ``when``, linearly interpolated (clamped to the ends)."""
@@ -117,6 +133,8 @@ class ObjectPath:
             heading=np.concatenate([[h0], self.heading[keep]]),
             speed=self.speed,
             turn_rate=self.turn_rate,
+            std_t=self.std_t,
+            std=self.std,
         )
 
     @property

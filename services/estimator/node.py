@@ -107,6 +107,7 @@ class EstimatorStep:
             path_t=[float(t) for t in e.path_t],
             path_x=[float(p[0]) for p in e.path_xy],
             path_y=[float(p[1]) for p in e.path_xy],
+            path_std=[float(x) for x in e.path_std],
             counters=self.counters(),
         )
 

@@ -57,3 +57,25 @@ def test_the_status_rules_are_one_nested_in_the_other():
     assert set(CONFIRMED_STATUSES) < set(CHASED_STATUSES)
     assert TargetForecast.from_estimate(_estimate(status="tentative")) is not None
     assert TargetForecast.from_estimate(_estimate(status="tentative"), CONFIRMED_STATUSES) is None
+
+
+def test_the_forecasts_std_is_read_interpolated_and_unknown_past_its_horizon():
+    f = TargetForecast.from_estimate(_estimate(path_std=[0.0, 0.1, 0.3, 0.6]))
+    path = ObjectPath.from_forecast(f, 5.0).after(1.05)
+    assert path.std_at(1.15) == pytest.approx(0.2) and path.std_at(1.3) == pytest.approx(0.6)
+    assert path.std_at(1.31) == math.inf  # the straight continuation is nobody's prediction
+    unstated = ObjectPath.from_forecast(TargetForecast.from_estimate(_estimate()), 5.0)
+    assert unstated.std_at(1.1) is None
+
+
+def test_an_estimate_whose_std_does_not_match_its_path_is_refused():
+    import msgpack
+
+    from messages import MessageError, decode, encode
+
+    good = msgpack.unpackb(encode(_estimate()), raw=False)
+    assert decode("estimator", "estimate", encode(_estimate())).path_std == []  # not known: none sent
+    for std, fragment in (([0.1, 0.2], "as long as path_t"), ([0.0, 0.1, -0.3, 0.6], ">= 0")):
+        with pytest.raises(MessageError) as info:
+            decode("estimator", "estimate", msgpack.packb(good | {"path_std": std}))
+        assert info.value.field.endswith("path_std") and fragment in info.value.reason

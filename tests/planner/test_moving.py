@@ -2,6 +2,7 @@
 progress rule, driven directly in the closed-loop simulator (no bus, no clock)."""
 
 import math
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -182,10 +183,27 @@ def test_a_wheel_speed_past_the_limit_is_solved_from_the_limit(v, omega):
     assert planner.plan_ is not None and planner.solves >= 3
 
 
-@pytest.mark.parametrize("T, fallback", [(mp.FAR_MEETING + 2.0, True), (mp.FAR_MEETING - 2.0, False)])
-def test_a_far_meeting_is_driven_to_by_the_intercept_planner(monkeypatch, T, fallback):
-    """A plan meeting the object beyond FAR_MEETING aims through a forecast that will change: the intercept
-    planner's command, exactly; a near one drives the plan's wheel speeds."""
+def _unsure(args, std_per_s):
+    """The inputs with a forecast whose position std grows by ``std_per_s`` m per second ahead (None: none)."""
+    now, dt, robot, f = args
+    std = None if std_per_s is None else std_per_s * (f.path_t - now)
+    return now, dt, robot, replace(f, path_std=std)
+
+
+@pytest.mark.parametrize(
+    "std_per_s, T, fallback",
+    [
+        (0.1, mp.FAR_STD / 0.1 + 2.0, True),  # the forecast is unsure at the meeting: the intercept planner drives
+        (0.1, mp.FAR_STD / 0.1 - 2.0, False),
+        (0.0, mp.FAR_MEETING + 2.0, False),  # a certain forecast (the closed loop's): no meeting is too far
+        (None, mp.FAR_MEETING + 2.0, True),  # a forecast stating no std: the meeting's time alone
+        (None, mp.FAR_MEETING - 2.0, False),
+    ],
+)
+def test_a_far_meeting_is_driven_to_by_the_intercept_planner(monkeypatch, std_per_s, T, fallback):
+    """A plan meeting the object where the forecast is unsure (FAR_STD; FAR_MEETING when it states no std) aims
+    through a forecast that will change: the intercept planner's command, exactly; a near one drives the plan's
+    wheel speeds."""
     planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
     X = np.zeros((13, 5))
     X[:, 3:5] = 0.12  # the plan drives straight at 0.12 m/s
@@ -196,9 +214,9 @@ def test_a_far_meeting_is_driven_to_by_the_intercept_planner(monkeypatch, T, fal
 
     monkeypatch.setattr(planner.ocp, "solve", solved)
     reference = make_planner("intercept", PAPER_LIMITS, GEOMETRY)
-    args = _inputs(0.0)
+    args = _unsure(_inputs(0.0), std_per_s)
     planner.plan(*args), reference.plan(*args)  # the first call solves; the plan drives from the next
-    args = _inputs(0.05)
+    args = _unsure(_inputs(0.05), std_per_s)
     assert planner.plan_ is not None
     assert (planner.plan(*args) == reference.plan(*args)) is fallback
 

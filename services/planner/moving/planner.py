@@ -13,9 +13,9 @@ Each call (docs/planner.md, "The moving planner"):
    speeds at the middle of the coming tick (ocp.Solution.wheels_at), through the clearance guard.
 4. The command carries the robot path the plan drives (:func:`tracked_path`: the tracker rolled out over
    PATH_AHEAD s), which the capture service predicts the robot by.
-5. Fallback: no plan yet, a plan older than PLAN_STALE, a meeting more than FAR_MEETING ahead, or the progress
-   rule (below) tripped: the ``intercept`` planner's command for this tick (a planner of its own, kept here, never
-   copied). The solves go on meanwhile, so the plan takes over once its meeting comes near.
+5. Fallback: no plan yet, a plan older than PLAN_STALE, a meeting where the forecast is unsure (FAR_STD), or
+   the progress rule (below) tripped: the ``intercept`` planner's command for this tick (a planner of its own, kept
+   here, never copied). The solves go on meanwhile, so the plan takes over once its meeting comes near.
 Challenge: a warm re-solve stays in its plan's basin, so a fallback meeting CHALLENGE_MARGIN earlier than the
 plan's is tried as a cold start (at most every CHALLENGE_EVERY s); it replaces the plan only if it meets earlier.
 Progress rule (no stalls): a plan whose meeting is near (SLIDE_NEAR) but slides later about as fast as the clock
@@ -57,9 +57,12 @@ SLIDE_NEAR = 4.0  # s: ... when the meeting is this close (farther out a forecas
 NEAR_STALL = 5.0  # s the object may be within the arm's reach of the axle without being taken
 BACK_OFF = 1.0  # s of backing away once stalled
 HAND_OVER = 1.0  # s the intercept planner drives after a back-off, while the new cold starts are solved
-FAR_MEETING = 6.0  # s: a meeting farther ahead is aimed at through a forecast the object will have changed by
-# then (the paper's case: plans 11-26 s ahead flipped sides of the path, 63.5 s against intercept's 22.2 s); the
-# intercept planner (straight past the forecast, tail chase) drives until the meeting comes within this
+FAR_STD = 0.5  # m: a meeting where the forecast's position std is larger is aimed at through a forecast the
+# object will have changed by then (the paper's case: plans 11-26 s ahead flipped sides of the path, 63.5 s
+# against intercept's 22.2 s); the intercept planner (straight past the forecast, tail chase) drives until the
+# meeting is surer. 0.5 m is where the default estimator's std is 6 s ahead of a 0.1 m/s object (5 s at 0.16,
+# 8 s at 0.05); a certain forecast (closed loop, perfect) has no far meeting
+FAR_MEETING = 6.0  # s: the same limit for a forecast that states no std
 CHALLENGE_MARGIN = 1.0  # s: a fallback meeting this much before the plan's is tried as a cold start ...
 CHALLENGE_EVERY = 1.0  # s: ... at most this often (a warm re-solve stays in its basin: seed 903 planned 10 s past
 # the intercept planner's meeting for 20 s, every far plan refined, the near basin never tried)
@@ -124,7 +127,7 @@ class MovingPlanner(PlannerFrame):
         if now - self._stalled_at < BACK_OFF:
             return self._back_off(now, dt, robot, path)
         plan = self.plan_
-        far = plan is not None and plan.t0 + plan.T - now > FAR_MEETING
+        far = plan is not None and _far(plan.t0 + plan.T, now, path)
         if plan is None or far or now - plan.t0 > PLAN_STALE or now - self._stalled_at < BACK_OFF + HAND_OVER:
             cmd = self.fallback.chase(now, dt, robot, path)
             self._hint = cmd.intercept_t
@@ -290,6 +293,13 @@ class MovingPlanner(PlannerFrame):
         """Back away from the object along the heading, slowly, the guard watching."""
         v, omega = self.guard(-0.5 * self.limits.v_max, 0.0, robot, path, now)
         return command("straight", v, omega, robot, self.limits, dt)
+
+
+def _far(t_meet: float, now: float, path: ObjectPath) -> bool:
+    """Whether a meeting at ``t_meet`` is too far ahead to aim at: the forecast is unsure there (FAR_STD), or,
+    stating no std, the meeting is FAR_MEETING ahead."""
+    std = path.std_at(t_meet)
+    return t_meet - now > FAR_MEETING if std is None else std > FAR_STD
 
 
 def tracked_path(plan: Solution, now: float, dt: float, robot: RobotSnapshot, cmd: PlanCommand,
