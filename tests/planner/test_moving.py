@@ -193,15 +193,17 @@ def _unsure(args, std_per_s):
 @pytest.mark.parametrize(
     "std_per_s, T, fallback",
     [
-        (0.1, mp.FAR_STD / 0.1 + 2.0, True),  # the forecast is unsure at the meeting: the intercept planner drives
-        (0.1, mp.FAR_STD / 0.1 - 2.0, False),
-        (0.0, mp.FAR_MEETING + 2.0, False),  # a certain forecast (the closed loop's): no meeting is too far
+        (0.1, mp.FAR_MEETING + 2.0, True),  # far, and the forecast unsure there: the intercept planner drives
+        (0.04, mp.FAR_MEETING + 2.0, False),  # far, but the forecast sure of it (0.32 m std): the plan drives
+        (0.2, mp.FAR_MEETING - 2.0, False),  # near: the plan drives however unsure
+        (0.0, mp.FAR_MEETING + 4.0, False),  # a certain forecast (the closed loop's): none too far within it ...
+        (0.0, 14.0, True),  # ... but past its 12 s horizon the path is nobody's prediction
         (None, mp.FAR_MEETING + 2.0, True),  # a forecast stating no std: the meeting's time alone
         (None, mp.FAR_MEETING - 2.0, False),
     ],
 )
 def test_a_far_meeting_is_driven_to_by_the_intercept_planner(monkeypatch, std_per_s, T, fallback):
-    """A plan meeting the object where the forecast is unsure (FAR_STD; FAR_MEETING when it states no std) aims
+    """A plan meeting the object FAR_MEETING ahead where the forecast is unsure (FAR_STD, or no std stated) aims
     through a forecast that will change: the intercept planner's command, exactly; a near one drives the plan's
     wheel speeds."""
     planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)

@@ -13,9 +13,10 @@ Each call (docs/planner.md, "The moving planner"):
    speeds at the middle of the coming tick (ocp.Solution.wheels_at), through the clearance guard.
 4. The command carries the robot path the plan drives (:func:`tracked_path`: the tracker rolled out over
    PATH_AHEAD s), which the capture service predicts the robot by.
-5. Fallback: no plan yet, a plan older than PLAN_STALE, a meeting where the forecast is unsure (FAR_STD), or
-   the progress rule (below) tripped: the ``intercept`` planner's command for this tick (a planner of its own, kept
-   here, never copied). The solves go on meanwhile, so the plan takes over once its meeting comes near.
+5. Fallback: no plan yet, a plan older than PLAN_STALE, a meeting FAR_MEETING ahead where the forecast is
+   unsure (FAR_STD), or the progress rule (below) tripped: the ``intercept`` planner's command for this tick (a
+   planner of its own, kept here, never copied). The solves go on meanwhile, so the plan takes over once its
+   meeting comes near.
 Challenge: a warm re-solve stays in its plan's basin, so a fallback meeting CHALLENGE_MARGIN earlier than the
 plan's is tried as a cold start (at most every CHALLENGE_EVERY s); it replaces the plan only if it meets earlier.
 Progress rule (no stalls): a plan whose meeting is near (SLIDE_NEAR) but slides later about as fast as the clock
@@ -57,12 +58,13 @@ SLIDE_NEAR = 4.0  # s: ... when the meeting is this close (farther out a forecas
 NEAR_STALL = 5.0  # s the object may be within the arm's reach of the axle without being taken
 BACK_OFF = 1.0  # s of backing away once stalled
 HAND_OVER = 1.0  # s the intercept planner drives after a back-off, while the new cold starts are solved
-FAR_STD = 0.5  # m: a meeting where the forecast's position std is larger is aimed at through a forecast the
-# object will have changed by then (the paper's case: plans 11-26 s ahead flipped sides of the path, 63.5 s
-# against intercept's 22.2 s); the intercept planner (straight past the forecast, tail chase) drives until the
-# meeting is surer. 0.5 m is where the default estimator's std is 6 s ahead of a 0.1 m/s object (5 s at 0.16,
-# 8 s at 0.05); a certain forecast (closed loop, perfect) has no far meeting
-FAR_MEETING = 6.0  # s: the same limit for a forecast that states no std
+FAR_MEETING = 6.0  # s: a meeting farther ahead is aimed at through a forecast the object will have changed by
+# then (the paper's case: plans 11-26 s ahead flipped sides of the path, 63.5 s against intercept's 22.2 s); the
+# intercept planner (straight past the forecast, tail chase) drives until the meeting comes within this ...
+FAR_STD = 0.5  # m: ... unless the forecast is sure of it: its position std there at most this. The default
+# estimator's std is 0.5 m 6 s ahead of a 0.1 m/s object (5 s at 0.16, 8 s at 0.05): a slow object's far meeting
+# is aimed at, a certain forecast (the closed loop's perfect one) has none too far. (The std alone, nearer
+# meetings too, cost the whole system: a tentative track's std is its object's top speed times the time)
 CHALLENGE_MARGIN = 1.0  # s: a fallback meeting this much before the plan's is tried as a cold start ...
 CHALLENGE_EVERY = 1.0  # s: ... at most this often (a warm re-solve stays in its basin: seed 903 planned 10 s past
 # the intercept planner's meeting for 20 s, every far plan refined, the near basin never tried)
@@ -296,10 +298,12 @@ class MovingPlanner(PlannerFrame):
 
 
 def _far(t_meet: float, now: float, path: ObjectPath) -> bool:
-    """Whether a meeting at ``t_meet`` is too far ahead to aim at: the forecast is unsure there (FAR_STD), or,
-    stating no std, the meeting is FAR_MEETING ahead."""
+    """Whether a meeting at ``t_meet`` is too far ahead to aim at: more than FAR_MEETING ahead, where the
+    forecast is not sure of the object (std above FAR_STD, or none stated)."""
+    if t_meet - now <= FAR_MEETING:
+        return False
     std = path.std_at(t_meet)
-    return t_meet - now > FAR_MEETING if std is None else std > FAR_STD
+    return std is None or std > FAR_STD
 
 
 def tracked_path(plan: Solution, now: float, dt: float, robot: RobotSnapshot, cmd: PlanCommand,
