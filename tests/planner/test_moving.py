@@ -194,7 +194,7 @@ def _unsure(args, std_per_s):
     "std_per_s, T, fallback",
     [
         (0.1, mp.FAR_MEETING + 2.0, True),  # far, and the forecast unsure there: the intercept planner drives
-        (0.04, mp.FAR_MEETING + 2.0, False),  # far, but the forecast sure of it (0.32 m std): the plan drives
+        (0.005, mp.FAR_MEETING + 2.0, False),  # far, but the forecast certain of it (4 cm std): the plan drives
         (0.2, mp.FAR_MEETING - 2.0, False),  # near: the plan drives however unsure
         (0.0, mp.FAR_MEETING + 4.0, False),  # a certain forecast (the closed loop's): none too far within it ...
         (0.0, 14.0, True),  # ... but past its 12 s horizon the path is nobody's prediction

@@ -61,10 +61,10 @@ HAND_OVER = 1.0  # s the intercept planner drives after a back-off, while the ne
 FAR_MEETING = 6.0  # s: a meeting farther ahead is aimed at through a forecast the object will have changed by
 # then (the paper's case: plans 11-26 s ahead flipped sides of the path, 63.5 s against intercept's 22.2 s); the
 # intercept planner (straight past the forecast, tail chase) drives until the meeting comes within this ...
-FAR_STD = 0.5  # m: ... unless the forecast is sure of it: its position std there at most this. The default
-# estimator's std is 0.5 m 6 s ahead of a 0.1 m/s object (5 s at 0.16, 8 s at 0.05): a slow object's far meeting
-# is aimed at, a certain forecast (the closed loop's perfect one) has none too far. (The std alone, nearer
-# meetings too, cost the whole system: a tentative track's std is its object's top speed times the time)
+FAR_STD = 0.05  # m: ... unless the forecast is certain of it: its position std there at most this (a perfect
+# forecast, the closed loop's; an object on a known track). Not the estimator's: its std, from white process
+# noise, cannot foresee a leg change, and at 0.5 m (its std 6 s ahead of a 0.1 m/s object) slow first legs that
+# sped up were aimed at far ahead (hard seeds 921, 926: 11.0 -> 18.5 s, 12.7 -> 44.4 s; docs/planner.md)
 CHALLENGE_MARGIN = 1.0  # s: a fallback meeting this much before the plan's is tried as a cold start ...
 CHALLENGE_EVERY = 1.0  # s: ... at most this often (a warm re-solve stays in its basin: seed 903 planned 10 s past
 # the intercept planner's meeting for 20 s, every far plan refined, the near basin never tried)
