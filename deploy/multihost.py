@@ -113,16 +113,15 @@ def router_endpoint(host: int, impaired: bool) -> str:
     return f"tcp/10.201.{host - 1}.1:{IMPAIRER_PORT if impaired else ROUTER_PORT}"
 
 
-def run_command(names: list[str], scenario: str | None, out: Path, impaired, extra: list[str]) -> list[str]:
+def run_command(names: list[str], scenario: str | None, out: Path, impaired: set[int], extra: list[str]) -> list[str]:
     """The launcher in h1, each service placed on its host, reaching the router through the impairer if its
-    host's wire is impaired (``impaired``: the host numbers, or a bool for all)."""
+    host's wire is impaired (``impaired``: those host numbers)."""
     cmd = ["ip", "netns", "exec", names[0], sys.executable, "-m", "deploy.cli", "run"]
     cmd += [scenario] if scenario else []
     cmd += ["--out", str(out), "--router-listen", f"tcp/0.0.0.0:{ROUTER_PORT}"]
     for service, host in PLACEMENT.items():
         if host != 1:
-            through = impaired if isinstance(impaired, bool) else host in impaired
-            cmd += ["--place", f"{service}={names[host - 1]}@{router_endpoint(host, through)}"]
+            cmd += ["--place", f"{service}={names[host - 1]}@{router_endpoint(host, host in impaired)}"]
     return cmd + extra
 
 

@@ -100,7 +100,7 @@ def _faults(by_edge: dict[str, dict[str, float]]) -> Faults:
 
 def _split(where: str, by_link: dict[str, dict[str, float]]) -> tuple[Faults, Faults]:
     """Per-link parameters -> (runtime faults by edge, wire impairments by host); ValueError naming ``where``."""
-    edges = {edge: ps for link, ps in by_link.items() if link not in WIRES for edge in LINKS.get(link, (link,))}
+    edges = {edge: ps for link, ps in by_link.items() if link not in WIRES for edge in LINKS[link]}
     wires = {host: ps for host, ps in by_link.items() if host in WIRES}
     for host, ps in wires.items():
         if any(float(v) for p, v in ps.items() if p not in WIRE_PARAMETERS):

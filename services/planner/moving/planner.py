@@ -173,6 +173,7 @@ class MovingPlanner(PlannerFrame):
         )
 
     def commit_solve(self, job: tuple[SolveJob | None, object], result: tuple) -> None:
+        """Both results into the planners' state (under the lock)."""
         (step, search), (solved, found) = job, result
         if step is not None:
             self._commit_ipopt(step, *solved)
