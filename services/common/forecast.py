@@ -60,7 +60,8 @@ class TargetForecast:
         if not all(math.isfinite(v) for v in est.state):
             return None
         n = min(len(est.path_t), len(est.path_x), len(est.path_y))
-        std = est.path_std[:n] if len(est.path_std) >= n > 0 else None
+        std = getattr(est, "path_std", None) or ()  # a reader of older estimates (and stand-ins) alike
+        std = std[:n] if len(std) >= n > 0 else None
         return cls.from_state(est.status, est.state, est.stamp, est.path_t[:n],
                               np.column_stack([est.path_x[:n], est.path_y[:n]]), std)  # fmt: skip
 
