@@ -9,7 +9,9 @@ are paired. Output folder:
     summary.json      per planner: success rate with a 95 % Wilson interval (feasible scenarios), median and p90
                       time_ratio (over the oracle bound) and optimality_ratio (over the computed optimum),
                       capture time, path length, estimator errors, wall time, failures, and the count of
-                      captures with lower_bound_s <= optimum_s <= capture_time_s
+                      captures with lower_bound_s <= optimum_s <= capture_time_s; the capture issue's
+                      tails: the worst optimality ratio and the captures over 3x, base touches and the
+                      closest gap, the longest stall and the episodes with one over STALL_S
     bench.png         success per planner and the time-ratio, optimality-ratio and capture-time distributions
 """
 
@@ -24,6 +26,9 @@ from deploy.evaluation.stats import mean, quantile, wilson_interval
 from .batch import Episode, run_all
 from .executors import executor_for
 from .generator import ranges_of, write_scenarios
+
+#: a stall: the object within the arm's reach this long uncaught (the capture issue's criterion: none)
+STALL_S = 5.0
 
 #: summary keys measured in wall-clock time: the rest is the same for the same seeds, on any executor
 SUMMARY_WALL_CLOCK_KEYS = ("optimum_wall_s_mean", "wall_s_mean")
@@ -40,6 +45,9 @@ def planner_summary(results: list[dict]) -> dict:
     caught = [r for r in feasible if r.get("captured")]
     ci = wilson_interval(len(caught), len(feasible))
     ratios = [r.get("time_ratio") for r in caught]
+    optimality = [r["optimality_ratio"] for r in caught if r.get("optimality_ratio") is not None]
+    gaps = [r["min_base_gap_m"] for r in results if r.get("min_base_gap_m") is not None]
+    stalls = [r["longest_stall_s"] for r in results if r.get("longest_stall_s") is not None]
     return {
         "episodes": len(results),
         "feasible": len(feasible),
@@ -50,6 +58,12 @@ def planner_summary(results: list[dict]) -> dict:
         "time_ratio_p90": quantile(ratios, 0.9),
         "optimality_ratio_median": quantile([r.get("optimality_ratio") for r in caught], 0.5),
         "optimality_ratio_p90": quantile([r.get("optimality_ratio") for r in caught], 0.9),
+        "optimality_ratio_max": max(optimality, default=None),
+        "optimality_over_3x": sum(x > 3.0 for x in optimality),  # the capture issue: none
+        "base_touched": sum(g <= 0.0 for g in gaps),
+        "min_base_gap_min_m": min(gaps, default=None),
+        "longest_stall_max_s": max(stalls, default=None),
+        "stalls_over_5s": sum(x > STALL_S for x in stalls),
         "optimum_ordered": sum(_ordered(r) for r in caught),
         "optimum_wall_s_mean": mean([r.get("optimum_wall_s") for r in results]),
         "capture_time_median_s": quantile([r.get("capture_time_s") for r in caught], 0.5),
@@ -96,7 +110,8 @@ def summarise(results: list[dict], planners: list[str]) -> dict:
 
 def print_table(summary: dict, out=sys.stdout) -> None:
     head = f"{'planner':<10} {'caught':>9} {'rate':>6} {'95% CI':>15} {'ratio p50':>9} {'ratio p90':>9} "
-    head += f"{'opt p50':>8} {'opt p90':>8} {'lb<=opt<=t':>10} {'t p50 s':>8} {'fail':>4}"
+    head += f"{'opt p50':>8} {'opt p90':>8} {'opt max':>8} {'>3x':>4} {'lb<=opt<=t':>10} {'t p50 s':>8} "
+    head += f"{'touched':>7} {'stall s':>7} {'fail':>4}"
     print(head, file=out)
     for name, s in summary.items():
         rate = f"{s['success_rate']:.3f}" if s["success_rate"] is not None else "-"
@@ -104,8 +119,9 @@ def print_table(summary: dict, out=sys.stdout) -> None:
         print(
             f"{name:<10} {s['captured']:>4}/{s['feasible']:<4} {rate:>6} {ci:>15} {_f(s['time_ratio_median']):>9} "
             f"{_f(s['time_ratio_p90']):>9} {_f(s['optimality_ratio_median']):>8} {_f(s['optimality_ratio_p90']):>8} "
+            f"{_f(s['optimality_ratio_max'], 2):>8} {s['optimality_over_3x']:>4} "
             f"{s['optimum_ordered']:>5}/{s['captured']:<4} {_f(s['capture_time_median_s'], 1):>8} "
-            f"{len(s['failures']):>4}",
+            f"{s['base_touched']:>7} {_f(s['longest_stall_max_s'], 1):>7} {len(s['failures']):>4}",
             file=out,
         )
 

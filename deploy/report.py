@@ -107,6 +107,7 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult, opt=None
         "load_average": list(os.getloadavg()),
         "limits": safe("limits", _limit_check, scenario, truth),
         "min_base_gap_m": safe("min_base_gap_m", ev.min_base_gap, truth, scenario.geometry),
+        "longest_stall_s": safe("longest_stall_s", ev.longest_stall, truth, scenario.geometry, scenario.clock.tick_s),
         "why_not_captured": None if capture is not None else safe("why", _why_not, scenario, truth, bound, result, end),
         "restarts": result.restarts,
         "timing_ms": {name: s.timing for name, s in sorted(result.stats.items())},  # runtime/timing.py

@@ -18,6 +18,7 @@ lockstep run with the same seed gives the same figures.
   track (a pushed object follows no motion model the filter has; ``contact_s`` says how long it was touched);
   ``counters`` the estimator's own totals at its last estimate (``gated_out``: measurements the NIS gate
   refused; ``filter_errors``, ``node_errors``: errors caught, each re-initiating the track; ``refused``: bad input).
+- ``longest_stall_s``: the longest the object stayed within the arm's reach uncaught (:func:`longest_stall`).
 - latency: exposure of the camera frame behind the applied wheel command to the sim time the world applied it,
   one sample per distinct command, in ms.
 """
@@ -184,6 +185,22 @@ def min_base_gap(truth: list[Truth], geometry: RobotGeometry) -> float | None:
         np.array([[m.object_x, m.object_y] for m in t]),
     )
     return float(np.min(gaps))
+
+
+def longest_stall(truth: list[Truth], geometry: RobotGeometry, tick_s: float) -> float:
+    """The longest the object stayed within the arm's reach of the axle (``reach_max``) uncaught, s.
+
+    A capture takes about a second from the object coming within reach; longer is a stall (the capture issue's
+    criterion: none over 5 s): a finger against its flank, the robot driving beside it. The planners' progress
+    rule watches the same distance (services/planner/moving/planner.py, NEAR_STALL). Each tick within reach
+    counts ``tick_s``; the stretch ends when the object leaves reach or is caught.
+    """
+    longest = run = 0
+    for m in sorted(truth, key=lambda m: m.tick):
+        near = not m.captured and math.hypot(m.object_x - m.robot_x, m.object_y - m.robot_y) <= geometry.reach_max
+        run = run + 1 if near else 0
+        longest = max(longest, run)
+    return longest * tick_s
 
 
 def scheduled_object(scenario, times) -> tuple[np.ndarray, np.ndarray]:

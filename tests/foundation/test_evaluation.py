@@ -56,6 +56,35 @@ def test_latency_counts_each_command_once():
     assert lat["samples"] == 10 and lat["p50"] == pytest.approx(200.0) and lat["p99"] == pytest.approx(200.0)
 
 
+def test_longest_stall_counts_the_longest_uncaught_stretch_within_reach():
+    """Near (within reach_max of the axle) for 30 ticks, away, near for 120 ticks, then caught: 6 s, not 7.5."""
+    from msgspec.structs import replace
+
+    from services.common.geometry import RobotGeometry
+
+    g = RobotGeometry()
+    near, far = 0.5 * g.reach_max, 2.0 * g.reach_max
+    xs = [near] * 30 + [far] * 10 + [near] * 120 + [near] * 40
+    truth = [replace(_truth(k, x=x), captured=k >= 160) for k, x in enumerate(xs)]
+    assert ev.longest_stall(truth[::-1], g, TICK) == pytest.approx(120 * TICK)  # order of arrival is not time
+    assert ev.longest_stall(truth[:40], g, TICK) == pytest.approx(30 * TICK)
+    assert ev.longest_stall([_truth(k, x=far) for k in range(50)], g, TICK) == 0.0
+
+
+def test_bench_summary_counts_the_capture_issues_tails():
+    from deploy.bench import planner_summary
+
+    results = [_bench_result(s, True, 1.0 + s) | {"min_base_gap_m": 0.05 - 0.02 * s, "longest_stall_s": 2.0 * s}
+               for s in range(5)]  # fmt: skip
+    results[0] |= {"optimality_ratio": 3.5}
+    s = planner_summary(results)
+    assert s["optimality_ratio_max"] == 3.5 and s["optimality_over_3x"] == 1
+    assert s["base_touched"] == 2 and s["min_base_gap_min_m"] == pytest.approx(-0.03)
+    assert s["longest_stall_max_s"] == 8.0 and s["stalls_over_5s"] == 2
+    empty = planner_summary([_bench_result(0, False, 1.0)])
+    assert empty["optimality_ratio_max"] is None and empty["longest_stall_max_s"] is None
+
+
 def test_wilson_interval_known_values():
     lo, hi = wilson_interval(95, 100)
     assert lo == pytest.approx(0.8882, abs=1e-3) and hi == pytest.approx(0.9785, abs=1e-3)
