@@ -10,7 +10,10 @@ only holds near the horizon). The command is proportional: ``target = current + 
 is more often a bad frame than a lost object). After that, when the caller has a prediction of where the
 object is (the estimator's), the head points there; without one it sweeps: tilt at ``search_tilt`` (looking
 down to cover about 0.3 to 5 m of floor), pan at ``sweep_speed`` from limit to limit, first towards the side
-the object was last seen drifting to. Any detection ends the search.
+the object was last seen drifting to, or, after pointing at a prediction, on the way the head was turning to it:
+a prediction behind a pan limit is reached the long way round, and a sweep that turned back would undo that
+(hard seed 1211: lost at the +170 deg stop, the head pointing down through 0 to the coasted track, the sweep
+then went back up to the stop first and found the object 3 s after the loss). Any detection ends the search.
 
 **Limits.** Every target lies within the joint ranges, and within ``pan_tilt_speed * dt`` of the current
 angles, so the command is one the joints can follow within the frame. Deterministic: no clock reads, ``dt``
@@ -87,7 +90,10 @@ class ActiveCamera:
             return self._command(pan, tilt, pan, tilt, dt, "hold")
         if aim is not None:
             self._sweep_dir = None
-            return self._command(aim[0], aim[1], pan, tilt, dt, "point")
+            target = self._command(aim[0], aim[1], pan, tilt, dt, "point")
+            if target.pan != pan:  # a sweep after the prediction ends goes on the way the head was turning
+                self._last_side = math.copysign(1.0, target.pan - pan)
+            return target
         return self._sweep(pan, tilt, dt)
 
     def aim_at(self, point, robot_pose: Pose2D) -> tuple[float, float]:

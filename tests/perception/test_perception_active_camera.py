@@ -100,6 +100,26 @@ def test_lost_with_a_prediction_points_there(k160):
     assert math.hypot(u - k160.cx, v - k160.cy) < 1e-6
 
 
+def test_a_sweep_after_pointing_goes_on_the_way_the_head_was_turning(k160):
+    """Seed 1211: the object passed the +170 deg stop, so the prediction was reached the long way, down through
+    0; when the prediction ended the sweep must not turn back up to the stop it came from."""
+    camera = ActiveCamera(k160, GEOMETRY, ActiveCameraConfig(hold_frames=1))
+    pan, tilt = GEOMETRY.pan_limit, -0.8
+    camera.update((k160.cx - 40.0, k160.cy), pan, tilt, DT)  # last seen drifting left, at the left stop
+    aim = (math.radians(-120.0), -0.8)  # the track coasting on, behind the stop: reached through 0
+    for _ in range(10):
+        target = camera.update(None, pan, tilt, DT, aim=aim)
+        pan, tilt = target.pan, target.tilt
+    assert target.mode == "point" and pan < GEOMETRY.pan_limit - 0.5
+    pans = []
+    for _ in range(10):  # the prediction is gone (the track lost): sweep
+        target = camera.update(None, pan, tilt, DT)
+        assert target.mode == "search"
+        pans.append(target.pan)
+        pan, tilt = target.pan, target.tilt
+    assert np.all(np.diff(pans) < 0.0)  # on down, towards the object, not back to the stop
+
+
 def test_point_at_is_speed_limited_and_exact(k160):
     camera = ActiveCamera(k160, GEOMETRY)
     point = np.array([-0.8, 0.9, 0.03])
