@@ -10,10 +10,9 @@ only holds near the horizon). The command is proportional: ``target = current + 
 is more often a bad frame than a lost object). After that, when the caller has a prediction of where the
 object is (the estimator's), the head points there; without one it sweeps: tilt at ``search_tilt`` (looking
 down to cover about 0.3 to 5 m of floor), pan at ``sweep_speed`` from limit to limit, first towards the side
-the object was last seen drifting to, or, after pointing at a prediction, on the way the head was turning to it:
-a prediction behind a pan limit is reached the long way round, and a sweep that turned back would undo that
-(hard seed 1211: lost at the +170 deg stop, the head pointing down through 0 to the coasted track, the sweep
-then went back up to the stop first and found the object 3 s after the loss). Any detection ends the search.
+the object was last seen drifting to, or, after pointing at a prediction, on the way the head was turning to it
+(a prediction behind a pan limit is reached the long way round; a sweep that turned back would undo that).
+Any detection ends the search.
 
 **Limits.** Every target lies within the joint ranges, and within ``pan_tilt_speed * dt`` of the current
 angles, so the command is one the joints can follow within the frame. Deterministic: no clock reads, ``dt``
