@@ -56,8 +56,8 @@ def planner_summary(results: list[dict]) -> dict:
         "success_ci95": list(ci) if ci else None,
         "time_ratio_median": quantile(ratios, 0.5),
         "time_ratio_p90": quantile(ratios, 0.9),
-        "optimality_ratio_median": quantile([r.get("optimality_ratio") for r in caught], 0.5),
-        "optimality_ratio_p90": quantile([r.get("optimality_ratio") for r in caught], 0.9),
+        "optimality_ratio_median": quantile(optimality, 0.5),
+        "optimality_ratio_p90": quantile(optimality, 0.9),
         "optimality_ratio_max": max(optimality, default=None),
         "optimality_over_3x": sum(x > 3.0 for x in optimality),  # the capture issue: none
         "base_touched": sum(g <= 0.0 for g in gaps),
