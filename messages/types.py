@@ -147,7 +147,9 @@ class CameraFrame(Message, kw_only=True):
     ``cam_rot`` maps camera-frame vectors (x right, y down, z forward) into the world frame.
     ``mode`` "render": ``image`` holds ``height * width * 3`` RGB bytes, or none at all in a recording made
     without images; "model": ``image`` is empty and ``projected`` is the object's projected centre with pixel
-    noise, or None when it is out of view.
+    noise, or None when it is out of view. ``arm`` (q1, q2, q3, rad) and ``gripper`` (the finger opening, m) are
+    the arm's joint readings at the exposure, as an image is stamped with the joint states of its robot: what
+    perception needs to know which part of the object the arm hides. Empty / None when not known.
     """
 
     mode: Literal["render", "model"]
@@ -166,6 +168,8 @@ class CameraFrame(Message, kw_only=True):
     cam_rot: Mat3
     robot_pose: Vec3  # x, y, heading at exposure
     projected: Pixel | None = None
+    arm: Joints = []
+    gripper: float | None = None
 
     def _check(self) -> None:
         n = len(self.image)

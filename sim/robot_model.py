@@ -27,7 +27,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from services.common.geometry import FINGER_THICKNESS, PALM_THICKNESS, RobotGeometry
+from services.common.geometry import (
+    FINGER_BOTTOM,
+    FINGER_THICKNESS,
+    FINGER_TOP,
+    LINK_THICKNESS,
+    LINK_WIDTH,
+    PALM_THICKNESS,
+    RobotGeometry,
+)
 
 MODELS_DIR = Path(__file__).parent / "models"
 
@@ -39,9 +47,6 @@ _GREY = "0.55 0.56 0.58 1"
 _DARK = "0.18 0.18 0.20 1"
 _BLACK = "0.06 0.06 0.07 1"
 
-FINGER_BOTTOM = 0.005  # finger and palm collision boxes span FINGER_BOTTOM..FINGER_TOP above the ground
-FINGER_TOP = 0.06
-LINK_THICKNESS = 0.012
 WHEEL_TREAD = 0.002  # m: width of the wheels' collision cylinders (see _wheels)
 CASTER_RADIUS_FRACTION = 0.5  # of the base clearance
 CASTER_TRAVEL = 0.004  # m: the casters' spring travel either way
@@ -247,7 +252,7 @@ def _arm(g: RobotGeometry, m: Masses) -> list[str]:
     parts.append(_joint("arm_bracket_joint", "fixed", "base_link", "arm_bracket", (0, 0, 0)))
     parent, origin = "arm_bracket", (g.mount_x, 0.0, g.arm_z)
     for i, length in ((1, g.l1), (2, g.l2)):
-        size = (length, 0.025, LINK_THICKNESS)
+        size = (length, LINK_WIDTH, LINK_THICKNESS)
         body = _box(size, (length / 2.0, 0, 0), _DARK)
         parts.append(_link(f"arm_link{i}", body, _inertial(m.arm_link, (length / 2.0, 0, 0))))
         parts.append(_joint(f"arm_joint{i}", "revolute", parent, f"arm_link{i}", origin, limit=lim))
@@ -261,7 +266,7 @@ def _arm(g: RobotGeometry, m: Masses) -> list[str]:
 def _hand_body(g: RobotGeometry) -> str:
     """The wrist link at arm_z: a bar out to the palm plate that hangs down to the fingers' height."""
     px = g.palm_x
-    bar = _box((px, 0.025, LINK_THICKNESS), (px / 2.0, 0, 0), _DARK)
+    bar = _box((px, LINK_WIDTH, LINK_THICKNESS), (px / 2.0, 0, 0), _DARK)
     z_lo, z_hi = FINGER_BOTTOM - g.arm_z, FINGER_TOP - g.arm_z
     width = g.gripper_open + 2 * FINGER_THICKNESS
     palm = _box((PALM_THICKNESS, width, z_hi - z_lo), (px - PALM_THICKNESS / 2, 0, (z_lo + z_hi) / 2), _BLACK)

@@ -433,6 +433,7 @@ class World:
             image=image, fx=k.fx, fy=k.fy, cx=k.cx, cy=k.cy, pixel_convention="opencv",
             pan=joints["pan"], tilt=joints["tilt"], cam_pos=pose.pos.tolist(), cam_rot=pose.rot.flatten().tolist(),
             robot_pose=list(robot_pose), projected=list(projected) if projected is not None else None,
+            arm=[joints["arm1"], joints["arm2"], joints["arm3"]], gripper=joints["gripper"],
         )  # fmt: skip
 
     def _truth(self, common, robot, pixel) -> Truth:

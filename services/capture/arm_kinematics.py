@@ -1,8 +1,5 @@
-"""Kinematics of the planar 3R arm of :mod:`sim.robot_geometry`, in the base frame's x-y plane.
-
-Forward kinematics (mount ``m = [mount_x, 0]``, ``∠a = [cos a, sin a]``)::
-
-    elbow = m + l1 ∠q1,   wrist = elbow + l2 ∠(q1 + q2),   grasp = wrist + l3 ∠phi,   phi = q1 + q2 + q3
+"""Kinematics of the planar 3R arm, in the base frame's x-y plane: forward kinematics is
+``services.common.arm_body.joint_points`` (mount, elbow, wrist, grasp point; ``phi = q1 + q2 + q3``).
 
 Inverse kinematics for a grasp point ``g`` and finger direction ``phi``: the wrist is ``w = g - l3 ∠phi``; with
 ``d = |w - m|`` the elbow angle follows from the law of cosines and the shoulder from the two-link triangle::
@@ -27,6 +24,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from services.common.arm_body import joint_points
 from services.common.geometry import RobotGeometry
 from services.common.planar import unit, wrap
 
@@ -45,10 +43,7 @@ class ArmKinematics:
     # ------------------------------------------------------------ forward
     def joint_points(self, q: ArrayLike) -> NDArray[np.float64]:
         """Mount, elbow, wrist and grasp point ``(..., 4, 2)`` for joint vector(s) ``(..., 3)``."""
-        q = np.asarray(q, dtype=float)
-        angles = np.cumsum(q, axis=-1)  # absolute link directions q1, q1+q2, q1+q2+q3
-        links = unit(angles) * np.array([self.g.l1, self.g.l2, self.g.l3])[:, None]
-        return self.mount + np.concatenate([np.zeros_like(links[..., :1, :]), np.cumsum(links, axis=-2)], axis=-2)
+        return joint_points(self.g, q)
 
     def fk(self, q: ArrayLike) -> tuple[NDArray[np.float64], float]:
         """Grasp point (base frame) and finger direction ``phi = q1 + q2 + q3`` of one joint vector."""

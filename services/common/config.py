@@ -116,6 +116,9 @@ class PerceptionSection(_Section):
     # render mode: state each detection's covariance from the calibration table (services/perception/
     # calibration.json) with its correlation time; off by default (docs/estimator.md, "Correlated measurement error")
     calibrated_covariance: bool = False
+    # render mode: move each ground point by the shift the arm's occlusion of the object predicts
+    # (services/perception/occlusion.py; docs/estimator.md, "The arm's occlusion")
+    arm_occlusion: bool = True
 
 
 _Pos = Annotated[float, msgspec.Meta(gt=0, le=1e300)]  # the upper bound refuses inf (a bound refuses NaN)

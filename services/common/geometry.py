@@ -27,6 +27,10 @@ import numpy as np
 
 FINGER_THICKNESS = 0.008  # m: the finger plates (sim/robot_model.py builds them; the capture service's sweep check)
 PALM_THICKNESS = 0.01  # m: the palm plate, behind its face (``RobotGeometry.palm_x``)
+FINGER_BOTTOM = 0.005  # m above the ground: the finger and palm plates span FINGER_BOTTOM..FINGER_TOP
+FINGER_TOP = 0.06
+LINK_THICKNESS = 0.012  # m: the arm's link bars (and the hand's), centred at ``arm_z``
+LINK_WIDTH = 0.025  # m: their width across the link
 
 
 @dataclass(frozen=True)

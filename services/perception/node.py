@@ -18,6 +18,7 @@ import logging
 import numpy as np
 
 from messages import CameraFrame, Detection, PanTiltCmd
+from services.common.arm_body import ArmReading
 from services.common.camera import Intrinsics
 from services.common.forecast import CONFIRMED_STATUSES, ObjectPath, TargetForecast
 from services.runtime.node import Inbox, Latest, RunContext, run_service
@@ -28,10 +29,20 @@ from .pipeline import Perception, PerceptionConfig, PerceptionResult
 log = logging.getLogger("capture.perception")
 
 
-def predicted_at(estimate, stamp: float):
-    """The estimator's predicted object position at ``stamp`` (the exposure); None without a confirmed track."""
+def predicted_at(estimate, stamp: float) -> tuple[np.ndarray, float] | None:
+    """The estimator's predicted object position and course at ``stamp`` (the exposure); None without a track."""
     forecast = TargetForecast.from_estimate(estimate, CONFIRMED_STATUSES)
-    return None if forecast is None else ObjectPath.from_forecast(forecast, stamp).at(stamp)[0]
+    if forecast is None:
+        return None
+    xy, heading = ObjectPath.from_forecast(forecast, stamp).at(stamp)
+    return xy, float(heading)
+
+
+def arm_reading(frame: CameraFrame) -> ArmReading | None:
+    """The arm's joint readings the frame carries, if it carries them."""
+    if len(frame.arm) < 3 or frame.gripper is None:
+        return None
+    return ArmReading(tuple(float(q) for q in frame.arm[:3]), float(frame.gripper))
 
 
 def intrinsics_of(frame: CameraFrame) -> Intrinsics:
@@ -48,6 +59,7 @@ class PerceptionStep:
             detector=sc.perception.detector,
             pixel_sigma=sc.perception.pixel_sigma_px,
             calibration=str(calibration.DEFAULT_PATH) if sc.perception.calibrated_covariance else None,
+            arm_occlusion=sc.perception.arm_occlusion,
         )
         self.pipeline: Perception | None = None
         self.intrinsics: Intrinsics | None = None
@@ -60,7 +72,7 @@ class PerceptionStep:
         self.latest.update(inbox)
         detection = None
         for frame in inbox.get("camera", []):
-            detection = self._process(frame, predicted_at(self.latest.get("estimate"), frame.stamp))
+            detection = self._process(frame, predicted_at(self.latest.get("estimate"), frame.stamp) or (None, None))
         if detection is None:
             return self.fallback(tick, now)
         return {"detection": detection, "pan_tilt_cmd": self._pan_tilt_cmd(tick, now)}
@@ -83,7 +95,7 @@ class PerceptionStep:
             self.pipeline, self.intrinsics = Perception(k, self.geometry, self.config), k
         return self.pipeline
 
-    def _process(self, frame: CameraFrame, predicted_xy) -> Detection:
+    def _process(self, frame: CameraFrame, predicted) -> Detection:
         pipeline = self._pipeline_for(frame)
         dt = 0.0 if self.last_stamp is None else max(0.0, frame.stamp - self.last_stamp)
         self.last_stamp = frame.stamp
@@ -92,7 +104,7 @@ class PerceptionStep:
             robot_pose=tuple(frame.robot_pose), pan=frame.pan, tilt=frame.tilt, dt=dt,
             image=frame.image if frame.mode == "render" else None,
             pixel=tuple(frame.projected) if frame.projected is not None else None, cam_pose=cam_pose,
-            predicted_xy=predicted_xy,
+            predicted_xy=predicted[0], predicted_heading=predicted[1], arm=arm_reading(frame),
         )  # fmt: skip
         if result.rejected is not None:
             self.refused += 1
@@ -110,7 +122,7 @@ class PerceptionStep:
         return Detection(
             found=True, score=float(m.score), u=float(m.pixel[0]), v=float(m.pixel[1]), x=float(m.xy[0]),
             y=float(m.xy[1]), cov=[float(c) for c in np.asarray(m.covariance).ravel()],
-            flags=[] if m.condition == "clean" else [m.condition], corr_time_s=float(m.corr_time_s),
+            flags=m.flags, corr_time_s=float(m.corr_time_s),
             corr_share=float(m.corr_share), **common,
         )  # fmt: skip
 

@@ -12,6 +12,13 @@ the head's and the robot's motion since are accounted for. A prediction that has
 ``memory_frames`` frames is dropped and the search runs ungated, so a wrong prediction cannot lock the object
 out.
 
+**The arm's occlusion.** Render mode, with the arm's joint readings at the exposure: the part of the object the
+arm hides pulls the detected centroid away from the centre; ``occlusion`` predicts that shift from the camera
+pose, the arm's boxes and the object's predicted pose (the estimator's, else the uncorrected ground point) and
+the ground point is taken at the corrected pixel. The correction is not exact (the predicted pose, the
+detector's own response to a cut silhouette), so ``occlusion_share`` of the ground shift it made is added to the
+covariance along that shift; ``visible_fraction`` says how much of the object was predicted in view.
+
 **Covariance.** Render mode, with a calibration table that fits the camera and the detector
 (``calibration``, measured by ``deploy/calibrate_perception.py``): the table's along/across-ray covariance at the
 measurement's range and condition (``edge``: the object is cut by the image border, flagged). Otherwise (model
@@ -30,9 +37,11 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
+from services.common.arm_body import ArmReading, arm_boxes, in_world
 from services.common.camera import Intrinsics
 from services.common.geometry import RobotGeometry
 
@@ -43,8 +52,10 @@ from .detection import Detector, Pixel, PixelDetection
 from .detectors import make_detector
 from .ground import ground_covariance, pixel_to_ground, project_point
 from .images import decode_frame, validate_image
+from .occlusion import NONE, Occlusion, occlusion
 
 CAMERA_MODES = ("render", "model")
+OCCLUDED_BELOW = 0.98  # predicted visible share under which a measurement is flagged ``occluded``
 
 
 @dataclass(frozen=True)
@@ -60,6 +71,8 @@ class PerceptionConfig:
     memory_frames: int = 5  # a prediction is used for gating for this many missed frames
     trust_prediction_frames: int = 40  # the head points at the estimator's prediction this long, then sweeps
     camera: ActiveCameraConfig = field(default_factory=ActiveCameraConfig)
+    arm_occlusion: bool = True  # render mode: correct the ground point for the part of the object the arm hides
+    occlusion_share: float = 0.4  # the correction's 1-sigma as a share of the ground shift it makes
 
     def __post_init__(self) -> None:
         if self.camera_mode not in CAMERA_MODES:
@@ -77,6 +90,13 @@ class GroundMeasurement:
     condition: str = "clean"  # calibration.CONDITIONS: "edge" when the object is cut by the image border
     corr_time_s: float = 0.0  # the error's correlation time (calibration table; 0: white)
     corr_share: float = 0.0  # the share of the covariance correlated over corr_time_s
+    visible_fraction: float = 1.0  # share of the object's silhouette not hidden by the arm (predicted)
+
+    @property
+    def flags(self) -> list[str]:
+        """Its conditions for a consumer: ``edge`` (cut by the border), ``occluded`` (partly hidden by the arm)."""
+        flags = [] if self.condition == "clean" else [self.condition]
+        return flags + (["occluded"] if self.visible_fraction < OCCLUDED_BELOW else [])
 
 
 @dataclass(frozen=True)
@@ -137,14 +157,17 @@ class Perception:
         image: np.ndarray | bytes | None = None,
         pixel: Pixel | None = None,
         predicted_xy=None,
+        predicted_heading: float | None = None,
         cam_pose: CameraPose | None = None,
+        arm: ArmReading | None = None,
     ) -> PerceptionResult:
         """One frame: robot pose and head angles at exposure, ``dt`` since the previous frame.
 
         Render mode reads ``image`` (an RGB array or the frame's raw bytes); model mode reads ``pixel`` (None
-        when the object is out of view). ``predicted_xy`` is the estimator's object position at exposure, if
-        it has one. ``cam_pose`` (position, R) is the camera pose at exposure when the frame carries it;
-        otherwise it follows from the robot pose and head angles (``camera_model.camera_pose``).
+        when the object is out of view). ``predicted_xy`` / ``predicted_heading`` are the estimator's object
+        position and course at exposure, if it has them. ``cam_pose`` (position, R) is the camera pose at
+        exposure when the frame carries it; otherwise it follows from the robot pose and head angles
+        (``camera_model.camera_pose``). ``arm``: the arm's joint readings at exposure, for its occlusion.
         """
         pose = camera_pose(robot_pose, pan, tilt, self.geometry) if cam_pose is None else CameraPose(*cam_pose)
         misses = self.camera.misses
@@ -157,7 +180,8 @@ class Perception:
             detection, rejected = PixelDetection.missing(self._source), str(exc)
         else:
             detection = observed if isinstance(observed, PixelDetection) else self.detector.detect(observed, predicted)
-        measurement = self._measure(detection, pose) if detection.found else None
+        hidden = _Hidden(robot_pose, arm, predicted_xy, predicted_heading)
+        measurement = self._measure(detection, pose, hidden) if detection.found else None
         if measurement is None:
             detection = PixelDetection.missing(detection.detector, detection.score) if detection.found else detection
         else:
@@ -202,8 +226,33 @@ class Perception:
         u, v, in_front = project_point(point, self.intrinsics, pose.position, pose.R)
         return (u, v) if in_front and self.intrinsics.contains(u, v) else None
 
-    def _measure(self, detection: PixelDetection, pose: CameraPose) -> GroundMeasurement | None:
+    def _occlusion(self, pose: CameraPose, hidden: _Hidden, seen_xy: np.ndarray) -> Occlusion:
+        """The arm's occlusion of the object where it is predicted (else where it was seen), render mode."""
+        if hidden.arm is None or self.config.camera_mode != "render" or not self.config.arm_occlusion:
+            return NONE
+        boxes = [in_world(b, hidden.robot_pose) for b in arm_boxes(self.geometry, *hidden.arm)]
+        xy = seen_xy if hidden.predicted_xy is None else np.asarray(hidden.predicted_xy, float)[:2]
+        yaw = 0.0 if hidden.predicted_heading is None else hidden.predicted_heading
+        return occlusion(self.intrinsics, pose.position, pose.R, xy, yaw, self.geometry.object_size, boxes)
+
+    def _ground(self, detection: PixelDetection, pose: CameraPose, hidden: _Hidden):
+        """(ground point, occlusion, the correction's covariance) of the detected centroid (module docstring)."""
         hit = pixel_to_ground(detection.u, detection.v, self.intrinsics, pose.position, pose.R, self.plane_z)
+        if hit is None:
+            return None, NONE, np.zeros((2, 2))
+        occ = self._occlusion(pose, hidden, hit.xy)
+        du, dv = occ.correction
+        if du == 0.0 and dv == 0.0:
+            return hit, occ, np.zeros((2, 2))
+        moved = pixel_to_ground(detection.u + du, detection.v + dv, self.intrinsics, pose.position, pose.R,
+                                self.plane_z)  # fmt: skip
+        if moved is None:
+            return hit, occ, np.zeros((2, 2))
+        shift = self.config.occlusion_share * (moved.xy - hit.xy)
+        return moved, occ, np.outer(shift, shift)
+
+    def _measure(self, detection: PixelDetection, pose: CameraPose, hidden: _Hidden) -> GroundMeasurement | None:
+        hit, occ, correction_cov = self._ground(detection, pose, hidden)
         if hit is None:
             return None
         range_m = float(np.hypot(*(hit.xy - pose.position[:2])))
@@ -221,6 +270,15 @@ class Perception:
             covariance = model.covariance(range_m, hit.xy - pose.position[:2], condition)
             corr = (model.corr_time_s, model.corr_share)
         return GroundMeasurement(
-            hit.xy, covariance, (detection.u, detection.v), detection.score, detection.detector, range_m,
-            condition, *corr,
+            hit.xy, covariance + correction_cov, (detection.u, detection.v), detection.score, detection.detector,
+            range_m, condition, *corr, occ.visible_fraction,
         )  # fmt: skip
+
+
+class _Hidden(NamedTuple):
+    """What the occlusion prediction needs of a frame besides its camera pose."""
+
+    robot_pose: Pose2D
+    arm: ArmReading | None
+    predicted_xy: object
+    predicted_heading: float | None

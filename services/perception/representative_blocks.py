@@ -34,12 +34,19 @@ the initial object", and says no more. Our reading, step by step:
    NCC-weighted least-squares fit of ``p_i = c + s o_i``, a shift plus a scale, so growth since learning does
    not bias it. ``score = sum of the agreeing blocks' NCC / n`` (a block that disagrees counts 0): an NCC in
    [0, 1]. Below ``threshold``, or with fewer than two agreeing blocks, the object is not found.
-6. **Re-learn.** A template goes stale as the object grows in view or turns. After an accepted match (every
+6. **Refine.** The blocks say *where the object is* (and which orange thing it is); the colour silhouette in a
+   window around the match says *where its centre is* more finely: its chroma-weighted centroid has sub-pixel
+   resolution where a block vote, one parabola per block, is a pixel's fraction off (at 160x120, 0.41 against
+   0.75 cm at 1 m and 1.5 against 2.1 cm at 2 m on the ground, ``deploy/bench_perception``). So when the
+   silhouette confirms the match (within ``max(1.5, 0.25 size)`` px) the detection reports its centroid
+   (``refine_with_silhouette``); the score stays the blocks'. The silhouette is what the world's mask shows,
+   the visible part under the arm too, which the pipeline's occlusion model corrects (occlusion.py).
+7. **Re-learn.** A template goes stale as the object grows in view or turns. After an accepted match (every
    ``size_check_every`` frames, and whenever the score is low) the colour silhouette is measured in a window
    around it. If it confirms the position and either the apparent size changed by more than ``size_change``
    (and by more than the pixel a box's quantisation makes) or the score decayed below ``refresh_score``, the
    template is re-learned there, re-anchored on the silhouette centroid (so re-learning does not drift).
-7. **Lost.** With no template, or when the match fails, the colour detector re-acquires the object inside the
+8. **Lost.** With no template, or when the match fails, the colour detector re-acquires the object inside the
    same gate (the largest blob, without a prediction) and the template is learned from it: a distractor
    outside the gate is never taken while the prediction holds.
 
@@ -78,6 +85,7 @@ class BlockConfig:
     refresh_score: float = 0.7  # re-learn when a confirmed match scores below this ...
     size_change: float = 0.08  # ... or when the apparent size changed by this fraction
     size_check_every: int = 3  # frames between silhouette measurements while the score stays high
+    refine_with_silhouette: bool = True  # report the confirming colour silhouette's centroid (step 6)
     colour: ColourBlobConfig | None = field(default_factory=ColourBlobConfig)  # None: no bootstrap
 
 
@@ -276,8 +284,7 @@ class RepresentativeBlockDetector:
         if self._template is not None:
             matched = self._match(image, predicted) if predicted is not None else self._search(image)
             if matched.found:
-                self._maybe_relearn(image, matched)
-                return matched
+                return self._confirm(image, matched)
         acquired = self._acquire(image, predicted)
         return acquired if acquired.found else matched
 
@@ -341,21 +348,37 @@ class RepresentativeBlockDetector:
 
     # ------------------------------------------------------- re-learn / re-acquire
 
-    def _maybe_relearn(self, image: np.ndarray, found: PixelDetection) -> None:
-        """Re-learn on the colour silhouette when it confirms the match and the template went stale."""
+    def _confirm(self, image: np.ndarray, found: PixelDetection) -> PixelDetection:
+        """Steps 6-7 after an accepted match: the silhouette's centroid reported, the template re-learned."""
         self._since_check += 1
         stale = found.score < self.config.refresh_score
         # growth is slow (a few % a frame): measuring the silhouette every few frames sees it in time
-        if self._colour is None or not (stale or self._since_check >= self.config.size_check_every):
-            return
-        self._since_check = 0
+        check = stale or self._since_check >= self.config.size_check_every
+        if self._colour is None or not (check or self.config.refine_with_silhouette):
+            return found
+        silhouette = self._silhouette(image, found)
+        if check:
+            self._since_check = 0
+            if silhouette is not None:
+                self._maybe_relearn(image, silhouette, stale)
+        if silhouette is None or not self.config.refine_with_silhouette:
+            return found
+        return PixelDetection(True, silhouette.u, silhouette.v, found.score, self.name, silhouette.bbox)
+
+    def _silhouette(self, image: np.ndarray, found: PixelDetection) -> PixelDetection | None:
+        """The colour silhouette around a match, if it confirms it (its centroid near the match's)."""
         size = self._template.size
         silhouette = self._colour.detect_near(image, (found.u, found.v), 2 * size + 2)
         if not silhouette.found:
-            return
+            return None
         if math.hypot(silhouette.u - found.u, silhouette.v - found.v) > max(1.5, 0.25 * size):
-            return
+            return None
+        return silhouette
+
+    def _maybe_relearn(self, image: np.ndarray, silhouette: PixelDetection, stale: bool) -> None:
+        """Re-learn on the confirming silhouette when the template went stale or the object grew."""
         # a box is whole pixels: one pixel of change is quantisation, not growth
+        size = self._template.size
         grown = abs(max(silhouette.bbox[2:]) - size) > max(1.0, self.config.size_change * size)
         if grown or stale:
             self.learn(image, silhouette.bbox, (silhouette.u, silhouette.v))

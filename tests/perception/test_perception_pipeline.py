@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from deploy.evaluation.synthetic_images import render_scene, render_view
+from services.capture.arm_kinematics import ArmKinematics
+from services.common.arm_body import ArmReading
 from services.common.geometry import RobotGeometry
 from services.perception.camera_model import camera_pose
 from services.perception.detection import PixelDetection
@@ -185,3 +187,35 @@ def test_a_prediction_steers_the_head_while_the_object_is_unseen_then_the_sweep_
     hold = config.camera.hold_frames
     assert modes[:hold] == ["hold"] * hold
     assert set(modes[hold:30]) == {"point"} and set(modes[30:]) == {"search"}
+
+
+def test_the_arm_over_the_object_moves_the_ground_point_and_widens_its_covariance(k160):
+    """The hand reaching round an object 0.40 m ahead hides its far part: the detected centroid (here fixed)
+    is moved towards the camera by the correction (test_arm_occlusion checks its sign against renders), the
+    covariance grows along that shift and the measurement is flagged; an arm folded away changes nothing, nor
+    does model mode (its pixel is the centre's)."""
+    robot, pan, tilt, xy = (0.0, 0.0, 0.0), 0.0, -0.9, (0.40, 0.02)
+    phi = 1.2
+    q = ArmKinematics(GEOMETRY).ik(np.array(xy) - 0.05 * np.array([math.cos(phi), math.sin(phi)]), phi)
+    pose = camera_pose(robot, pan, tilt, GEOMETRY)
+    pixel = project_point(np.array([*xy, OBJECT_CENTRE_Z]), k160, pose.position, pose.R)[:2]
+    image = np.zeros((120, 160, 3), np.uint8)
+    over, away = ArmReading(tuple(q), 0.11), ArmReading((1.5, 1.5, 0.0), 0.11)
+
+    def measure(arm, mode="render"):
+        config = PerceptionConfig(camera_mode=mode)
+        perception = Perception(k160, GEOMETRY, config, detector=_FixedPixel(pixel) if mode == "render" else None)
+        frame = {"image": image} if mode == "render" else {"pixel": pixel}
+        return perception.process(robot_pose=robot, pan=pan, tilt=tilt, dt=DT, arm=arm, predicted_xy=xy,
+                                  predicted_heading=0.0, **frame).measurement  # fmt: skip
+
+    plain, folded, hidden = measure(None), measure(away), measure(over)
+    np.testing.assert_array_equal(folded.xy, plain.xy)
+    np.testing.assert_array_equal(folded.covariance, plain.covariance)
+    assert folded.flags == [] and folded.visible_fraction == 1.0
+    shift = hidden.xy - plain.xy
+    assert 0.005 < np.hypot(*shift) < 0.05 and shift[0] < -abs(shift[1])  # along the ray, towards the camera
+    assert hidden.visible_fraction < 0.9 and hidden.flags == ["occluded"]
+    along = shift / np.hypot(*shift)
+    assert along @ hidden.covariance @ along > along @ plain.covariance @ along
+    np.testing.assert_array_equal(measure(over, "model").xy, measure(None, "model").xy)

@@ -1,0 +1,101 @@
+"""The arm's forward kinematics and its solid parts as boxes: what the camera sees in front of the object.
+
+Forward kinematics in the base frame's x-y plane (``geometry``; mount ``m = [mount_x, 0]``, ``∠a = [cos a,
+sin a]``)::
+
+    elbow = m + l1 ∠q1,   wrist = elbow + l2 ∠(q1 + q2),   grasp = wrist + l3 ∠phi,   phi = q1 + q2 + q3
+
+The links run at ``arm_z``. The world builds the arm's URDF from these same numbers (sim/robot_model.py); the
+boxes place the parts a camera sees, so perception can tell which pixels of the object the arm hides: the two
+links along ``q1`` and ``q1 + q2``, and the hand's parts (bar, palm, cross-piece, the two fingers at
+``±(opening / 2 + FINGER_THICKNESS / 2)`` across its axis) fixed in the wrist frame rotated by ``phi``. A box
+is its centre, its rotation about z and its full size; ``corners`` gives its eight corners.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .geometry import (
+    FINGER_BOTTOM,
+    FINGER_THICKNESS,
+    FINGER_TOP,
+    LINK_THICKNESS,
+    LINK_WIDTH,
+    PALM_THICKNESS,
+    RobotGeometry,
+)
+from .planar import unit
+
+_UNIT = np.array([[sx, sy, sz] for sx in (-0.5, 0.5) for sy in (-0.5, 0.5) for sz in (-0.5, 0.5)])
+
+
+class ArmReading(NamedTuple):
+    """The arm's joint readings: (q1, q2, q3) in rad and the finger opening in m."""
+
+    joints: tuple[float, float, float]
+    opening: float
+
+
+class Box(NamedTuple):
+    centre: np.ndarray  # (3,) m, base frame
+    yaw: float  # rad about z
+    size: np.ndarray  # (3,) full extents along the box's own x, y, z, m
+
+
+def corners(box: Box) -> np.ndarray:
+    """The box's eight corners, (8, 3), in the frame its centre is given in."""
+    c, s = math.cos(box.yaw), math.sin(box.yaw)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return box.centre + (_UNIT * box.size) @ R.T
+
+
+def _along(origin: np.ndarray, yaw: float, local) -> np.ndarray:
+    """``origin`` plus the vector ``local`` (x, y, z) given in a frame turned by ``yaw`` about z."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    x, y, z = local
+    return origin + np.array([c * x - s * y, s * x + c * y, z])
+
+
+def joint_points(geometry: RobotGeometry, q) -> np.ndarray:
+    """Mount, elbow, wrist and grasp point ``(..., 4, 2)`` for joint vector(s) ``(..., 3)`` (module docstring)."""
+    g = geometry
+    angles = np.cumsum(np.asarray(q, dtype=float), axis=-1)  # absolute link directions q1, q1+q2, q1+q2+q3
+    links = unit(angles) * np.array([g.l1, g.l2, g.l3])[:, None]
+    steps = np.concatenate([np.zeros_like(links[..., :1, :]), np.cumsum(links, axis=-2)], axis=-2)
+    return np.array([g.mount_x, 0.0]) + steps
+
+
+def arm_boxes(geometry: RobotGeometry, joints, opening: float) -> list[Box]:
+    """The links, the hand and the fingers at joint angles ``joints`` (q1, q2, q3) and finger ``opening`` (m)."""
+    g = geometry
+    q = np.asarray(joints, dtype=float)[:3]
+    a1, a2, phi = (float(a) for a in np.cumsum(q))
+    mount, elbow, wrist = (np.array([*point, g.arm_z]) for point in joint_points(g, q)[:3])
+    link = (LINK_WIDTH, LINK_THICKNESS)
+    finger_h = FINGER_TOP - FINGER_BOTTOM
+    finger_z = (FINGER_TOP + FINGER_BOTTOM) / 2.0 - g.arm_z  # below the link plane
+    width = g.gripper_open + 2.0 * FINGER_THICKNESS
+    px = g.palm_x
+    boxes = [
+        Box(_along(mount, a1, (g.l1 / 2.0, 0.0, 0.0)), a1, np.array([g.l1, *link])),
+        Box(_along(elbow, a2, (g.l2 / 2.0, 0.0, 0.0)), a2, np.array([g.l2, *link])),
+        Box(_along(wrist, phi, (px / 2.0, 0.0, 0.0)), phi, np.array([px, *link])),
+        Box(_along(wrist, phi, (px - PALM_THICKNESS / 2.0, 0.0, finger_z)), phi,
+            np.array([PALM_THICKNESS, width, finger_h])),
+        Box(_along(wrist, phi, (px - 0.0075, 0.0, 0.0)), phi, np.array([0.015, width, LINK_THICKNESS])),
+    ]  # fmt: skip
+    for side in (1.0, -1.0):
+        y = side * (opening / 2.0 + FINGER_THICKNESS / 2.0)
+        centre = _along(wrist, phi, (px + g.finger_length / 2.0, y, finger_z))
+        boxes.append(Box(centre, phi, np.array([g.finger_length, FINGER_THICKNESS, finger_h])))
+    return boxes
+
+
+def in_world(box: Box, robot_pose) -> Box:
+    """The base-frame ``box`` placed for a robot at ``robot_pose`` (x, y, heading)."""
+    x, y, heading = robot_pose
+    return Box(_along(np.array([x, y, 0.0]), heading, box.centre), box.yaw + heading, box.size)

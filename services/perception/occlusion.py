@@ -1,0 +1,107 @@
+"""What the camera sees of the object: the cube's silhouette, less what the arm hides in front of it.
+
+The detector reports the centre of what it sees (the silhouette's centroid: the colour blob's, and the block
+matcher re-anchors on it), the ground map wants the projection of the object's centre. Two things part them:
+
+- a cube's silhouette (its top and its near faces) is not centred on its centre's projection: ~1-2 mm on the
+  ground, along the ray;
+- in the end game the arm passes between the camera and the object and hides part of it, which pulls the
+  centroid away from the hidden side: up to 3 cm on the ground at 0.45-0.57 m (the calibration's near bins).
+
+Both are geometry the robot knows: the camera pose, the arm's joint readings at the exposure
+(services/common/arm_body.py) and where the object is. Each solid is projected as the convex hull of its eight
+corners (a convex solid's silhouette); an arm box hides the object where their silhouettes overlap if its centre
+is nearer the camera than the object's. In a window around the object, rasterised ``supersample`` times finer
+than the image,
+
+    correction = p(c) - centroid(visible),   visible = silhouette(object) - silhouettes(nearer arm boxes),
+
+with ``p(c)`` the centre's projection and the centroid of the visible part the full silhouette's polygon
+centroid moved by the raster difference between the full and the visible parts (the raster's own offsets cancel
+in that difference). Adding ``correction`` to a detected centroid gives the pixel of the object's centre;
+``visible_fraction`` is the share of the silhouette left to see.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import cv2
+import numpy as np
+
+from services.common.arm_body import Box, corners
+
+from .ground import project_point
+
+SUPERSAMPLE = 4  # raster cells per image pixel along each axis
+_MAX_WINDOW = 512  # cells: a silhouette larger than this (the object at the lens) is not corrected
+
+
+class Occlusion(NamedTuple):
+    correction: tuple[float, float]  # (du, dv) px: add to the detected centroid to get the centre's pixel
+    visible_fraction: float  # area seen / area of the whole silhouette, 0..1
+
+
+NONE = Occlusion((0.0, 0.0), 1.0)
+
+
+def cube_corners(xy, yaw: float, size: float) -> np.ndarray:
+    """The eight corners of the object's cube standing on the floor at ``xy`` turned by ``yaw``."""
+    return corners(Box(np.array([xy[0], xy[1], size / 2.0]), yaw, np.full(3, size)))
+
+
+def _hull(points_3d: np.ndarray, intrinsics, cam_pos, cam_R) -> np.ndarray | None:
+    """The image polygon (K, 2) of a convex solid's corners; None if any corner is behind the camera."""
+    u, v, in_front = project_point(points_3d, intrinsics, cam_pos, cam_R)
+    if not np.all(in_front):
+        return None
+    return cv2.convexHull(np.stack([u, v], axis=1).astype(np.float32)).reshape(-1, 2)
+
+
+def _fill(mask: np.ndarray, poly: np.ndarray, origin: np.ndarray, value: int) -> None:
+    cells = np.round((poly - origin) * SUPERSAMPLE).astype(np.int32)
+    cv2.fillConvexPoly(mask, cells, value)
+
+
+def _raster_centroid(mask: np.ndarray) -> np.ndarray | None:
+    rows, cols = np.nonzero(mask)
+    if rows.size == 0:
+        return None
+    return np.array([cols.mean(), rows.mean()]) / SUPERSAMPLE
+
+
+def occlusion(intrinsics, cam_pos, cam_R, object_xy, object_yaw: float, object_size: float,
+              occluders: list[Box]) -> Occlusion:  # fmt: skip
+    """The centre's pixel correction and the visible share for the object at ``object_xy`` (module docstring).
+
+    ``occluders`` are world-frame boxes (``arm_body.in_world``); those farther from the camera than the object
+    are behind it and ignored.
+    """
+    cam_pos = np.asarray(cam_pos, float)
+    obj = _hull(cube_corners(object_xy, object_yaw, object_size), intrinsics, cam_pos, cam_R)
+    if obj is None:
+        return NONE
+    centre = np.array([object_xy[0], object_xy[1], object_size / 2.0])
+    depth = float(np.linalg.norm(centre - cam_pos))
+    lo, hi = obj.min(axis=0), obj.max(axis=0)
+    nearer = [b for b in occluders if float(np.linalg.norm(b.centre - cam_pos)) < depth]
+    hulls = [h for h in (_hull(corners(b), intrinsics, cam_pos, cam_R) for b in nearer) if h is not None]
+    hulls = [h for h in hulls if np.all(h.max(axis=0) >= lo) and np.all(h.min(axis=0) <= hi)]
+    origin = np.floor(lo) - 1.0
+    shape = np.ceil((hi - origin) * SUPERSAMPLE).astype(int) + 2  # cells: x, y
+    if not hulls or shape.max() > _MAX_WINDOW:
+        return NONE
+    mask = np.zeros((shape[1], shape[0]), np.uint8)
+    _fill(mask, obj, origin, 1)
+    whole = _raster_centroid(mask)
+    area = int(np.count_nonzero(mask))
+    for h in hulls:
+        _fill(mask, h, origin, 0)
+    seen = _raster_centroid(mask)
+    if whole is None:
+        return NONE
+    if seen is None:
+        return Occlusion((0.0, 0.0), 0.0)
+    correction = whole - seen
+    fraction = float(np.count_nonzero(mask)) / area if area else 1.0
+    return Occlusion((float(correction[0]), float(correction[1])), fraction)
