@@ -40,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from services.common.arm_body import ArmReading
 from services.common.camera import Intrinsics
 from services.common.config import load_scenario, with_overrides
 from services.perception import calibration
@@ -84,8 +85,9 @@ def _sample(perception: Perception, frame, truth, dt: float, sequence: int, inde
     """Run one frame through the pipeline: (error sample, pipeline result), None when not found."""
     pose = (np.array(frame.cam_pos), np.array(frame.cam_rot).reshape(3, 3))
     result = perception.process(
-        robot_pose=tuple(frame.robot_pose), pan=frame.pan, tilt=frame.tilt, dt=dt, image=frame.image, cam_pose=pose
-    )
+        robot_pose=tuple(frame.robot_pose), pan=frame.pan, tilt=frame.tilt, dt=dt, image=frame.image, cam_pose=pose,
+        arm=ArmReading.of(frame),
+    )  # fmt: skip
     if not result.found:
         return None
     m = result.measurement

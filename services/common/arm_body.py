@@ -39,6 +39,13 @@ class ArmReading(NamedTuple):
     joints: tuple[float, float, float]
     opening: float
 
+    @classmethod
+    def of(cls, frame) -> ArmReading | None:
+        """The readings a camera frame (``arm``, ``gripper``) carries; None when it carries none."""
+        if len(frame.arm) < 3 or frame.gripper is None:
+            return None
+        return cls(tuple(float(q) for q in frame.arm[:3]), float(frame.gripper))
+
 
 class Box(NamedTuple):
     centre: np.ndarray  # (3,) m, base frame

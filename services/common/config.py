@@ -117,7 +117,7 @@ class PerceptionSection(_Section):
     # calibration.json) with its correlation time; off by default (docs/estimator.md, "Correlated measurement error")
     calibrated_covariance: bool = False
     # render mode: move each ground point by the shift the arm's occlusion of the object predicts
-    # (services/perception/occlusion.py; docs/estimator.md, "The arm's occlusion")
+    # (services/perception/occlusion.py; docs/perception.md, "The arm's occlusion")
     arm_occlusion: bool = True
 
 

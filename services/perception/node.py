@@ -38,13 +38,6 @@ def predicted_at(estimate, stamp: float) -> tuple[np.ndarray, float] | None:
     return xy, float(heading)
 
 
-def arm_reading(frame: CameraFrame) -> ArmReading | None:
-    """The arm's joint readings the frame carries, if it carries them."""
-    if len(frame.arm) < 3 or frame.gripper is None:
-        return None
-    return ArmReading(tuple(float(q) for q in frame.arm[:3]), float(frame.gripper))
-
-
 def intrinsics_of(frame: CameraFrame) -> Intrinsics:
     return Intrinsics.from_calibration(frame.width, frame.height, frame.fx, frame.fy, frame.cx, frame.cy)
 
@@ -104,7 +97,7 @@ class PerceptionStep:
             robot_pose=tuple(frame.robot_pose), pan=frame.pan, tilt=frame.tilt, dt=dt,
             image=frame.image if frame.mode == "render" else None,
             pixel=tuple(frame.projected) if frame.projected is not None else None, cam_pose=cam_pose,
-            predicted_xy=predicted[0], predicted_heading=predicted[1], arm=arm_reading(frame),
+            predicted_xy=predicted[0], predicted_heading=predicted[1], arm=ArmReading.of(frame),
         )  # fmt: skip
         if result.rejected is not None:
             self.refused += 1

@@ -3,10 +3,12 @@
 import math
 
 import msgpack
+import msgspec
 import pytest
 
 from messages import TOPICS, MessageError, decode, encode, parse_key, topic_key
 from messages.types import CameraFrame, Detection, Estimate, WheelCmd
+from services.common.arm_body import ArmReading
 
 from .wire_samples import valid
 
@@ -51,6 +53,10 @@ def test_round_trip_every_topic_type():
         robot_pose=[0, 0, 2.0],
     )
     assert decode("world", "camera", encode(frame)) == frame
+    assert ArmReading.of(frame) is None  # a frame without the arm's readings (an older world's)
+    with_arm = msgspec.structs.replace(frame, arm=[0.1, -0.2, 0.3], gripper=0.08)
+    assert decode("world", "camera", encode(with_arm)) == with_arm
+    assert ArmReading.of(with_arm) == ArmReading((0.1, -0.2, 0.3), 0.08)
     assert len(TOPICS) == 12
 
 

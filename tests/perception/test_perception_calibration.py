@@ -95,17 +95,19 @@ def test_stated_covariance_matches_the_error_on_held_out_rendered_frames():
     assert np.mean(nis < 4.605) >= 0.85
 
 
-def test_the_scenario_switches_the_calibrated_covariance():
-    """Off by default (docs/estimator.md, "Correlated measurement error"); `[perception] calibrated_covariance`."""
+def test_the_scenario_switches_the_calibrated_covariance_and_the_arm_occlusion():
+    """`[perception] calibrated_covariance` (off by default: docs/estimator.md, "Correlated measurement error")
+    and `arm_occlusion`."""
     from services.common.config import load_scenario, with_overrides
     from services.perception.node import PerceptionStep
     from services.runtime.graph import load_graph
     from services.runtime.node import RunContext
     from services.runtime.session import ZenohSettings
 
-    def step(on):
-        sc = with_overrides(load_scenario(), **{"perception.calibrated_covariance": on})
-        return PerceptionStep(RunContext("t", "perception", sc, ZenohSettings(), load_graph()))
+    def config(**keys):
+        sc = with_overrides(load_scenario(), **{f"perception.{k}": v for k, v in keys.items()})
+        return PerceptionStep(RunContext("t", "perception", sc, ZenohSettings(), load_graph())).config
 
-    assert step(False).config.calibration is None
-    assert step(True).config.calibration is not None
+    assert config().calibration is None and config().arm_occlusion  # the defaults (docs/perception.md)
+    assert config(calibrated_covariance=True).calibration is not None
+    assert config(arm_occlusion=False).arm_occlusion is False

@@ -70,6 +70,16 @@ def test_blocks_track_with_sub_pixel_error(k_any, size):
     assert np.sqrt(np.mean(errors**2)) < 0.25
 
 
+@pytest.mark.parametrize("size", [4.0, 10.0])
+def test_the_confirming_silhouette_refines_the_block_vote(k160, size):
+    """Step 6: the colour silhouette's centroid, where it confirms the match, is finer than the blocks' vote
+    (about half the error on these paths; the rendered world shows the same, deploy/bench_perception)."""
+    path = _path(k160, seed=int(size))
+    refined = _track(RepresentativeBlockDetector(), k160, path, size)
+    voted = _track(RepresentativeBlockDetector(BlockConfig(refine_with_silhouette=False)), k160, path, size)
+    assert np.sqrt(np.mean(refined**2)) < 0.7 * np.sqrt(np.mean(voted**2))
+
+
 def test_blocks_survive_appearance_changes(k160):
     # the pattern alternates between frames (a turning cube): the match degrades, re-learning keeps it
     rng = np.random.default_rng(3)
