@@ -55,9 +55,18 @@ class Box(NamedTuple):
 
 def corners(box: Box) -> np.ndarray:
     """The box's eight corners, (8, 3), in the frame its centre is given in."""
-    c, s = math.cos(box.yaw), math.sin(box.yaw)
-    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    return box.centre + (_UNIT * box.size) @ R.T
+    return corners_of([box])[0]
+
+
+def corners_of(boxes: list[Box]) -> np.ndarray:
+    """The eight corners of each box, (N, 8, 3)."""
+    centres = np.array([b.centre for b in boxes])
+    yaws = np.array([b.yaw for b in boxes])
+    local = _UNIT[None, :, :] * np.array([b.size for b in boxes])[:, None, :]  # (N, 8, 3)
+    c, s = np.cos(yaws)[:, None], np.sin(yaws)[:, None]
+    x, y = local[..., 0], local[..., 1]
+    turned = np.stack([c * x - s * y, s * x + c * y, local[..., 2]], axis=-1)
+    return centres[:, None, :] + turned
 
 
 def _along(origin: np.ndarray, yaw: float, local) -> np.ndarray:

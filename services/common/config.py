@@ -112,7 +112,10 @@ ChoiceName = Annotated[str, msgspec.Meta(pattern=r"^[a-z][a-z0-9_]*$")]
 
 class PerceptionSection(_Section):
     detector: ChoiceName = "blocks"
-    pixel_sigma_px: PosPixels = 0.5  # pixel noise assumed when propagating to the ground plane
+    # the analytic ground covariance: pixel noise propagated to the ground plane, and a floor (m) added
+    # isotropically; None: the camera mode's defaults (services/perception/pipeline.py ANALYTIC_SIGMAS)
+    pixel_sigma_px: PosPixels | None = None
+    floor_sigma_m: Annotated[float, msgspec.Meta(gt=0, le=1.0)] | None = None
     # render mode: state each detection's covariance from the calibration table (services/perception/
     # calibration.json) with its correlation time; off by default (docs/estimator.md, "Correlated measurement error")
     calibrated_covariance: bool = False

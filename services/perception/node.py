@@ -51,6 +51,7 @@ class PerceptionStep:
             camera_mode=sc.camera.mode,
             detector=sc.perception.detector,
             pixel_sigma=sc.perception.pixel_sigma_px,
+            floor_sigma=sc.perception.floor_sigma_m,
             calibration=str(calibration.DEFAULT_PATH) if sc.perception.calibrated_covariance else None,
             arm_occlusion=sc.perception.arm_occlusion,
         )

@@ -29,7 +29,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from services.common.arm_body import Box, corners
+from services.common.arm_body import Box, corners, corners_of
 
 from .ground import project_point
 
@@ -70,6 +70,19 @@ def _raster_centroid(mask: np.ndarray) -> np.ndarray | None:
     return np.array([cols.mean(), rows.mean()]) / SUPERSAMPLE
 
 
+def _overlapping(boxes: list[Box], depth: float, window, intrinsics, cam_pos, cam_R) -> list[np.ndarray]:
+    """Image polygons of the boxes nearer the camera than ``depth`` whose bounds meet ``window`` (lo, hi)."""
+    nearer = [b for b in boxes if float(np.linalg.norm(b.centre - cam_pos)) < depth]
+    if not nearer:
+        return []
+    u, v, in_front = project_point(corners_of(nearer).reshape(-1, 3), intrinsics, cam_pos, cam_R)
+    points = np.stack([u, v], axis=-1).reshape(len(nearer), 8, 2)
+    points = points[in_front.reshape(len(nearer), 8).all(axis=1)]  # a box reaching behind the lens: too near
+    lo, hi = window
+    meets = np.all(points.max(axis=1) >= lo, axis=1) & np.all(points.min(axis=1) <= hi, axis=1)
+    return [cv2.convexHull(p.astype(np.float32)).reshape(-1, 2) for p in points[meets]]
+
+
 def occlusion(intrinsics, cam_pos, cam_R, object_xy, object_yaw: float, object_size: float,
               occluders: list[Box]) -> Occlusion:  # fmt: skip
     """The centre's pixel correction and the visible share for the object at ``object_xy`` (module docstring).
@@ -84,9 +97,7 @@ def occlusion(intrinsics, cam_pos, cam_R, object_xy, object_yaw: float, object_s
     centre = np.array([object_xy[0], object_xy[1], object_size / 2.0])
     depth = float(np.linalg.norm(centre - cam_pos))
     lo, hi = obj.min(axis=0), obj.max(axis=0)
-    nearer = [b for b in occluders if float(np.linalg.norm(b.centre - cam_pos)) < depth]
-    hulls = [h for h in (_hull(corners(b), intrinsics, cam_pos, cam_R) for b in nearer) if h is not None]
-    hulls = [h for h in hulls if np.all(h.max(axis=0) >= lo) and np.all(h.min(axis=0) <= hi)]
+    hulls = _overlapping(occluders, depth, (lo, hi), intrinsics, cam_pos, cam_R)
     origin = np.floor(lo) - 1.0
     shape = np.ceil((hi - origin) * SUPERSAMPLE).astype(int) + 2  # cells: x, y
     if not hulls or shape.max() > _MAX_WINDOW:

@@ -24,8 +24,11 @@ covariance along that shift; ``visible_fraction`` says how much of the object wa
 measurement's range and condition (``edge``: the object is cut by the image border, flagged). Otherwise (model
 mode, or no fitting table) ``J diag(pixel_sigma^2) J^T`` (see ``ground``) plus ``floor_sigma^2 I``: the floor
 stands for what the pixel model leaves out (the cube's 6 cm extent, the silhouette centroid versus the centre's
-projection, the robot pose at exposure). The table's correlation time and share travel with each measurement
-(``corr_time_s``, ``corr_share``; 0 for the analytic model, whose pixel noise is white). Measurements beyond
+projection, the robot pose at exposure). Their defaults depend on the mode (``ANALYTIC_SIGMAS``): the model
+camera's stated pixel noise (0.5 px) with a 5 mm floor; for the rendered pipeline 0.3 px and 3 mm, which put
+the closed loop's NEES median at 5.0 for a 5-state filter (docs/perception.md). The table's correlation time
+and share travel with each measurement (``corr_time_s``, ``corr_share``; 0 for the analytic model, whose pixel
+noise is white). Measurements beyond
 ``max_range`` are dropped: near the horizon the map is too ill-conditioned to be worth a measurement.
 
 **Garbage frames** (wrong size, empty, wrong type) are refused with the reason in ``rejected``; the result is
@@ -55,6 +58,8 @@ from .images import decode_frame, validate_image
 from .occlusion import NONE, Occlusion, occlusion
 
 CAMERA_MODES = ("render", "model")
+# mode -> (pixel sigma px, floor sigma m) of the analytic covariance when the config leaves them None
+ANALYTIC_SIGMAS = {"render": (0.3, 0.003), "model": (0.5, 0.005)}
 OCCLUDED_BELOW = 0.98  # predicted visible share under which a measurement is flagged ``occluded``
 
 
@@ -63,8 +68,8 @@ class PerceptionConfig:
     camera_mode: str = "render"  # "render": detect in images; "model": the world's projected pixel
     detector: str = "blocks"  # see detectors.make_detector
     detector_options: Mapping[str, object] = field(default_factory=dict)
-    pixel_sigma: float = 0.5  # px, 1-sigma of a detected centre (bench: ~0.2-0.3 px RMS vs the mask centroid)
-    floor_sigma: float = 0.005  # m, added isotropically to every ground covariance
+    pixel_sigma: float | None = None  # px, 1-sigma of a detected centre; None: ANALYTIC_SIGMAS of the mode
+    floor_sigma: float | None = None  # m, added isotropically to every ground covariance; None: as above
     plane_z: float | None = None  # m: the plane the object's centre moves in; None: half the object's size
     max_range: float = 6.0  # m from the camera, on the ground
     calibration: str | None = str(calibration.DEFAULT_PATH)  # error table for render mode; None: analytic only
@@ -77,6 +82,9 @@ class PerceptionConfig:
     def __post_init__(self) -> None:
         if self.camera_mode not in CAMERA_MODES:
             raise ValueError(f"camera_mode must be one of {CAMERA_MODES}, got {self.camera_mode!r}")
+        pixel, floor = ANALYTIC_SIGMAS[self.camera_mode]  # the mode's defaults, filled in once here
+        object.__setattr__(self, "pixel_sigma", pixel if self.pixel_sigma is None else self.pixel_sigma)
+        object.__setattr__(self, "floor_sigma", floor if self.floor_sigma is None else self.floor_sigma)
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from services.common.geometry import RobotGeometry
 from services.perception.camera_model import camera_pose
 from services.perception.detection import PixelDetection
 from services.perception.ground import project_point
-from services.perception.pipeline import Perception, PerceptionConfig
+from services.perception.pipeline import ANALYTIC_SIGMAS, Perception, PerceptionConfig
 
 GEOMETRY = RobotGeometry()
 OBJECT_CENTRE_Z = GEOMETRY.object_size / 2.0
@@ -59,13 +59,23 @@ class _FixedPixel:
 
 def test_render_and_model_modes_share_the_code_after_the_pixel(k160):
     pixel, robot, pan, tilt = (97.3, 81.6), (0.0, 0.0, 1.0), -0.4, -0.5
-    model = Perception(k160, GEOMETRY, PerceptionConfig(camera_mode="model"))
-    render = Perception(k160, GEOMETRY, detector=_FixedPixel(pixel))
+    sigmas = {"pixel_sigma": 0.4, "floor_sigma": 0.004}  # the modes' defaults differ (next test); set alike
+    model = Perception(k160, GEOMETRY, PerceptionConfig(camera_mode="model", **sigmas))
+    render = Perception(k160, GEOMETRY, PerceptionConfig(**sigmas), detector=_FixedPixel(pixel))
     a = model.process(robot_pose=robot, pan=pan, tilt=tilt, dt=DT, pixel=pixel)
     b = render.process(robot_pose=robot, pan=pan, tilt=tilt, dt=DT, image=np.zeros((120, 160, 3), np.uint8))
     np.testing.assert_array_equal(a.measurement.xy, b.measurement.xy)
     np.testing.assert_array_equal(a.measurement.covariance, b.measurement.covariance)
     assert a.pan_tilt == b.pan_tilt
+
+
+def test_the_analytic_covariance_defaults_follow_the_camera_mode():
+    """The model camera's stated pixel noise and a 5 mm floor; the rendered pipeline's measured 0.3 px, 3 mm."""
+    for mode, (pixel, floor) in ANALYTIC_SIGMAS.items():
+        config = PerceptionConfig(camera_mode=mode)
+        assert (config.pixel_sigma, config.floor_sigma) == (pixel, floor)
+    assert ANALYTIC_SIGMAS["render"] < ANALYTIC_SIGMAS["model"]
+    assert PerceptionConfig(pixel_sigma=0.7).pixel_sigma == 0.7
 
 
 @pytest.mark.parametrize("detector", ["blocks", "colour"])
