@@ -41,7 +41,10 @@ the initial object", and says no more. Our reading, step by step:
    silhouette confirms the match (within ``max(1.5, 0.25 size)`` px) the detection reports its centroid
    (``refine_with_silhouette``); the score stays the blocks'. The silhouette is what the world's mask shows,
    the visible part under the arm too, which the pipeline's occlusion model corrects (occlusion.py).
-7. **Re-learn.** A template goes stale as the object grows in view or turns. After an accepted match (every
+7. **Re-learn.** A template learned on a silhouette cut by the image border (the object entering the view) has
+   its reference on the visible part's centroid, off the object's by what the border cut (3 cm on the ground,
+   seen at acquisition): it is re-learned on the first whole silhouette around a match. Otherwise a template
+   goes stale as the object grows in view or turns. After an accepted match (every
    ``size_check_every`` frames, and whenever the score is low) the colour silhouette is measured in a window
    around it. If it confirms the position and either the apparent size changed by more than ``size_change``
    (and by more than the pixel a box's quantisation makes) or the score decayed below ``refresh_score``, the
@@ -100,6 +103,7 @@ class _Template:
     axes: np.ndarray  # (3, 2): rgb -> feature channels (a, luminance)
     blocks: tuple[_Block, ...]
     box: tuple[int, int]  # the object's apparent width, height at learning, px
+    cut: bool = False  # learned from a silhouette touching the image border: its centre is the visible part's
 
     @property
     def size(self) -> int:
@@ -146,6 +150,13 @@ def fit_centre(positions: np.ndarray, offsets: np.ndarray, weights: np.ndarray) 
     moment = float(w @ (spread * spread).sum(axis=1))
     scale = 1.0 if moment < 1.0 else float(np.clip(w @ ((positions - p_bar) * spread).sum(axis=1) / moment, 0.8, 1.25))
     return p_bar - scale * o_bar
+
+
+def _touches_border(bbox: BBox, image: np.ndarray) -> bool:
+    """Whether the box comes within a pixel of the image's border (the object may go on beyond it: a pixel the
+    border cuts shows less of the object's colour than the mask needs)."""
+    x, y, w, h = bbox
+    return x <= 1 or y <= 1 or x + w >= image.shape[1] - 1 or y + h >= image.shape[0] - 1
 
 
 def _odd(x: float, lo: int, hi: int) -> int:
@@ -220,7 +231,7 @@ class RepresentativeBlockDetector:
             )
             for row, col in centres
         )
-        self._template = _Template(axes, blocks, (w, h))
+        self._template = _Template(axes, blocks, (w, h), _touches_border(bbox, image))
         return True
 
     @staticmethod
@@ -354,8 +365,10 @@ class RepresentativeBlockDetector:
         stale = found.score < self.config.refresh_score
         # growth is slow (a few % a frame): measuring the silhouette every few frames sees it in time
         check = stale or self._since_check >= self.config.size_check_every
-        if self._colour is None or not (check or self.config.refine_with_silhouette):
+        if self._colour is None or not (check or self.config.refine_with_silhouette or self._template.cut):
             return found
+        if self._template.cut and (whole := self._reanchor(image, found)) is not None:
+            return whole
         silhouette = self._silhouette(image, found)
         if check:
             self._since_check = 0
@@ -363,6 +376,17 @@ class RepresentativeBlockDetector:
                 self._maybe_relearn(image, silhouette, stale)
         if silhouette is None or not self.config.refine_with_silhouette:
             return found
+        return PixelDetection(True, silhouette.u, silhouette.v, found.score, self.name, silhouette.bbox)
+
+    def _reanchor(self, image: np.ndarray, found: PixelDetection) -> PixelDetection | None:
+        """A template learned on a cut silhouette has its reference centre off by what the border cut: re-learn
+        on the first whole silhouette around the match, however far its centre is from the blocks' vote, and
+        report it; None while the object is still cut."""
+        silhouette = self._colour.detect_near(image, (found.u, found.v), 2 * self._template.size + 2)
+        if not silhouette.found or _touches_border(silhouette.bbox, image):
+            return None
+        if not self.learn(image, silhouette.bbox, (silhouette.u, silhouette.v)):
+            return None
         return PixelDetection(True, silhouette.u, silhouette.v, found.score, self.name, silhouette.bbox)
 
     def _silhouette(self, image: np.ndarray, found: PixelDetection) -> PixelDetection | None:

@@ -80,6 +80,23 @@ def test_the_confirming_silhouette_refines_the_block_vote(k160, size):
     assert np.sqrt(np.mean(refined**2)) < 0.7 * np.sqrt(np.mean(voted**2))
 
 
+@pytest.mark.parametrize("refine", [True, False])
+def test_a_template_learned_on_an_object_cut_by_the_border_is_re_anchored_on_its_whole_view(k160, refine):
+    """The object enters the view: acquired half cut by the left border (its visible centroid 2-3 px off its
+    centre), then whole. From the first whole frame on, the detections are sub-pixel again."""
+    size, v = 10.0, 60.2
+    path = [(1.0 + 1.3 * i, v) for i in range(10)]  # centre 1 px inside the border, moving right
+    detector = RepresentativeBlockDetector(BlockConfig(refine_with_silhouette=refine))
+    predicted, errors = None, []
+    for i, (u, _) in enumerate(path):
+        found = detector.detect(render_scene(160, 120, [SquareObject(u, v, size)], seed=i), predicted)
+        errors.append(_error(found, u, v) if found.found else None)
+        predicted = (found.u, found.v) if found.found else None
+    assert errors[0] is not None and errors[0] > 1.5  # the cut view's centroid is the visible part's
+    whole = next(i for i, (u, _) in enumerate(path) if u - size / 2 > 0.5)
+    assert max(errors[whole:]) < 0.5
+
+
 def test_blocks_survive_appearance_changes(k160):
     # the pattern alternates between frames (a turning cube): the match degrades, re-learning keeps it
     rng = np.random.default_rng(3)
