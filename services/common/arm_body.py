@@ -115,3 +115,16 @@ def in_world(box: Box, robot_pose) -> Box:
     """The base-frame ``box`` placed for a robot at ``robot_pose`` (x, y, heading)."""
     x, y, heading = robot_pose
     return Box(_along(np.array([x, y, 0.0]), heading, box.centre), box.yaw + heading, box.size)
+
+
+def arm_bounds(geometry: RobotGeometry) -> tuple[float, float]:
+    """(reach, top): the radius about the mount's axis and the height that hold every part of the arm in any
+    pose. The wrist is at most ``l1 + l2`` from the mount and the hand is rigid about it, so the hand's farthest
+    corner from the wrist (fingers open) plus ``l1 + l2`` bounds it; the links' corners are nearer. No joint
+    lifts a part, so the top is the highest corner of any pose."""
+    g = geometry
+    boxes = arm_boxes(g, (0.0, 0.0, 0.0), g.gripper_open)
+    wrist = np.array([g.mount_x + g.l1 + g.l2, 0.0])
+    hand = corners_of(boxes[2:])[..., :2] - wrist
+    reach = g.l1 + g.l2 + float(np.max(np.hypot(hand[..., 0], hand[..., 1])))
+    return reach, float(np.max(corners_of(boxes)[..., 2]))

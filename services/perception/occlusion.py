@@ -83,6 +83,22 @@ def _overlapping(boxes: list[Box], depth: float, window, intrinsics, cam_pos, ca
     return [cv2.convexHull(p.astype(np.float32)).reshape(-1, 2) for p in points[meets]]
 
 
+def beyond_the_arm(cam_pos, object_xy, object_radius: float, mount_xy, reach: float, top: float) -> bool:
+    """Whether no part of the arm can lie between the camera and the object, so nothing need be projected.
+
+    Every arm point is within ``s_max = |camera - mount| + reach`` of the camera on the ground and at most ``top``
+    high (``arm_body.arm_bounds``); every object point is at least ``d = |camera - object| - object_radius`` away
+    and at least at the floor. The lowest ray to the object, from the camera's height ``H`` to the floor at
+    ``d``, is at ``H (1 - s / d)`` over ground distance ``s``, so all rays clear the arm when
+    ``H (1 - s_max / d) > top``.
+    """
+    cam = np.asarray(cam_pos, float)
+    height = cam[2]
+    d = float(np.hypot(*(np.asarray(object_xy, float)[:2] - cam[:2]))) - object_radius
+    s_max = float(np.hypot(*(np.asarray(mount_xy, float)[:2] - cam[:2]))) + reach
+    return height > top and d > s_max and height * (1.0 - s_max / d) > top
+
+
 def occlusion(intrinsics, cam_pos, cam_R, object_xy, object_yaw: float, object_size: float,
               occluders: list[Box]) -> Occlusion:  # fmt: skip
     """The centre's pixel correction and the visible share for the object at ``object_xy`` (module docstring).

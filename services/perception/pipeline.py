@@ -44,7 +44,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from services.common.arm_body import ArmReading, arm_boxes, in_world
+from services.common.arm_body import ArmReading, arm_bounds, arm_boxes, in_world
 from services.common.camera import Intrinsics
 from services.common.geometry import RobotGeometry
 
@@ -55,7 +55,7 @@ from .detection import Detector, Pixel, PixelDetection
 from .detectors import make_detector
 from .ground import ground_covariance, pixel_to_ground, project_point
 from .images import decode_frame, validate_image
-from .occlusion import NONE, Occlusion, occlusion
+from .occlusion import NONE, Occlusion, beyond_the_arm, occlusion
 
 CAMERA_MODES = ("render", "model")
 # mode -> (pixel sigma px, floor sigma m) of the analytic covariance when the config leaves them None
@@ -139,6 +139,7 @@ class Perception:
         self.camera = ActiveCamera(intrinsics, self.geometry, self.config.camera)
         self._last_xy: np.ndarray | None = None
         self.error_model = self._error_model()
+        self._arm_bounds = arm_bounds(self.geometry)
 
     def _error_model(self) -> calibration.ErrorModel | None:
         """The calibration table when it was measured for this camera and detector (module docstring)."""
@@ -238,8 +239,13 @@ class Perception:
         """The arm's occlusion of the object where it is predicted (else where it was seen), render mode."""
         if hidden.arm is None or self.config.camera_mode != "render" or not self.config.arm_occlusion:
             return NONE
-        boxes = [in_world(b, hidden.robot_pose) for b in arm_boxes(self.geometry, *hidden.arm)]
         xy = seen_xy if hidden.predicted_xy is None else np.asarray(hidden.predicted_xy, float)[:2]
+        x, y, heading = hidden.robot_pose
+        g = self.geometry
+        mount = (x + g.mount_x * math.cos(heading), y + g.mount_x * math.sin(heading))
+        if beyond_the_arm(pose.position, xy, g.object_radius, mount, *self._arm_bounds):
+            return NONE  # the common case, the object out beyond the arm: nothing to project
+        boxes = [in_world(b, hidden.robot_pose) for b in arm_boxes(g, *hidden.arm)]
         yaw = 0.0 if hidden.predicted_heading is None else hidden.predicted_heading
         return occlusion(self.intrinsics, pose.position, pose.R, xy, yaw, self.geometry.object_size, boxes)
 
