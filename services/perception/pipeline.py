@@ -28,8 +28,8 @@ projection, the robot pose at exposure). Their defaults depend on the mode (``AN
 camera's stated pixel noise (0.5 px) with a 5 mm floor; for the rendered pipeline 0.3 px and 3 mm, which put
 the closed loop's NEES median at 5.0 for a 5-state filter (docs/perception.md). The table's correlation time
 and share travel with each measurement (``corr_time_s``, ``corr_share``; 0 for the analytic model, whose pixel
-noise is white). Measurements beyond
-``max_range`` are dropped: near the horizon the map is too ill-conditioned to be worth a measurement.
+noise is white). Measurements beyond ``max_range`` are dropped: near the horizon the map is too ill-conditioned
+to be worth a measurement.
 
 **Garbage frames** (wrong size, empty, wrong type) are refused with the reason in ``rejected``; the result is
 then "not found" and the camera keeps its hold/search behaviour, so perception keeps running.
