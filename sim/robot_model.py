@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 
 from services.common.geometry import (
+    CROSS_LENGTH,
     FINGER_BOTTOM,
     FINGER_THICKNESS,
     FINGER_TOP,
@@ -270,7 +271,7 @@ def _hand_body(g: RobotGeometry) -> str:
     z_lo, z_hi = FINGER_BOTTOM - g.arm_z, FINGER_TOP - g.arm_z
     width = g.gripper_open + 2 * FINGER_THICKNESS
     palm = _box((PALM_THICKNESS, width, z_hi - z_lo), (px - PALM_THICKNESS / 2, 0, (z_lo + z_hi) / 2), _BLACK)
-    cross = _box((0.015, width, LINK_THICKNESS), (px - 0.0075, 0, 0), _DARK, collide=False)
+    cross = _box((CROSS_LENGTH, width, LINK_THICKNESS), (px - CROSS_LENGTH / 2, 0, 0), _DARK, collide=False)
     return bar + palm + cross
 
 

@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .geometry import (
+    CROSS_LENGTH,
     FINGER_BOTTOM,
     FINGER_THICKNESS,
     FINGER_TOP,
@@ -102,7 +103,8 @@ def arm_boxes(geometry: RobotGeometry, joints, opening: float) -> list[Box]:
         Box(_along(wrist, phi, (px / 2.0, 0.0, 0.0)), phi, np.array([px, *link])),
         Box(_along(wrist, phi, (px - PALM_THICKNESS / 2.0, 0.0, finger_z)), phi,
             np.array([PALM_THICKNESS, width, finger_h])),
-        Box(_along(wrist, phi, (px - 0.0075, 0.0, 0.0)), phi, np.array([0.015, width, LINK_THICKNESS])),
+        Box(_along(wrist, phi, (px - CROSS_LENGTH / 2.0, 0.0, 0.0)), phi,
+            np.array([CROSS_LENGTH, width, LINK_THICKNESS])),
     ]  # fmt: skip
     for side in (1.0, -1.0):
         y = side * (opening / 2.0 + FINGER_THICKNESS / 2.0)

@@ -31,6 +31,7 @@ FINGER_BOTTOM = 0.005  # m above the ground: the finger and palm plates span FIN
 FINGER_TOP = 0.06
 LINK_THICKNESS = 0.012  # m: the arm's link bars (and the hand's), centred at ``arm_z``
 LINK_WIDTH = 0.025  # m: their width across the link
+CROSS_LENGTH = 0.015  # m: the hand's cross-piece along the hand, ending at the palm's face, the gripper's width
 
 
 @dataclass(frozen=True)
