@@ -1,25 +1,23 @@
 """What the camera sees of the object: the cube's silhouette, less what the arm hides in front of it.
 
-The detector reports the centre of what it sees (the silhouette's centroid: the colour blob's, and the block
-matcher re-anchors on it), the ground map wants the projection of the object's centre. Two things part them:
+The detector reports the centre of what it sees (the silhouette's centroid: the colour blob's, which the block
+matcher reports when it confirms a match), the ground map wants the projection of the object's centre. In the
+end game the arm passes between the camera and the object and hides part of it, which pulls the centroid away
+from the hidden side: up to 3 cm on the ground at 0.45-0.57 m (docs/perception.md). (The unhidden cube's
+silhouette, its top and near faces, is within 2 mm of its centre's projection; that is left to the stated
+covariance.)
 
-- a cube's silhouette (its top and its near faces) is not centred on its centre's projection: ~1-2 mm on the
-  ground, along the ray;
-- in the end game the arm passes between the camera and the object and hides part of it, which pulls the
-  centroid away from the hidden side: up to 3 cm on the ground at 0.45-0.57 m (the calibration's near bins).
-
-Both are geometry the robot knows: the camera pose, the arm's joint readings at the exposure
+The shift is geometry the robot knows: the camera pose, the arm's joint readings at the exposure
 (services/common/arm_body.py) and where the object is. Each solid is projected as the convex hull of its eight
 corners (a convex solid's silhouette); an arm box hides the object where their silhouettes overlap if its centre
-is nearer the camera than the object's. In a window around the object, rasterised ``supersample`` times finer
+is nearer the camera than the object's. In a window around the object, rasterised ``SUPERSAMPLE`` times finer
 than the image,
 
-    correction = p(c) - centroid(visible),   visible = silhouette(object) - silhouettes(nearer arm boxes),
+    correction = centroid(silhouette) - centroid(visible),   visible = silhouette - silhouettes(nearer boxes)
 
-with ``p(c)`` the centre's projection and the centroid of the visible part the full silhouette's polygon
-centroid moved by the raster difference between the full and the visible parts (the raster's own offsets cancel
-in that difference). Adding ``correction`` to a detected centroid gives the pixel of the object's centre;
-``visible_fraction`` is the share of the silhouette left to see.
+(both centroids of the same raster, so its own offsets cancel). Adding ``correction`` to a detected centroid
+gives where the whole silhouette's would be; ``visible_fraction`` is the share of the silhouette left to see.
+``beyond_the_arm`` says cheaply when no part of the arm can be on a ray to the object (most frames).
 """
 
 from __future__ import annotations
