@@ -122,6 +122,8 @@ class PerceptionSection(_Section):
     # render mode: move each ground point by the shift the arm's occlusion of the object predicts
     # (services/perception/occlusion.py; docs/perception.md, "The arm's occlusion")
     arm_occlusion: bool = True
+    # render mode: the same for the part of the object past the image border (an object entering the view)
+    edge_correction: bool = True
 
 
 _Pos = Annotated[float, msgspec.Meta(gt=0, le=1e300)]  # the upper bound refuses inf (a bound refuses NaN)
@@ -158,6 +160,7 @@ class EstimatorSection(_Section):
     init_strategy: Literal["least_squares", "two_point"] | None = None
     init_min_points: Annotated[int, msgspec.Meta(ge=2)] | None = None
     init_min_span_s: _NonNeg | None = None
+    init_fit_probability: Annotated[float, msgspec.Meta(gt=0, le=1)] | None = None
     max_speed: _Pos | None = None  # m/s
     max_misses: Annotated[int, msgspec.Meta(ge=0)] | None = None
     max_pos_std: _Pos | None = None  # m

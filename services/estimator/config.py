@@ -48,6 +48,7 @@ class TrackerConfig:
     init_strategy: str = "least_squares"  # or "two_point" (first and last tentative point)
     init_min_points: int = 3  # tentative measurements needed before the track starts
     init_min_span_s: float = 0.4  # and the time they must span (a short baseline gives a poor heading)
+    init_fit_probability: float = 0.999  # chi-square quantile the points' residual from a line must be under (T1)
     max_speed: float = 1.0  # m/s, bound used to associate tentative points before there is a velocity
     max_misses: int = 20  # consecutive misses (no detection, or gated out) tolerated before "lost"
     max_pos_std: float = 0.25  # m, position std beyond which the track is "lost"
@@ -73,6 +74,8 @@ class TrackerConfig:
             value = getattr(self, name)
             if not (_is_real(value) and 0.0 < value < 1.0):
                 raise ValueError(f"{name} must be in (0, 1), got {value!r}")
+        if not (_is_real(self.init_fit_probability) and 0.0 < self.init_fit_probability <= 1.0):
+            raise ValueError(f"init_fit_probability must be in (0, 1] (1 disables), got {self.init_fit_probability!r}")
         if not (_is_real(self.manoeuvre_q_max) and self.manoeuvre_q_max >= 1.0):
             raise ValueError(f"manoeuvre_q_max must be a finite number >= 1, got {self.manoeuvre_q_max!r}")
         if not (_is_real(self.contact_q_scale) and self.contact_q_scale >= 1.0):

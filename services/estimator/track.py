@@ -9,9 +9,10 @@
     lost      -> tentative   a new measurement (re-acquisition)
 
 - tentative: points are collected (each must be reachable from the previous one at ``max_speed``, else the
-  collection restarts from the new point) until ``init_min_points`` spanning ``init_min_span_s`` give a
-  position and velocity (``initiation``): speed and heading from the displacement, turn rate 0 with the prior
-  variance ``init_turn_rate_std``^2.
+  collection restarts from the new point; the oldest are dropped while a line does not explain them,
+  ``init_fit_probability``, eq. T1) until ``init_min_points`` spanning ``init_min_span_s`` give a position and
+  velocity (``initiation``): speed and heading from the displacement, turn rate 0 with the prior variance
+  ``init_turn_rate_std``^2.
 - tracking: each measurement is predicted to its stamp (eq. 17-18), gated on its NIS (eq. 20's innovation
   covariance S = H P H^T + R, chi-square in 2 dof) and corrected (eq. 20-22). A gated-out measurement widens P
   by ``gate_inflation``, so that after a sudden manoeuvre the filter lets the measurements back in.
@@ -51,7 +52,7 @@ from . import adaptive, contact, correlation, manoeuvre
 from .config import TrackerConfig
 from .covariance import guarded
 from .filters import MEAS_DIM, position_std
-from .initiation import Point, fit_position_velocity, span
+from .initiation import Point, consistent_tail, fit_position_velocity, span
 
 NONE, TENTATIVE, TRACKING, COASTING, LOST = "none", "tentative", "tracking", "coasting", "lost"
 
@@ -247,9 +248,9 @@ class TrackLogic:
         reach = self.config.max_speed * (m.stamp - stamp0)
         if nis(m.z - z0, R0 + R + reach * reach * np.eye(MEAS_DIM)) > self.gate:
             return self._start(track, m), UpdateResult(True, None, "tentative_reset")
-        points = (*track.candidates, (m.stamp, m.z, R))
-        track = track._replace(candidates=points, misses_in_row=0, last_measurement_stamp=m.stamp)
         cfg = self.config
+        points = consistent_tail((*track.candidates, (m.stamp, m.z, R)), cfg.init_fit_probability)
+        track = track._replace(candidates=points, misses_in_row=0, last_measurement_stamp=m.stamp)
         if len(points) < cfg.init_min_points or span(points) < cfg.init_min_span_s:
             return track, UpdateResult(True, None, "tentative")
         x_cv, P_cv = fit_position_velocity(points, cfg.init_strategy)

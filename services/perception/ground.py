@@ -37,7 +37,7 @@ class GroundPoint(NamedTuple):
     J: np.ndarray  # (2, 2) d(x, y) / d(u, v), m per pixel
 
 
-def _focal_centre(K) -> tuple[float, float, float, float]:
+def focal_centre(K) -> tuple[float, float, float, float]:
     """(fx, fy, cx, cy) from ``Intrinsics`` or a 3x3 camera matrix."""
     if isinstance(K, Intrinsics):
         return K.fx, K.fy, K.cx, K.cy
@@ -49,7 +49,7 @@ def _focal_centre(K) -> tuple[float, float, float, float]:
 
 def pixel_ray(u: float, v: float, K) -> np.ndarray:
     """Camera-frame direction ``((u - cx) / fx, (v - cy) / fy, 1)`` of pixel ``(u, v)`` (not normalised)."""
-    fx, fy, cx, cy = _focal_centre(K)
+    fx, fy, cx, cy = focal_centre(K)
     return np.array([(u - cx) / fx, (v - cy) / fy, 1.0])
 
 
@@ -62,7 +62,7 @@ def pixel_to_ground(
     plane_z: float,
 ) -> GroundPoint | None:
     """Where pixel ``(u, v)``'s ray meets the plane ``z = plane_z``, and the Jacobian; None if never ahead."""
-    fx, fy, _, _ = _focal_centre(intrinsics)
+    fx, fy, _, _ = focal_centre(intrinsics)
     cam_pos, cam_R = np.asarray(cam_pos, float), np.asarray(cam_R, float)
     d = cam_R @ pixel_ray(u, v, intrinsics)
     if abs(d[2]) < _PARALLEL:
@@ -83,7 +83,7 @@ def ground_covariance(J: np.ndarray, pixel_sigma) -> np.ndarray:
 
 def project_point(xyz, intrinsics, cam_pos: np.ndarray, cam_R: np.ndarray):
     """World point(s) ``xyz`` ((3,) or (N, 3)) -> ``(u, v, in_front)``; u, v are NaN behind the camera."""
-    fx, fy, cx, cy = _focal_centre(intrinsics)
+    fx, fy, cx, cy = focal_centre(intrinsics)
     local = (np.asarray(xyz, float) - np.asarray(cam_pos, float)) @ np.asarray(cam_R, float)  # R^T (X - p)
     z = local[..., 2]
     in_front = z > _PARALLEL

@@ -54,6 +54,7 @@ class PerceptionStep:
             floor_sigma=sc.perception.floor_sigma_m,
             calibration=str(calibration.DEFAULT_PATH) if sc.perception.calibrated_covariance else None,
             arm_occlusion=sc.perception.arm_occlusion,
+            edge_correction=sc.perception.edge_correction,
         )
         self.pipeline: Perception | None = None
         self.intrinsics: Intrinsics | None = None

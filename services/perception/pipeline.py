@@ -17,7 +17,10 @@ arm hides pulls the detected centroid away from the centre; ``occlusion`` predic
 pose, the arm's boxes and the object's predicted pose (the estimator's, else the uncorrected ground point) and
 the ground point is taken at the corrected pixel. The correction is not exact (the predicted pose, the
 detector's own response to a cut silhouette), so ``occlusion_share`` of the ground shift it made is added to the
-covariance along that shift; ``visible_fraction`` says how much of the object was predicted in view.
+covariance along that shift; ``visible_fraction`` says how much of the object was predicted in view. The image
+border cuts the object the same way (``edge_correction``): an object entering the view is seen by its inner part
+only. When the pose came from the uncorrected point (no prediction yet: the first frames of a track, which is when
+the object enters the view), the correction is evaluated once more at the corrected point.
 
 **Covariance.** Render mode, with a calibration table that fits the camera and the detector
 (``calibration``, measured by ``deploy/calibrate_perception.py``): the table's along/across-ray covariance at the
@@ -60,6 +63,7 @@ from .occlusion import NONE, Occlusion, beyond_the_arm, occlusion
 CAMERA_MODES = ("render", "model")
 # mode -> (pixel sigma px, floor sigma m) of the analytic covariance when the config leaves them None
 ANALYTIC_SIGMAS = {"render": (0.3, 0.003), "model": (0.5, 0.005)}
+POSE_ITERATIONS, POSE_TOLERANCE_M = 4, 5e-4  # re-posing the correction with no prediction: x = d + c(x)
 OCCLUDED_BELOW = 0.98  # predicted visible share under which a measurement is flagged ``occluded``
 
 
@@ -78,6 +82,7 @@ class PerceptionConfig:
     camera: ActiveCameraConfig = field(default_factory=ActiveCameraConfig)
     arm_occlusion: bool = True  # render mode: correct the ground point for the part of the object the arm hides
     occlusion_share: float = 0.4  # the correction's 1-sigma as a share of the ground shift it makes
+    edge_correction: bool = True  # render mode: the same correction for the part of the object past the border
 
     def __post_init__(self) -> None:
         if self.camera_mode not in CAMERA_MODES:
@@ -236,18 +241,36 @@ class Perception:
         return (u, v) if in_front and self.intrinsics.contains(u, v) else None
 
     def _occlusion(self, pose: CameraPose, hidden: _Hidden, seen_xy: np.ndarray) -> Occlusion:
-        """The arm's occlusion of the object where it is predicted (else where it was seen), render mode."""
-        if hidden.arm is None or self.config.camera_mode != "render" or not self.config.arm_occlusion:
+        """What the arm hides and the border cuts of the object where it is predicted (else where it was seen),
+        render mode."""
+        c = self.config
+        if c.camera_mode != "render" or not (c.arm_occlusion or c.edge_correction):
             return NONE
         xy = seen_xy if hidden.predicted_xy is None else np.asarray(hidden.predicted_xy, float)[:2]
+        yaw = 0.0 if hidden.predicted_heading is None else hidden.predicted_heading
+        k = self.intrinsics
+        image = (k.width, k.height) if c.edge_correction else None
+        return occlusion(k, pose.position, pose.R, xy, yaw, self.geometry.object_size, self._arm(pose, hidden, xy),
+                         image)  # fmt: skip
+
+    def _arm(self, pose: CameraPose, hidden: _Hidden, xy) -> list:
+        """The arm's world-frame boxes, or none when it is off, unknown, or cannot be on a ray to ``xy``."""
+        if hidden.arm is None or not self.config.arm_occlusion:
+            return []
         x, y, heading = hidden.robot_pose
         g = self.geometry
         mount = (x + g.mount_x * math.cos(heading), y + g.mount_x * math.sin(heading))
         if beyond_the_arm(pose.position, xy, g.object_radius, mount, *self._arm_bounds):
-            return NONE  # the common case, the object out beyond the arm: nothing to project
-        boxes = [in_world(b, hidden.robot_pose) for b in arm_boxes(g, *hidden.arm)]
-        yaw = 0.0 if hidden.predicted_heading is None else hidden.predicted_heading
-        return occlusion(self.intrinsics, pose.position, pose.R, xy, yaw, self.geometry.object_size, boxes)
+            return []  # the common case, the object out beyond the arm: nothing to project
+        return [in_world(b, hidden.robot_pose) for b in arm_boxes(g, *hidden.arm)]
+
+    def _corrected(self, detection: PixelDetection, pose: CameraPose, occ: Occlusion):
+        """The ground point of the detected pixel moved by ``occ``'s correction; None if there is none."""
+        du, dv = occ.correction
+        if du == 0.0 and dv == 0.0:
+            return None
+        return pixel_to_ground(detection.u + du, detection.v + dv, self.intrinsics, pose.position, pose.R,
+                               self.plane_z)  # fmt: skip
 
     def _ground(self, detection: PixelDetection, pose: CameraPose, hidden: _Hidden):
         """(ground point, occlusion, the correction's covariance) of the detected centroid (module docstring)."""
@@ -255,13 +278,17 @@ class Perception:
         if hit is None:
             return None, NONE, np.zeros((2, 2))
         occ = self._occlusion(pose, hidden, hit.xy)
-        du, dv = occ.correction
-        if du == 0.0 and dv == 0.0:
-            return hit, occ, np.zeros((2, 2))
-        moved = pixel_to_ground(detection.u + du, detection.v + dv, self.intrinsics, pose.position, pose.R,
-                                self.plane_z)  # fmt: skip
+        moved = self._corrected(detection, pose, occ)
         if moved is None:
             return hit, occ, np.zeros((2, 2))
+        for _ in range(POSE_ITERATIONS if hidden.predicted_xy is None else 0):  # posed at the uncorrected point
+            again = self._occlusion(pose, hidden, moved.xy)  # pose it again where the correction put it
+            point = self._corrected(detection, pose, again)
+            if point is None:
+                break
+            occ, moved, step = again, point, float(np.hypot(*(point.xy - moved.xy)))
+            if step < POSE_TOLERANCE_M:
+                break
         shift = self.config.occlusion_share * (moved.xy - hit.xy)
         return moved, occ, np.outer(shift, shift)
 

@@ -2,9 +2,10 @@
 
 import numpy as np
 import pytest
+from scipy.stats import chi2
 
 from services.estimator import ObjectTracker, TrackerConfig
-from services.estimator.initiation import fit_position_velocity
+from services.estimator.initiation import consistent_tail, fit_position_velocity, fit_residual
 
 
 def test_two_point_fit_is_the_classic_formula():
@@ -37,3 +38,45 @@ def test_tracker_with_two_point_initialisation():
     e = tracker.estimate(0.5)
     assert e.state[2] == pytest.approx(np.pi / 2) and e.state[3] == pytest.approx(0.16)
     assert e.state[4] == 0.0 and e.cov[4, 4] == pytest.approx(TrackerConfig().init_turn_rate_std ** 2)
+
+
+def _line(stamps, R, offset=(0.0, 0.0)):
+    return [(t, np.array([0.5 + 0.07 * t + offset[0], -0.2 + offset[1]]), R) for t in stamps]
+
+
+def test_a_line_with_noise_is_consistent_and_kept_whole():
+    rng = np.random.default_rng(3)
+    R = 1e-5 * np.eye(2)
+    points = [(t, z + rng.normal(0, np.sqrt(1e-5), 2), R) for t, z, _ in _line(np.arange(10) * 0.05, R)]
+    x, _ = fit_position_velocity(points, "least_squares")
+    assert fit_residual(points, x) < chi2.ppf(0.999, 2 * len(points) - 4)
+    assert consistent_tail(points, 0.999) == tuple(points)
+
+
+def test_a_step_in_the_points_drops_the_points_before_it():
+    """Five points 4 cm off (a first template cut by the image border), then five on the line (eq. T1)."""
+    R = (4e-3) ** 2 * np.eye(2)
+    stamps = np.arange(10) * 0.05
+    points = _line(stamps[:5], R, offset=(-0.025, 0.04)) + _line(stamps[5:], R)
+    x, _ = fit_position_velocity(points, "least_squares")
+    assert fit_residual(points, x) > chi2.ppf(0.999, 16)  # the line through the step is refused
+    assert consistent_tail(points, 0.999) == tuple(points[5:])
+    assert consistent_tail(points, 1.0) == tuple(points)  # probability 1 keeps every point
+
+
+def test_the_tracker_starts_from_the_points_after_a_step_with_the_right_heading():
+    """The step as the tracker sees it: without eq. T1 the track starts heading across the step (-y, at
+    0.13 m/s) where the object moves along +x at 0.07 m/s."""
+    R = (4e-3) ** 2 * np.eye(2)
+    stamps = np.arange(19) * 0.05
+    points = _line(stamps[:5], R, offset=(-0.025, 0.04)) + _line(stamps[5:], R)
+
+    def first_estimate(cfg):
+        tracker = ObjectTracker(cfg)
+        for t, z, R_i in points:
+            if tracker.update(t, z, R_i).reason == "initialised":
+                return tracker.estimate(t)
+
+    robust, naive = first_estimate(TrackerConfig()), first_estimate(TrackerConfig(init_fit_probability=1.0))
+    assert abs(robust.state[2]) < 0.05 and robust.state[3] == pytest.approx(0.07, abs=2e-3)
+    assert abs(naive.state[2]) > 0.5  # the step's direction

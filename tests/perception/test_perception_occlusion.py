@@ -1,4 +1,5 @@
-"""The occlusion model's shortcut: where no ray to the object can pass the arm, projecting gives nothing."""
+"""The occlusion model's shortcuts: where no ray to the object can pass the arm, and where the image border cuts
+nothing, projecting gives nothing."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ from services.common.arm_body import arm_bounds, arm_boxes, corners_of, in_world
 from services.common.camera import Intrinsics
 from services.common.geometry import RobotGeometry
 from services.perception.camera_model import camera_pose, pan_tilt_towards
-from services.perception.occlusion import NONE, beyond_the_arm, occlusion
+from services.perception.ground import project_point
+from services.perception.occlusion import NONE, beyond_the_arm, cube_corners, occlusion
 
 G = RobotGeometry()
 K = Intrinsics.from_fov(160, 120, math.radians(60.0))
@@ -42,3 +44,23 @@ def test_an_object_beyond_the_arm_is_never_found_hidden(q1, q2, q3, distance, be
         assert occlusion(K, pose.position, pose.R, xy, yaw, G.object_size, boxes) == NONE
     else:
         assert distance < 1.0  # the shortcut covers everything past a metre
+
+
+@settings(max_examples=300, deadline=None)
+@given(distance=st.floats(0.25, 3.0), bearing=st.floats(-1.2, 1.2), yaw=st.floats(-math.pi, math.pi),
+       aim=st.floats(-0.8, 0.8), tilt=st.floats(-1.0, 0.0))  # fmt: skip
+def test_the_border_shortcut_only_skips_objects_wholly_in_view(distance, bearing, yaw, aim, tilt):
+    """``occlusion`` with no arm answers "nothing cut" without a raster only when the cube's silhouette is inside
+    the image; when it reaches past the border the raster's visible share says so."""
+    robot = (0.0, 0.0, 0.0)
+    xy = (distance * math.cos(bearing), distance * math.sin(bearing))
+    pose = camera_pose(robot, max(-G.pan_limit, min(G.pan_limit, bearing + aim)), max(G.tilt_min, tilt), G)
+    u, v, in_front = project_point(cube_corners(xy, yaw, G.object_size), K, pose.position, pose.R)
+    if not np.all(in_front):
+        return
+    inside = u.min() >= -0.5 and u.max() <= K.width - 0.5 and v.min() >= -0.5 and v.max() <= K.height - 0.5
+    occ = occlusion(K, pose.position, pose.R, xy, yaw, G.object_size, [], (K.width, K.height))
+    if inside:
+        assert occ == NONE
+    elif u.max() > -0.5 and u.min() < K.width - 0.5 and v.max() > -0.5 and v.min() < K.height - 0.5:
+        assert occ.visible_fraction < 1.0  # partly past the border

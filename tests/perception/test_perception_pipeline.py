@@ -14,6 +14,7 @@ from services.common.geometry import RobotGeometry
 from services.perception.camera_model import camera_pose
 from services.perception.detection import PixelDetection
 from services.perception.ground import project_point
+from services.perception.occlusion import occlusion
 from services.perception.pipeline import ANALYTIC_SIGMAS, Perception, PerceptionConfig
 
 GEOMETRY = RobotGeometry()
@@ -229,3 +230,33 @@ def test_the_arm_over_the_object_moves_the_ground_point_and_widens_its_covarianc
     along = shift / np.hypot(*shift)
     assert along @ hidden.covariance @ along > along @ plain.covariance @ along
     np.testing.assert_array_equal(measure(over, "model").xy, measure(None, "model").xy)
+
+
+def test_an_object_cut_by_the_image_border_is_moved_out_to_its_centre(k160):
+    """An object entering the view at the right border shows its inner part only: the detected centroid (here
+    the visible part's, fixed) lies inward of the centre's projection. With no prediction yet (the first frame of
+    a track) the correction is posed at the detected point and again at the corrected one; it takes the ground
+    point most of the way back to the object's centre, widens the covariance along the shift and flags it; with
+    ``edge_correction`` off the point stays where it was seen."""
+    robot, tilt, xy = (0.0, 0.0, 0.0), -0.5, np.array([0.6, 0.0])
+    centre = np.array([*xy, OBJECT_CENTRE_Z])
+    for pan in np.arange(0.3, 1.2, 0.002):  # turn the head left until the object's centre is at the right border
+        pose = camera_pose(robot, pan, tilt, GEOMETRY)
+        u, v, _ = project_point(centre, k160, pose.position, pose.R)
+        if u > k160.width - 1.5:
+            break
+    occ = occlusion(k160, pose.position, pose.R, xy, 0.0, GEOMETRY.object_size, [], (k160.width, k160.height))
+    seen = (u - occ.correction[0], v - occ.correction[1])  # where the visible part's centroid is
+    image = np.zeros((120, 160, 3), np.uint8)
+
+    def measure(**config):
+        perception = Perception(k160, GEOMETRY, PerceptionConfig(**config), detector=_FixedPixel(seen))
+        return perception.process(robot_pose=robot, pan=pan, tilt=tilt, dt=DT, image=image).measurement
+
+    corrected, plain = measure(), measure(edge_correction=False)
+    miss = np.hypot(*(plain.xy - xy))
+    assert miss > 0.01 and np.hypot(*(corrected.xy - xy)) < 0.2 * miss
+    assert plain.flags == ["edge"] and corrected.flags == ["edge", "occluded"]
+    assert 0.3 < corrected.visible_fraction < 0.8
+    along = (corrected.xy - plain.xy) / np.hypot(*(corrected.xy - plain.xy))
+    assert along @ corrected.covariance @ along > along @ plain.covariance @ along + (0.3 * 0.4 * miss) ** 2

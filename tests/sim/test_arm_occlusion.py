@@ -6,12 +6,14 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 
 from services.common.arm_body import arm_boxes, corners, in_world
 from services.perception.camera_model import pan_tilt_towards
-from services.perception.occlusion import occlusion
+from services.perception.ground import project_point
+from services.perception.occlusion import cube_corners, occlusion
 from sim import camera as cam
 from sim.world import World
 
@@ -106,3 +108,39 @@ def test_the_hidden_part_of_the_object_is_predicted_from_the_arm(object_xy, join
     assert np.hypot(*moved) > 1.0  # the arm does pull the centroid
     assert np.hypot(*corrected) < 0.3 * np.hypot(*moved)
     assert occ.visible_fraction == pytest.approx(hidden_px / clear_px, abs=0.08)
+
+
+@pytest.mark.parametrize("side", [-1.0, 1.0])
+def test_the_part_of_the_object_past_the_image_border_is_predicted(side):
+    """Turn the camera away from the object until the image's side border cuts it about in half: the visible
+    part's centroid (the mask's) lies inward of the centre's projection by pixels, the prediction of what the
+    border cuts takes it back, and the visible share is the mask's."""
+    sc = scenario(**{"camera.mode": "render", "robot.pose": [0.0, 0.0, 0.0], "object.legs": STILL,
+                     "object.pose": [1.5, 1.5, 0.0]})  # fmt: skip
+    g, yaw, object_xy = sc.geometry, math.radians(20.0), (0.6, 0.0)
+    with World(sc) as world:
+        settle(world, AWAY, g.gripper_open)
+        place(world, object_xy, yaw)
+        centre = np.array([*object_xy, g.object_size / 2])
+        for lateral in np.arange(0.3, 0.7, 0.004):  # aim beside the object until its centre is at the border
+            world.command_pan_tilt(*pan_tilt_towards(centre + np.array([0.0, side * lateral, 0.0]), (0, 0, 0), g))
+            for _ in range(10):
+                world.step()
+            place(world, object_xy, yaw)
+            frame, seen, seen_px = shot(world)
+            K = np.array([[frame.fx, 0, frame.cx], [0, frame.fy, frame.cy], [0, 0, 1]])
+            R = np.array(frame.cam_rot).reshape(3, 3)
+            u, v, _ = project_point(centre, K, frame.cam_pos, R)
+            if min(u, frame.width - 1 - u) < 1.0:
+                break
+        else:
+            pytest.fail("the camera never brought the object to the border")
+    occ = occlusion(K, frame.cam_pos, R, object_xy, yaw, g.object_size, [], (frame.width, frame.height))
+    offset = seen - np.array([u, v])
+    corrected = offset + np.array(occ.correction)
+    assert np.hypot(*offset) > 2.0  # the border does pull the centroid inward
+    assert np.hypot(*corrected) < 0.3 * np.hypot(*offset)
+    assert 0.2 < occ.visible_fraction < 0.8
+    pu, pv, _ = project_point(cube_corners(object_xy, yaw, g.object_size), K, frame.cam_pos, R)
+    silhouette_px = cv2.contourArea(cv2.convexHull(np.stack([pu, pv], axis=1).astype(np.float32)))
+    assert seen_px == pytest.approx(occ.visible_fraction * silhouette_px, rel=0.15)
