@@ -103,11 +103,12 @@ class GroundMeasurement:
     condition: str = "clean"  # calibration.CONDITIONS: "edge" when the object is cut by the image border
     corr_time_s: float = 0.0  # the error's correlation time (calibration table; 0: white)
     corr_share: float = 0.0  # the share of the covariance correlated over corr_time_s
-    visible_fraction: float = 1.0  # share of the object's silhouette not hidden by the arm (predicted)
+    visible_fraction: float = 1.0  # share of the silhouette in view: not hidden by the arm nor past the border
 
     @property
     def flags(self) -> list[str]:
-        """Its conditions for a consumer: ``edge`` (cut by the border), ``occluded`` (partly hidden by the arm)."""
+        """Its conditions for a consumer: ``edge`` (cut by the border), ``occluded`` (under ``OCCLUDED_BELOW`` of it
+        predicted in view: the arm, the border)."""
         flags = [] if self.condition == "clean" else [self.condition]
         return flags + (["occluded"] if self.visible_fraction < OCCLUDED_BELOW else [])
 
