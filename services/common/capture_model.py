@@ -122,14 +122,43 @@ def legs_path(t, leg_t0, leg_starts, speeds, turn_rates):
     return pos, vel
 
 
-def straight_drive(pose, target_xy, T: float, n: int, stand_off: float) -> tuple[np.ndarray, np.ndarray]:
+def turn_time(angle: float, rate: float, rate_max: float, accel: float) -> float:
+    """Least time to turn by ``angle`` (rad, signed) and stop, from yaw rate ``rate``, with |omega| <= rate_max
+    and |omega'| <= accel: brake first if turning the other way (or if even braking now overshoots, then come
+    back), else accelerate to min(peak, rate_max) and brake, peak = sqrt(accel d + omega_0^2 / 2)."""
+    d, w0 = abs(angle), min(rate if angle >= 0 else -rate, rate_max)  # the rate along the turn
+    if w0 < 0.0:  # turning the other way: stop first, which adds the angle turned meanwhile
+        return -w0 / accel + turn_time(d + w0 * w0 / (2 * accel), 0.0, rate_max, accel)
+    if w0 * w0 / (2 * accel) >= d:  # overshoots even braking now: stop, then come back from rest
+        return w0 / accel + turn_time(w0 * w0 / (2 * accel) - d, 0.0, rate_max, accel)
+    peak = math.sqrt(accel * d + w0 * w0 / 2)
+    if peak <= rate_max:
+        return (2 * peak - w0) / accel
+    cruise = d - (2 * rate_max * rate_max - w0 * w0) / (2 * accel)
+    return (2 * rate_max - w0) / accel + cruise / rate_max
+
+
+def fastest_turn(angle: float, rate: float, rate_max: float, accel: float) -> float:
+    """Of the two turns to heading change ``angle`` (mod 2 pi), the one a robot turning at ``rate`` ends first
+    (``turn_time``): the short way, unless the robot already spins the long way fast enough."""
+    short = math.remainder(angle, 2 * math.pi)
+    long = short - math.copysign(2 * math.pi, short)
+    return min((short, long), key=lambda a: turn_time(a, rate, rate_max, accel))
+
+
+def straight_drive(pose, target_xy, T: float, n: int, stand_off: float, spin=None) -> tuple[np.ndarray, np.ndarray]:
     """The solvers' first guess (state ``X`` (n + 1, 5), accelerations (n, 2)): turn to the bearing of
-    ``target_xy`` over the first third and drive straight to ``stand_off`` short of it, evenly over [0, T]."""
+    ``target_xy`` over the first third and drive straight to ``stand_off`` short of it, evenly over [0, T].
+
+    The turn is the short way, or with ``spin`` = (yaw rate, rate_max, accel) the one ``fastest_turn`` picks: a
+    robot found spinning (a search) that turns back against its spin starts its guess, and so the solver's
+    basin, seconds late (seed 1211: the object found behind, 0.4 m away)."""
     x0, y0, th0 = (float(p) for p in pose[:3])
     bearing = math.atan2(target_xy[1] - y0, target_xy[0] - x0)
     dist = max(math.hypot(target_xy[0] - x0, target_xy[1] - y0) - stand_off, 0.0)
     s = np.linspace(0.0, 1.0, n + 1)
-    heading = th0 + math.remainder(bearing - th0, 2 * math.pi) * np.minimum(3 * s, 1.0)
+    turn = math.remainder(bearing - th0, 2 * math.pi) if spin is None else fastest_turn(bearing - th0, *spin)
+    heading = th0 + turn * np.minimum(3 * s, 1.0)
     speed = np.full(n + 1, dist / T)
     X = np.column_stack([x0 + s * dist * math.cos(bearing), y0 + s * dist * math.sin(bearing), heading, speed, speed])
     return X, np.diff(X[:, 3:5], axis=0) / (T / n)

@@ -170,3 +170,8 @@ class RobotLimits:
     def turn_rate_max(self) -> float:
         """The fastest turn on the spot: both wheels at v_max, omega = v_max / b."""
         return self.v_max / self.half_track
+
+    @property
+    def turn_accel_max(self) -> float:
+        """The quickest change of turn rate on the spot: both wheels at a_max, omega' = a_max / b."""
+        return self.a_max / self.half_track

@@ -29,6 +29,7 @@ import numpy as np
 from services.common.capture_model import graspable, legs_path, relative_state, rk4, straight_drive, unicycle
 from services.common.capture_set import CaptureSet
 from services.common.geometry import RobotLimits
+from services.common.wheels import body_speeds
 
 N_INTERVALS = 12
 RK4_SUBSTEPS = 1
@@ -176,9 +177,14 @@ def shift(prev: Solution, t0: float, state, n: int) -> Solution:
     return Solution(t0, T, X, A, prev.q.copy(), ok=True, iterations=0)
 
 
-def straight_guess(t0: float, state, obj_xy_at, T: float, n: int, stand_off: float = 0.35) -> Solution:
-    """Turn towards where the object is at T and drive there evenly (stopping ``stand_off`` short)."""
-    X, _ = straight_drive(state, obj_xy_at(T), T, n, stand_off)
+def straight_guess(
+    t0: float, state, obj_xy_at, T: float, n: int, limits: RobotLimits, stand_off: float = 0.35
+) -> Solution:
+    """Turn towards where the object is at T, the way that ends first from the robot's yaw rate now
+    (``capture_model.fastest_turn``), and drive there evenly (stopping ``stand_off`` short)."""
+    _, rate = body_speeds(float(state[3]), float(state[4]), limits.half_track)
+    spin = (rate, limits.turn_rate_max, limits.turn_accel_max)
+    X, _ = straight_drive(state, obj_xy_at(T), T, n, stand_off, spin=spin)
     X[0] = state  # from the robot as it is (moving), not at rest
     A = np.diff(X[:, 3:5], axis=0) / (T / n)
     return Solution(t0, T, X, A, np.array([0.5, 1.0, 0.5]), ok=True, iterations=0)

@@ -229,7 +229,7 @@ class MovingPlanner(PlannerFrame):
             return
         if t_hint - now < 1.0 or t_hint > self._plan_meet(now) - CHALLENGE_MARGIN:
             return  # a meeting within 1 s is the capture's now; a cold solve (2-3 calls) would land after it
-        self._queue = [straight_guess(now, state, lambda t: path.at(now + t)[0], t_hint - now, self.ocp.n)]
+        self._queue = [straight_guess(now, state, lambda t: path.at(now + t)[0], t_hint - now, self.ocp.n, self.limits)]
         self._challenged_at = now
 
     def _trusted(self, now: float) -> bool:
@@ -250,10 +250,10 @@ class MovingPlanner(PlannerFrame):
         dist = float(np.hypot(obj[0] - robot.x, obj[1] - robot.y))
         T = dist / self.limits.v_max + 1.0 if t_hint is None or t_hint <= now else t_hint - now
         T = float(np.clip(T, 1.0, T_MAX / 2 - 1.0))
-        guesses = [straight_guess(now, state, lambda t: path.at(now + t)[0], T, self.ocp.n)]
+        guesses = [straight_guess(now, state, lambda t: path.at(now + t)[0], T, self.ocp.n, self.limits)]
         xy, heading = path.at(now + 2 * T)
         aim = xy + self._side * SIDE_OFFSET * np.array([-np.sin(heading), np.cos(heading)])
-        guesses.append(straight_guess(now, state, lambda _t: aim, 2 * T, self.ocp.n, stand_off=0.0))
+        guesses.append(straight_guess(now, state, lambda _t: aim, 2 * T, self.ocp.n, self.limits, stand_off=0.0))
         return guesses
 
     # -- the progress rule -------------------------------------------------------------------------------
