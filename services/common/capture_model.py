@@ -129,7 +129,7 @@ def turn_time(angle: float, rate: float, rate_max: float, accel: float) -> float
     d, w0 = abs(angle), min(rate if angle >= 0 else -rate, rate_max)  # the rate along the turn
     if w0 < 0.0:  # turning the other way: stop first, which adds the angle turned meanwhile
         return -w0 / accel + turn_time(d + w0 * w0 / (2 * accel), 0.0, rate_max, accel)
-    if w0 * w0 / (2 * accel) >= d:  # overshoots even braking now: stop, then come back from rest
+    if w0 * w0 / (2 * accel) > d:  # overshoots even braking now: stop, then come back from rest
         return w0 / accel + turn_time(w0 * w0 / (2 * accel) - d, 0.0, rate_max, accel)
     peak = math.sqrt(accel * d + w0 * w0 / 2)
     if peak <= rate_max:

@@ -65,3 +65,10 @@ def test_the_cold_guess_turns_with_the_spin():
     bearing = math.atan2(target[1], target[0])
     assert turned(PAPER_LIMITS.v_max) == pytest.approx(bearing + 2 * math.pi)
     assert turned(0.0) == pytest.approx(bearing)
+
+
+def test_no_turn_takes_no_time_and_a_spin_past_the_target_comes_back():
+    assert turn_time(0.0, 0.0, W, A) == 0.0
+    assert fastest_turn(0.0, 0.0, W, A) == 0.0
+    # spinning at full rate 0.1 rad short of the target: braking takes W^2 / 2A = 0.89 rad, so it comes back
+    assert turn_time(0.1, W, W, A) == pytest.approx(simulated_turn(0.1, W), abs=0.02)
