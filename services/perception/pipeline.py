@@ -20,7 +20,8 @@ detector's own response to a cut silhouette), so ``occlusion_share`` of the grou
 covariance along that shift; ``visible_fraction`` says how much of the object was predicted in view. The image
 border cuts the object the same way (``edge_correction``): an object entering the view is seen by its inner part
 only. When the pose came from the uncorrected point (no prediction yet: the first frames of a track, which is when
-the object enters the view), the correction is evaluated once more at the corrected point.
+the object enters the view), the correction is posed again at the corrected point until it settles (within
+``POSE_TOLERANCE_M``, at most ``POSE_ITERATIONS`` times): the fixed point x = d + c(x).
 
 **Covariance.** Render mode, with a calibration table that fits the camera and the detector
 (``calibration``, measured by ``deploy/calibrate_perception.py``): the table's along/across-ray covariance at the
