@@ -221,8 +221,9 @@ class Detection(Message, kw_only=True):
     The ground-plane position comes whole: ``x`` and ``y`` together, ``cov`` only with them.
     ``flags``: conditions under which the measurement is less trustworthy, its covariance already inflated for
     them (``"edge"``: the object is cut by the image border; ``"occluded"``: under 98 % of it predicted in view,
-    past the border or behind the arm, its point corrected for that). ``corr_time_s`` / ``corr_share``: ``corr_share`` of
-    ``cov`` is an error correlated over ``corr_time_s`` (perception's calibration); 0 when it is white.
+    past the border or behind the arm, its point corrected for that). ``corr_time_s`` / ``corr_share``:
+    ``corr_share`` of ``cov`` is an error correlated over ``corr_time_s`` (perception's calibration); 0 when it is
+    white.
     ``robot_pose``: the observer's pose (x, y, heading) at the exposure, as a tracker's detection carries its
     sensor platform's pose (the estimator uses it to tell when the robot may be pushing the object); None when
     not known. Defaults keep older payloads decoding.
