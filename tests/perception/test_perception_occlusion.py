@@ -14,7 +14,7 @@ from services.common.camera import Intrinsics
 from services.common.geometry import RobotGeometry
 from services.perception.camera_model import camera_pose, pan_tilt_towards
 from services.perception.ground import project_point
-from services.perception.occlusion import NONE, beyond_the_arm, cube_corners, occlusion
+from services.perception.occlusion import NONE, SUPERSAMPLE, beyond_the_arm, cube_corners, occlusion
 
 G = RobotGeometry()
 K = Intrinsics.from_fov(160, 120, math.radians(60.0))
@@ -62,5 +62,10 @@ def test_the_border_shortcut_only_skips_objects_wholly_in_view(distance, bearing
     occ = occlusion(K, pose.position, pose.R, xy, yaw, G.object_size, [], (K.width, K.height))
     if inside:
         assert occ == NONE
-    elif u.max() > -0.5 and u.min() < K.width - 0.5 and v.max() > -0.5 and v.min() < K.height - 0.5:
-        assert occ.visible_fraction < 1.0  # partly past the border
+    else:
+        cell = 1.0 / SUPERSAMPLE  # the raster's resolution: a cut finer than a cell is not seen
+        past = u.min() < -0.5 - cell or u.max() > K.width - 0.5 + cell or v.min() < -0.5 - cell
+        past = past or v.max() > K.height - 0.5 + cell
+        in_view = u.max() > -0.5 and u.min() < K.width - 0.5 and v.max() > -0.5 and v.min() < K.height - 0.5
+        if past and in_view:
+            assert occ.visible_fraction < 1.0  # partly past the border
