@@ -22,8 +22,11 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 	$(BIN)/lint-imports --no-cache
 
+# The unit tests are CPU-bound and independent: two workers. The multi-process tests run alone, one at a time,
+# since realtime ones measure wall-clock latency and must not share the two cores with other tests.
 test: lint
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not slow" -n 2
+	$(BIN)/python -m pytest -q -m slow
 
 clean:
 	rm -rf runs .pytest_cache

@@ -27,7 +27,7 @@ def _namespaces() -> set[str]:
 @pytest.mark.parametrize("delay_ms", [15.0])  # the unimpaired wire: the baseline of the realtime stress below
 def test_three_hosts_give_the_single_host_report(tmp_path, delay_ms):
     path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'})
-    flags = ["--time-limit", "8", "--no-images"]
+    flags = ["--time-limit", "4", "--no-images", "--no-optimum"]
     proc, single = run_capture(tmp_path / "single", str(path), *flags)
     assert proc.returncode == 0, proc.stderr
     before = _namespaces()

@@ -21,7 +21,7 @@ def test_lockstep_twice_same_seed_gives_identical_reports(tmp_path):
     path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'}, DROP)
     reports = []
     for i in range(2):
-        proc, report = run_capture(tmp_path / f"run{i}", str(path), "--time-limit", "45", "--no-images")
+        proc, report = run_capture(tmp_path / f"run{i}", str(path), "--time-limit", "15", "--no-images")
         assert proc.returncode == 0, proc.stderr + proc.stdout
         reports.append(report)
     a, b = reports

@@ -2,6 +2,7 @@
 takes effect predicted from the commands in flight, and what that buys in the closed loop."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -69,13 +70,14 @@ def test_without_latency_the_prediction_is_the_measurement():
 @pytest.mark.slow
 def test_compensation_keeps_captures_under_a_250_ms_command_delay():
     """Closed loop, perfect forecast, wheel commands 250 ms late: with the prediction the intercept planner
-    catches what it catches without delay; without it, it loses some."""
+    catches what it catches without delay; without it, it loses some. A 40 s limit is three times the slowest
+    compensated capture, and keeps the uncompensated misses from running to 120 s."""
     geometry = RobotGeometry()
-    seeds = range(30, 36)
     caught = {}
+    scenarios = [replace(random_scenario(s), time_limit=40.0) for s in range(30, 36)]
     for mode, delay, comp in (("none", 0.0, True), ("on", 0.25, True), ("off", 0.25, False)):
-        eps = [run_episode(make_planner("intercept", PAPER_LIMITS, geometry), random_scenario(s), geometry,
-                           command_delay=delay, compensation=comp) for s in seeds]  # fmt: skip
+        eps = [run_episode(make_planner("intercept", PAPER_LIMITS, geometry), scenario, geometry,
+                           command_delay=delay, compensation=comp) for scenario in scenarios]  # fmt: skip
         caught[mode] = [e.capture_time for e in eps]
     n = {m: sum(t is not None for t in ts) for m, ts in caught.items()}
     assert n["on"] >= n["none"] - 1 and n["on"] > n["off"], n
