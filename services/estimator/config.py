@@ -30,6 +30,7 @@ class TrackerConfig:
     q_turn_rate: float = 3.2e-2  # rad^2/s^3, turn-rate random walk (xi_w)
     q_accel: float = 3e-4  # m^2/s^3, white acceleration of the CV baseline (filters.CvKF)
     init_turn_rate_std: float = 0.2  # rad/s, prior on the turn rate at initialisation
+    turn_rate_speed_z: float = 1.5  # z0 of (U1): the turn rate's gain withheld below |v| = z0 sigma_v (0 disables)
     gate_probability: float = 0.999  # chi-square gate on the NIS, 2 dof
     gate_inflation: float = 3.0  # P is scaled by this after each gated-out measurement (1 disables)
     adaptive_r: bool = True  # scale R by the noise the innovations show (adaptive.py, eq. A1-A3)
@@ -63,6 +64,7 @@ class TrackerConfig:
         for name in ("q_speed", "q_turn_rate", "q_accel", "init_turn_rate_std", "max_speed", "max_pos_std"):
             _positive(self, name)
         _positive(self, "corr_window_s")
+        _non_negative(self, "turn_rate_speed_z")
         for name in ("init_min_span_s", "history_s"):
             _non_negative(self, name)
         _positive(self, "path_dt")

@@ -63,10 +63,13 @@ def q_scale(manoeuvre_scale: float, touching: bool, contact_scale: float) -> flo
     return max(manoeuvre_scale, contact_scale) if touching else manoeuvre_scale
 
 
-def corrected(P_prior: np.ndarray, C_prior: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """(I2)'s correction: C after a measurement of covariance R applied with the gain of the filter's P^-."""
+def corrected(P_prior: np.ndarray, C_prior: np.ndarray, R: np.ndarray, gain_scale=None) -> np.ndarray:
+    """(I2)'s correction: C after a measurement of covariance R applied with the gain of the filter's P^-
+    (its rows scaled by ``gain_scale`` as the filter scaled them, ``filters._CtrvFilter.gain_scale``)."""
     S = P_prior[:MEAS_DIM, :MEAS_DIM] + R
     K = np.linalg.solve(S, P_prior[:MEAS_DIM, :]).T  # P H^T S^-1 (S symmetric)
+    if gain_scale is not None:
+        K = K * gain_scale[:, None]
     I_KH = np.eye(len(P_prior))
     I_KH[:, :MEAS_DIM] -= K
     C = I_KH @ C_prior @ I_KH.T + K @ R @ K.T

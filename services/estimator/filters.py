@@ -43,6 +43,7 @@ from .models import (
     HEADING,
     SPEED,
     STATE_DIM,
+    TURN_RATE,
     ctrv_jacobian,
     ctrv_predict,
     ctrv_process_noise,
@@ -131,10 +132,16 @@ class _LeanKF:
         """eq. 18: P = F P F^T + Q (filterpy: alpha^2 F P F^T + Q with alpha = 1), before the guard."""
         return symmetric(np.dot(np.dot(F, P), F.T) + Q)
 
-    def correct(self, x, P, z, R):
-        """eq. 20-22 (Joseph form), filterpy's ``update`` with the products by H written as selections."""
+    def correct(self, x, P, z, R, gain_scale=None):
+        """eq. 20-22 (Joseph form), filterpy's ``update`` with the products by H written as selections.
+
+        ``gain_scale`` (dim,): each row of the gain K scaled by it (``_CtrvFilter.gain_scale``, eq. U1); the
+        Joseph form is the error covariance of any gain, so P stays honest for the scaled one.
+        """
         SI = _inverse_2x2(P[:MEAS_DIM, :MEAS_DIM] + R)  # eq. 20: S = H P H^T + R, inverted as filterpy's hook does
         K = np.dot(P[:, :MEAS_DIM], SI)  # eq. 21: K = P H^T S^-1
+        if gain_scale is not None:
+            K = K * gain_scale[:, None]
         x = x + np.dot(K, z - x[:MEAS_DIM])  # eq. 22: x = x + K (z - H x)
         I_KH = self._I.copy()
         I_KH[:, :MEAS_DIM] -= K  # I - K H
@@ -151,13 +158,43 @@ def _position(x: np.ndarray) -> np.ndarray:
 
 
 class _CtrvFilter:
-    """What the two turn-rate filters share: the model's noise, initialisation, output and path."""
+    """What the two turn-rate filters share: the model's noise, initialisation, output, path and the turn-rate
+    gain rule (``gain_scale``)."""
 
     dim = STATE_DIM
 
-    def __init__(self, q_speed: float, q_turn_rate: float):
+    def __init__(self, q_speed: float, q_turn_rate: float, turn_rate_speed_z: float = 0.0):
         self.q_speed = q_speed
         self.q_turn_rate = q_turn_rate
+        self.turn_rate_speed_z = turn_rate_speed_z
+
+    def gain_scale(self, x: np.ndarray, P: np.ndarray) -> np.ndarray | None:
+        """The factor on each row of the correction's gain: the turn rate's withheld while the course is unknown.
+
+        The turn rate is seen only through the change of heading, and the heading is the direction of a velocity
+        the positions show only once the speed clearly exceeds its own uncertainty. Below that the heading swings
+        with the noise (its variance is that of a direction picked at random), the filter's linearisation reads the
+        swings as turning, and the turn rate is pulled far from the truth while its variance shrinks: a 1.4 cm/s
+        object turning at -0.35 rad/s was estimated at +1.4 +- 0.2 rad/s (docs/estimator.md, "Slow objects"). So
+        the turn rate's row of K is scaled by
+
+            s = clip(z / z0 - 1, 0, 1),   z = |v| / sigma_v,   z0 = ``turn_rate_speed_z``            (U1)
+
+        none of the gain below z0, all of it from 2 z0 (a ramp, so the state never jumps as z crosses a
+        threshold). The withheld state is a Schmidt "consider" state: its estimate keeps its random walk and its
+        variance grows as the walk says, and the Joseph form keeps P the covariance of the scaled gain's error.
+        None (the optimal gain, bit for bit) when s = 1 or the rule is off (z0 = 0).
+        """
+        z0 = self.turn_rate_speed_z
+        var_v = P.item(SPEED, SPEED)
+        if z0 <= 0.0 or var_v <= 0.0:
+            return None
+        s = min(max(abs(x.item(SPEED)) / (math.sqrt(var_v) * z0) - 1.0, 0.0), 1.0)
+        if s == 1.0:
+            return None
+        scale = np.ones(STATE_DIM)
+        scale[TURN_RATE] = s
+        return scale
 
     def Q(self, x: np.ndarray, dt):
         return ctrv_process_noise(x, dt, self.q_speed, self.q_turn_rate)
@@ -219,8 +256,10 @@ class CtrvEKF(_CtrvFilter):
 
     name = "ekf"
 
-    def __init__(self, q_speed: float, q_turn_rate: float, use_filterpy: bool = False):
-        super().__init__(q_speed, q_turn_rate)
+    def __init__(self, q_speed: float, q_turn_rate: float, turn_rate_speed_z: float = 0.0, use_filterpy: bool = False):
+        if use_filterpy and turn_rate_speed_z > 0.0:
+            raise ValueError("the filterpy reference has no turn-rate gain rule (eq. U1): turn_rate_speed_z = 0")
+        super().__init__(q_speed, q_turn_rate, turn_rate_speed_z)
         self._kf = _linear_kf(STATE_DIM, use_filterpy)
         self._lean = not use_filterpy
 
@@ -236,7 +275,9 @@ class CtrvEKF(_CtrvFilter):
         return guarded(ctrv_predict(x, dt), P)
 
     def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
-        """eq. 20-22 with H = [I 0] (Joseph-form covariance)."""
+        """eq. 20-22 with H = [I 0] (Joseph-form covariance), the turn rate's gain scaled by (U1)."""
+        if self._lean:
+            return self._kf.correct(x, P, z, R, self.gain_scale(x, P))
         return self._kf.correct(x, P, z, R)
 
 
@@ -294,8 +335,8 @@ class CtrvUKF(_CtrvFilter):
 
     name = "ukf"
 
-    def __init__(self, q_speed: float, q_turn_rate: float):
-        super().__init__(q_speed, q_turn_rate)
+    def __init__(self, q_speed: float, q_turn_rate: float, turn_rate_speed_z: float = 0.0):
+        super().__init__(q_speed, q_turn_rate, turn_rate_speed_z)
         self._linear = _LeanKF(STATE_DIM)
         self._points = _VectorisedSigmaPoints(STATE_DIM, alpha=1.0, beta=2.0, kappa=0.0)
         self._kf = _VectorisedUKF(
@@ -317,8 +358,9 @@ class CtrvUKF(_CtrvFilter):
         return guarded(kf.x, symmetric(kf.P))
 
     def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
-        """eq. 20-22: the unscented correction of a linear measurement, computed in closed form (see above)."""
-        return self._linear.correct(x, P, z, R)
+        """eq. 20-22: the unscented correction of a linear measurement, computed in closed form (see above), the
+        turn rate's gain scaled by (U1)."""
+        return self._linear.correct(x, P, z, R, self.gain_scale(x, P))
 
 
 class CvKF:
@@ -349,6 +391,10 @@ class CvKF:
 
     def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
         return self._kf.correct(x, P, z, R)
+
+    def gain_scale(self, x: np.ndarray, P: np.ndarray) -> None:
+        """The optimal gain always (no turn rate to withhold, see ``_CtrvFilter.gain_scale``)."""
+        return None
 
     def propagated_cov(self, x: np.ndarray, P: np.ndarray, dt: float, q_scale: float) -> np.ndarray:
         """F P F^T + Q(dt) with the white acceleration scaled by ``q_scale`` (see ``_CtrvFilter``)."""

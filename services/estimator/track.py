@@ -147,7 +147,11 @@ class TrackLogic:
             track = track._replace(P=track.P * inflation, C=C)
             return self._missed(track), UpdateResult(False, value, "gated_out")
         x, P = self.filter.correct(track.x, track.P, m.z, R)
-        C = None if track.C is None else contact.corrected(track.P, track.C, R)
+        C = (
+            None
+            if track.C is None
+            else contact.corrected(track.P, track.C, R, self.filter.gain_scale(track.x, track.P))
+        )
         y0, y1 = m.z.item(0) - track.x.item(0), m.z.item(1) - track.x.item(1)
         mean = track.r_scale_mean
         if cfg.adaptive_r:

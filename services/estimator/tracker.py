@@ -70,8 +70,8 @@ class TrackCounters:
 
 #: The filters by name (``[estimator] filter``, ``--filter``): the one list of them.
 FILTERS = {
-    "ekf": lambda c: CtrvEKF(c.q_speed, c.q_turn_rate),
-    "ukf": lambda c: CtrvUKF(c.q_speed, c.q_turn_rate),
+    "ekf": lambda c: CtrvEKF(c.q_speed, c.q_turn_rate, c.turn_rate_speed_z),
+    "ukf": lambda c: CtrvUKF(c.q_speed, c.q_turn_rate, c.turn_rate_speed_z),
     "cv": lambda c: CvKF(c.q_accel, c.init_turn_rate_std**2),
 }
 

@@ -20,6 +20,8 @@ BAD = [
     ("init_min_points", 2.5),
     ("init_min_span_s", -0.1),
     ("init_fit_probability", 0.0),
+    ("turn_rate_speed_z", -1.0),
+    ("turn_rate_speed_z", float("inf")),
     ("init_fit_probability", 1.5),
     ("max_speed", 0.0),
     ("max_misses", -1),
