@@ -30,7 +30,9 @@ class TrackerConfig:
     q_turn_rate: float = 3.2e-2  # rad^2/s^3, turn-rate random walk (xi_w)
     q_accel: float = 3e-4  # m^2/s^3, white acceleration of the CV baseline (filters.CvKF)
     init_turn_rate_std: float = 0.2  # rad/s, prior on the turn rate at initialisation
-    turn_rate_speed_z: float = 1.5  # z0 of (U1): the turn rate's gain withheld below |v| = z0 sigma_v (0 disables)
+    # z0 of (U1): the turn rate's gain withheld below |v| = z0 sigma_v; off (0) by default, since on held-out
+    # seeds 1.5 gave no NEES gain and slower captures (docs/estimator.md, "Slow objects")
+    turn_rate_speed_z: float = 0.0
     gate_probability: float = 0.999  # chi-square gate on the NIS, 2 dof
     gate_inflation: float = 3.0  # P is scaled by this after each gated-out measurement (1 disables)
     adaptive_r: bool = True  # scale R by the noise the innovations show (adaptive.py, eq. A1-A3)
