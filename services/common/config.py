@@ -143,6 +143,11 @@ class EstimatorSection(_Section):
     q_accel: _Pos | None = None  # m^2/s^3 (the CV filter)
     init_turn_rate_std: _Pos | None = None  # rad/s
     turn_rate_speed_z: _NonNeg | None = None  # the speed's significance below which w is not corrected (U1)
+    imm_steady_scale: _Pos | None = None  # the IMM filter's Q scale per mode and switching rates, 1/s
+    imm_manoeuvre_scale: _Pos | None = None
+    imm_onset_rate: _Pos | None = None
+    imm_settle_rate: _Pos | None = None
+    imm_output: Literal["mixture", "steady"] | None = None
     gate_probability: Annotated[float, msgspec.Meta(gt=0, lt=1)] | None = None
     gate_inflation: Annotated[float, msgspec.Meta(ge=1, le=1e300)] | None = None
     adaptive_r: bool | None = None

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 INIT_STRATEGIES = ("least_squares", "two_point")
+IMM_OUTPUTS = ("mixture", "steady")  # imm.py: what the track reads, the mixture (IMM5) or the steady mode (IMM6)
 CONTACT_MODES = ("filter", "covariance")  # contact.py: kappa in the filter's gain, or in the reported covariance
 MIN_HORIZON_S = 10.0  # the planner needs at least this much predicted path
 MAX_CONTACT_GAP = 1.0  # m, |contact_gap| beyond this is no longer "touching"
@@ -33,6 +34,13 @@ class TrackerConfig:
     # z0 of (U1): the turn rate's gain withheld below |v| = z0 sigma_v; off (0) by default, since on held-out
     # seeds 1.5 gave no NEES gain and slower captures (docs/estimator.md, "Slow objects")
     turn_rate_speed_z: float = 0.0
+    # the IMM filter (imm.py, eq. IMM1-IMM5): Q's scale in its steady and manoeuvring modes, and the switching
+    # rates, 1/s (docs/estimator.md, "IMM")
+    imm_steady_scale: float = 1.0
+    imm_manoeuvre_scale: float = 30.0
+    imm_onset_rate: float = 0.05
+    imm_settle_rate: float = 2.0
+    imm_output: str = "mixture"  # or "steady" (imm.py, eq. IMM5 or IMM6)
     gate_probability: float = 0.999  # chi-square gate on the NIS, 2 dof
     gate_inflation: float = 3.0  # P is scaled by this after each gated-out measurement (1 disables)
     adaptive_r: bool = True  # scale R by the noise the innovations show (adaptive.py, eq. A1-A3)
@@ -63,9 +71,12 @@ class TrackerConfig:
     def __post_init__(self):
         _choice(self, "init_strategy", INIT_STRATEGIES)
         _choice(self, "contact_mode", CONTACT_MODES)
+        _choice(self, "imm_output", IMM_OUTPUTS)
         for name in ("q_speed", "q_turn_rate", "q_accel", "init_turn_rate_std", "max_speed", "max_pos_std"):
             _positive(self, name)
         _positive(self, "corr_window_s")
+        for name in ("imm_steady_scale", "imm_manoeuvre_scale", "imm_onset_rate", "imm_settle_rate"):
+            _positive(self, name)
         _non_negative(self, "turn_rate_speed_z")
         for name in ("init_min_span_s", "history_s"):
             _non_negative(self, name)

@@ -66,11 +66,12 @@ def q_scale(manoeuvre_scale: float, touching: bool, contact_scale: float) -> flo
 def corrected(P_prior: np.ndarray, C_prior: np.ndarray, R: np.ndarray, gain_scale=None) -> np.ndarray:
     """(I2)'s correction: C after a measurement of covariance R applied with the gain of the filter's P^-
     (its rows scaled by ``gain_scale`` as the filter scaled them, ``filters._CtrvFilter.gain_scale``)."""
+    n = len(C_prior)  # P_prior may pack more after its first n x n block (the IMM's modes, imm.py)
     S = P_prior[:MEAS_DIM, :MEAS_DIM] + R
-    K = np.linalg.solve(S, P_prior[:MEAS_DIM, :]).T  # P H^T S^-1 (S symmetric)
+    K = np.linalg.solve(S, P_prior[:MEAS_DIM, :n]).T  # P H^T S^-1 (S symmetric)
     if gain_scale is not None:
         K = K * gain_scale[:, None]
-    I_KH = np.eye(len(P_prior))
+    I_KH = np.eye(n)
     I_KH[:, :MEAS_DIM] -= K
     C = I_KH @ C_prior @ I_KH.T + K @ R @ K.T
     return guarded(np.zeros(len(C)), symmetric(C))[1]

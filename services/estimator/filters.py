@@ -11,6 +11,8 @@ Three filters share one interface, so the tracker (and its replay history) can t
   per-sigma-point Python loops replaced by array operations, same results).
 - ``CvKF``: the linear constant-velocity model, the baseline.
 
+(``imm.ImmCtrv``, the interacting multiple model of a steady and a manoeuvring CTRV EKF, has the same interface.)
+
 The EKF and the CV filter run filterpy's ``KalmanFilter.predict`` / ``update`` equations through ``_LeanKF``:
 the same matrix products in the same order, written out with numpy for the 5x5 (4x4) state and 2x2
 measurement, without filterpy's per-call generic work (argument dispatch, ``reshape_z``, the ``deepcopy`` of z,
@@ -80,6 +82,11 @@ def _propagated_position_std(F: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.
     """Position std of F P F^T + Q for a stack of (F, Q), from the position rows of F only."""
     Fp = F[:, :MEAS_DIM]
     return position_std(Fp @ P @ np.swapaxes(Fp, -1, -2) + Q[:, :MEAS_DIM, :MEAS_DIM])
+
+
+def quadratic_2x2(y0: float, y1: float, a: float, b: float, c: float) -> float:
+    """y^T S^-1 y for S = [[a, b], [b, c]], on Python floats (numpy scalar arithmetic is several times slower)."""
+    return (c * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / (a * c - b * b)
 
 
 def _inverse_2x2(S: np.ndarray) -> np.ndarray:
@@ -241,9 +248,11 @@ class _CtrvFilter:
         P[HEADING, HEADING] += p * (1.0 - p) * math.pi**2
         return x, P
 
-    def path(self, x: np.ndarray, P: np.ndarray, dts: np.ndarray):
-        """Positions (N, 2) along the CTRV mean and their std (N,), linearised from ``x`` over each dts."""
-        std = _propagated_position_std(ctrv_jacobian(x, dts), P, self.Q(x, dts))
+    def path(self, x: np.ndarray, P: np.ndarray, dts: np.ndarray, q_scale: float = 1.0):
+        """Positions (N, 2) along the CTRV mean and their std (N,), linearised from ``x`` over each dts, with the
+        process noise scaled by ``q_scale``."""
+        Q = self.Q(x, dts)
+        std = _propagated_position_std(ctrv_jacobian(x, dts), P, Q if q_scale == 1.0 else q_scale * Q)
         return ctrv_predict(x, dts)[:, :MEAS_DIM], std
 
 

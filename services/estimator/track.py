@@ -51,7 +51,7 @@ from services.common.geometry import RobotGeometry
 from . import adaptive, contact, correlation, manoeuvre
 from .config import TrackerConfig
 from .covariance import guarded
-from .filters import MEAS_DIM, position_std
+from .filters import MEAS_DIM, position_std, quadratic_2x2
 from .initiation import Point, consistent_tail, fit_position_velocity, span
 
 NONE, TENTATIVE, TRACKING, COASTING, LOST = "none", "tentative", "tracking", "coasting", "lost"
@@ -98,18 +98,13 @@ def nis(y: np.ndarray, S: np.ndarray) -> float:
     """Normalised innovation squared y^T S^-1 y of a 2-vector (closed-form 2x2 inverse: runs every update)."""
     y0, y1 = y.tolist()
     a, b, _, c = S.ravel().tolist()
-    return _nis(y0, y1, a, b, c)
+    return quadratic_2x2(y0, y1, a, b, c)
 
 
 def innovation_nis(z: np.ndarray, R: np.ndarray, x: np.ndarray, P: np.ndarray) -> float:
     """``nis(z - H x, H P H^T + R)`` for H = [I 0], from the few entries it needs (runs before every update)."""
     y0, y1 = z.item(0) - x.item(0), z.item(1) - x.item(1)
-    return _nis(y0, y1, P.item(0, 0) + R.item(0, 0), P.item(0, 1) + R.item(0, 1), P.item(1, 1) + R.item(1, 1))
-
-
-def _nis(y0: float, y1: float, a: float, b: float, c: float) -> float:
-    """y^T S^-1 y for S = [[a, b], [b, c]], on Python floats (numpy scalar arithmetic is several times slower)."""
-    return (c * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / (a * c - b * b)
+    return quadratic_2x2(y0, y1, P.item(0, 0) + R.item(0, 0), P.item(0, 1) + R.item(0, 1), P.item(1, 1) + R.item(1, 1))
 
 
 class TrackLogic:
@@ -217,7 +212,8 @@ class TrackLogic:
         """C^- of (I2) over ``dt`` with the scale ``scale``; None outside "covariance" mode or before any contact."""
         if self.config.contact_mode != "covariance" or (track.C is None and not touching):
             return None
-        C = track.P if track.C is None else track.C
+        dim = self.filter.dim  # the IMM's P packs its modes after the mixture's block (imm.py)
+        C = track.P[:dim, :dim] if track.C is None else track.C
         return guarded(track.x, self.filter.propagated_cov(track.x, C, dt, scale))[1]
 
     def touching(self, x: np.ndarray, observer) -> bool:

@@ -29,6 +29,7 @@ from .config import TrackerConfig
 from .covariance import ESTIMATOR_ERRORS, FilterError
 from .filters import MEAS_DIM, CtrvEKF, CtrvUKF, CvKF, position_std
 from .history import ReplayHistory
+from .imm import ImmCtrv
 from .models import HEADING, STATE_DIM
 from .track import LOST, NONE, TENTATIVE, Measurement, Miss, Track, TrackLogic, UpdateResult
 from .validation import check_measurement, check_pose, check_stamp
@@ -73,6 +74,16 @@ FILTERS = {
     "ekf": lambda c: CtrvEKF(c.q_speed, c.q_turn_rate, c.turn_rate_speed_z),
     "ukf": lambda c: CtrvUKF(c.q_speed, c.q_turn_rate, c.turn_rate_speed_z),
     "cv": lambda c: CvKF(c.q_accel, c.init_turn_rate_std**2),
+    "imm": lambda c: ImmCtrv(
+        c.q_speed,
+        c.q_turn_rate,
+        c.imm_steady_scale,
+        c.imm_manoeuvre_scale,
+        c.imm_onset_rate,
+        c.imm_settle_rate,
+        c.turn_rate_speed_z,
+        c.imm_output,
+    ),
 }
 
 

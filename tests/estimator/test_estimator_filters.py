@@ -1,10 +1,11 @@
-"""The three filters (paper eq. 14-22) as stateless workers: purity, agreement, heading continuity, symmetry."""
+"""The filters (paper eq. 14-22) as stateless workers: purity, agreement, heading continuity, symmetry."""
 
 import numpy as np
 import pytest
 
 from deploy.evaluation import synthetic_tracks as synthetic
 from services.estimator.filters import CtrvEKF, CtrvUKF, CvKF, position_std
+from services.estimator.imm import ImmCtrv
 from services.estimator.models import ctrv_predict
 
 Q_SPEED, Q_TURN = 1e-4, 4e-3
@@ -12,7 +13,8 @@ R = 1e-4 * np.eye(2)
 
 
 def filters():
-    return [CtrvEKF(Q_SPEED, Q_TURN), CtrvUKF(Q_SPEED, Q_TURN), CvKF(2e-3, 0.04)]
+    imm = ImmCtrv(Q_SPEED, Q_TURN, 0.1, 10.0, 0.2, 2.0)
+    return [CtrvEKF(Q_SPEED, Q_TURN), CtrvUKF(Q_SPEED, Q_TURN), CvKF(2e-3, 0.04), imm]
 
 
 def start(f):
@@ -82,7 +84,7 @@ def test_ukf_mean_and_residual_use_the_circle_at_plus_minus_pi():
     assert Pa[2, 2] == pytest.approx(0.3**2, rel=0.05)
 
 
-@pytest.mark.parametrize("f", filters()[:2], ids=lambda f: f.name)
+@pytest.mark.parametrize("f", [filters()[i] for i in (0, 1, 3)], ids=lambda f: f.name)
 def test_heading_stays_continuous_over_many_turns(f):
     """An object circling for 60 s turns 30 rad; the filter's heading follows without a 2 pi jump."""
     rng = np.random.default_rng(2)

@@ -123,7 +123,7 @@ def _drive(filter_name: str, compensation: bool, near: bool, events, pushed: boo
     return tracker.counters
 
 
-@pytest.mark.parametrize("filter_name", ["ekf", "ukf", "cv"])
+@pytest.mark.parametrize("filter_name", ["ekf", "ukf", "cv", "imm"])
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     compensation=st.booleans(), near=st.booleans(), pushed=st.booleans(),

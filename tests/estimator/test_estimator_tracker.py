@@ -99,7 +99,7 @@ def feed_events(tracker, events):
             tracker.update(t, zk, R)
 
 
-@pytest.mark.parametrize("filter_name", ["ekf", "ukf", "cv"])
+@pytest.mark.parametrize("filter_name", ["ekf", "ukf", "cv", "imm"])
 def test_out_of_order_sequence_gives_the_sorted_result(filter_name):
     stamps, z, _ = object_run(duration=10.0, rate=20.0)
     events = interleave_misses(stamps, z)
