@@ -34,7 +34,7 @@ class TrackerConfig:
     # z0 of (U1): the turn rate's gain withheld below |v| = z0 sigma_v; off (0) by default, since on held-out
     # seeds 1.5 gave no NEES gain and slower captures (docs/estimator.md, "Slow objects")
     turn_rate_speed_z: float = 0.0
-    # the IMM filter (imm.py, eq. IMM1-IMM5): Q's scale in its steady and manoeuvring modes, and the switching
+    # the IMM filter (imm.py, eq. IMM1-IMM6): Q's scale in its steady and manoeuvring modes, and the switching
     # rates, 1/s (docs/estimator.md, "IMM")
     imm_steady_scale: float = 1.0
     imm_manoeuvre_scale: float = 30.0
