@@ -272,3 +272,54 @@ def test_a_plan_no_solve_renews_is_dropped_for_cold_starts_after_plan_stale(monk
         planner.plan(*_inputs(0.05 * k))
     assert colds and min(colds) >= mp.PLAN_STALE - 1e-9  # not before the plan went stale
     assert planner.plan_.t0 >= mp.PLAN_STALE - 1e-9 and planner.plan_.T < 25.0 - mp.PLAN_STALE
+
+
+
+def _loop_problem(turns: float = 1.0):
+    """The OCP, the inputs of a robot at rest with the object behind it, and a guess that drives to the meeting
+    turning ``turns`` times round on the way (a warm re-solve from the search's spin kept such plans)."""
+    from services.planner.moving.ocp import CaptureOCP, straight_guess
+
+    ocp = CaptureOCP(PAPER_LIMITS, CaptureSet.of(GEOMETRY), 0.05, max_iter=200)
+    sc = SHAPES["robot ahead, parallel line 0.5 m off"]
+    path = ObjectPath.from_forecast(perfect_forecast(sc, 0.0), 20.0)
+    legs = fit_legs(path.at, 0.0).ravel(order="F")
+    state = np.r_[sc.robot_pose, 0.0, 0.0]
+    guess = straight_guess(0.0, state, lambda t: path.at(t)[0], 6.0, ocp.n, PAPER_LIMITS, short=True)
+    looped = replace(guess, X=guess.X.copy())
+    looped.X[:, 2] += np.linspace(0.0, turns * 2 * np.pi, len(looped.X))
+    return ocp, sc, state, legs, guess, looped
+
+
+def test_the_plans_heading_stays_within_turn_span(monkeypatch):
+    """Unbounded, a guess turning twice round converges to a plan with a loop in it (a local minimum: 9.2 s
+    where the way without the loop takes 5.0); with TURN_SPAN the same guess gives a plan within the span."""
+    from services.planner.moving import ocp as ocp_module
+
+    ocp, _, state, legs, _, looped = _loop_problem(turns=2.0)
+    monkeypatch.setattr(ocp_module, "TURN_SPAN", np.inf)
+    free = ocp.solve(0.0, state, legs, looped, kind="cold")
+    assert free.ok and np.max(np.abs(free.X[:, 2] - state[2])) > 2 * np.pi
+    monkeypatch.undo()
+    bounded = ocp.solve(0.0, state, legs, looped, kind="cold")
+    assert bounded.ok and np.all(np.abs(bounded.X[:, 2] - state[2]) <= ocp_module.TURN_SPAN + 1e-6)
+    assert bounded.T < free.T - 2.0
+
+
+def test_a_plan_the_long_way_round_is_replaced_by_the_short_way():
+    """A plan turning more than pi one way is challenged by a cold start turning the short way, which replaces
+    it when it meets earlier (here by more than half a second)."""
+    ocp, sc, state, legs, guess, looped = _loop_problem()
+    long_way = ocp.solve(0.0, state, legs, looped, kind="cold")
+    short = ocp.solve(0.0, state, legs, guess, kind="cold")
+    assert np.max(np.abs(long_way.X[:, 2] - state[2])) > np.pi and short.T < long_way.T - 0.5
+    planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    planner.plan_, planner._plan_lam = long_way, None
+    robot = RobotSnapshot(*sc.robot_pose, v=0.0, omega=0.0)
+    for k in range(8):  # the challenge is queued at the first call and solved cold over the next few
+        planner.plan(0.0, 0.05, robot, perfect_forecast(sc, 0.0))
+        if planner.plan_ is not long_way:
+            break
+    plan = planner.plan_
+    assert plan is not long_way and np.max(np.abs(plan.X[:, 2] - state[2])) <= np.pi
+    assert plan.T < long_way.T - 0.5

@@ -6,6 +6,7 @@ accelerations as controls, the graspable set as terminal condition), over N inte
     minimise  T + rho h sum_j |a_j|^2 + rho_u h sum_j |u_j|^2
     s.t.      X_{j+1} = RK4(X_j, a_j, h),   |u_l|, |u_r| <= v_max,   |a_l|, |a_r| <= a_max,
               X_0 = the robot now (its wheel speeds within a_max dt / 2: the tick's command is held over the tick),
+              |theta_j - theta_0| <= TURN_SPAN                                     (no loop on the way: below)
               G(X_N, o(T), o'(T)) holds for some joints q                          (the arm can take it at T)
               |u(T)| <= MEET_SPEED,  |omega(T)| <= MEET_TURN           (a meeting the capture service can time)
 
@@ -39,6 +40,10 @@ RHO = 1e-3  # s^3/m^2: weight of the wheel accelerations
 MEET_SPEED = 0.36  # m/s: fastest relative meeting (object 0.16 + robot 0.20; the controller's tested range)
 MEET_TURN = 0.3  # rad/s: the robot's turn rate at the meeting (a spin sweeps the gripper onto the object: graspable
 # for an instant in the closed-loop test, but the controller predicts constant twist and the camera loses the object)
+TURN_SPAN = 1.5 * math.pi  # rad: the plan's heading stays within this of the robot's. A loop (an extra 2 pi
+# of turn) is a local minimum the warm re-solves then keep: on the 200-episode rendered bench 5 of the 8
+# slowest episodes tracked plans turning 340-490 deg (seed 1206: a 2.1 s meeting head-on re-solved into a
+# 6.1 s one through a 322 deg loop). No meeting within FAR_MEETING needs more than 270 deg of turn.
 RHO_U = 0.05  # s/m^2: weight of the wheel speeds: where the meeting leaves time to spare the robot waits still
 # rather than spinning on the spot (free under RHO alone; in the whole system a 3 s spin lost the camera's track)
 TIGHTEN = {"angle": math.radians(1.0), "length": 0.003, "speed": 0.003}  # inside each limit (tick-wise tracking)
@@ -125,6 +130,7 @@ class CaptureOCP:
         vm, am, jl = limits.v_max, limits.a_max, cs.joint_limit
         self._lbx = np.r_[dt, np.tile([-np.inf, -np.inf, -np.inf, -vm, -vm], n + 1), np.full(2 * n, -am), [-jl] * 3]
         self._ubx = np.r_[t_max, np.tile([np.inf, np.inf, np.inf, vm, vm], n + 1), np.full(2 * n, am), [jl] * 3]
+        self._headings = 1 + 5 * np.arange(1, n + 1) + 2  # w's index of theta_j, j = 1..N (node-major after T)
 
     def solve(self, t0: float, state, P: np.ndarray, guess: Solution, lam=None, kind: str = "warm") -> Solution:
         """Solve from ``state`` = (x, y, heading, u_l, u_r) at ``t0`` with forecast parameters P, from ``guess``."""
@@ -137,6 +143,7 @@ class CaptureOCP:
         ul, ur = min(max(ul, -vm), vm), min(max(ur, -vm), vm)
         lbx[1:6] = [x, y, th, max(ul - half, -vm), max(ur - half, -vm)]
         ubx[1:6] = [x, y, th, min(ul + half, vm), min(ur + half, vm)]
+        lbx[self._headings], ubx[self._headings] = th - TURN_SPAN, th + TURN_SPAN
         w0 = np.r_[guess.T, guess.X.ravel(order="C"), guess.A.ravel(order="C"), guess.q]
         w0 = np.clip(w0, lbx, ubx)  # ca.vec of a (5, N+1) matrix is node-major: the row-major ravel
         kw = {} if lam is None else {"lam_x0": lam[0], "lam_g0": lam[1]}
@@ -178,12 +185,13 @@ def shift(prev: Solution, t0: float, state, n: int) -> Solution:
 
 
 def straight_guess(
-    t0: float, state, obj_xy_at, T: float, n: int, limits: RobotLimits, stand_off: float = 0.35
+    t0: float, state, obj_xy_at, T: float, n: int, limits: RobotLimits, stand_off: float = 0.35, short: bool = False
 ) -> Solution:
     """Turn towards where the object is at T, the way that ends first from the robot's yaw rate now
-    (``capture_model.fastest_turn``), and drive there evenly (stopping ``stand_off`` short)."""
+    (``capture_model.fastest_turn``; ``short``: the short way whatever the yaw rate), and drive there evenly
+    (stopping ``stand_off`` short)."""
     _, rate = body_speeds(float(state[3]), float(state[4]), limits.half_track)
-    spin = (rate, limits.turn_rate_max, limits.turn_accel_max)
+    spin = None if short else (rate, limits.turn_rate_max, limits.turn_accel_max)
     X, _ = straight_drive(state, obj_xy_at(T), T, n, stand_off, spin=spin)
     X[0] = state  # from the robot as it is (moving), not at rest
     A = np.diff(X[:, 3:5], axis=0) / (T / n)

@@ -19,6 +19,9 @@ Each call (docs/planner.md, "The moving planner"):
    meeting comes near.
 Challenge: a warm re-solve stays in its plan's basin, so a fallback meeting CHALLENGE_MARGIN earlier than the
 plan's is tried as a cold start (at most every CHALLENGE_EVERY s); it replaces the plan only if it meets earlier.
+The long way round: a plan that turns the robot more than half round one way (a local minimum the warm
+re-solves keep, entered from the search's spin) is challenged likewise by a cold start turning the short way to
+its meeting point.
 Progress rule (no stalls): a plan whose meeting is near (SLIDE_NEAR) but slides later about as fast as the clock
 (less than SLIDE of the elapsed time gained over SLIDE_WINDOW) is replaced: the next solves start cold, the
 guess beside the path on the other side, the intercept planner driving meanwhile. An object near the gripper
@@ -188,6 +191,7 @@ class MovingPlanner(PlannerFrame):
             self._queue = self._cold_guesses(now, state, robot, path, t_hint)  # nothing to go on: start afresh
             self.plan_ = None
         self._challenge(now, state, path, t_hint)
+        self._challenge_long_way(now, state, path)
         if self._iterate is not None:  # a solve under way goes on
             guess, lam, cold = shift(self._iterate, now, state, self.ocp.n), self._lam, self._cold
             kind = "resume" if cold else "warm"
@@ -230,6 +234,19 @@ class MovingPlanner(PlannerFrame):
         if t_hint - now < 1.0 or t_hint > self._plan_meet(now) - CHALLENGE_MARGIN:
             return  # a meeting within 1 s is the capture's now; a cold solve (2-3 calls) would land after it
         self._queue = [straight_guess(now, state, lambda t: path.at(now + t)[0], t_hint - now, self.ocp.n, self.limits)]
+        self._challenged_at = now
+
+    def _challenge_long_way(self, now: float, state, path: ObjectPath) -> None:
+        """Queue a cold start turning the short way to the plan's meeting when the plan turns more than pi one
+        way (module doc); like the challenge, it replaces the plan only if it meets earlier."""
+        plan = self.plan_
+        if self._queue or plan is None or now - self._challenged_at < CHALLENGE_EVERY:
+            return
+        T = plan.t0 + plan.T - now
+        if T < 1.0 or np.max(np.abs(plan.X[:, 2] - plan.X[0, 2])) <= math.pi:
+            return
+        obj_at = lambda t: path.at(now + t)[0]  # noqa: E731
+        self._queue = [straight_guess(now, state, obj_at, T, self.ocp.n, self.limits, short=True)]
         self._challenged_at = now
 
     def _trusted(self, now: float) -> bool:
