@@ -58,7 +58,10 @@ CAPTURE_MODE_T = 1.0  # s to the meeting: the Plan message says "capture"
 SLIDE_WINDOW = 4.0  # s over which a near plan's capture time must come closer ...
 SLIDE = 0.2  # ... by at least this share of the elapsed time ...
 SLIDE_NEAR = 4.0  # s: ... when the meeting is this close (farther out a forecast's change moves it by seconds)
-NEAR_STALL = 5.0  # s the object may be within the arm's reach of the axle without being taken
+NEAR_STALL = 3.0  # s the object may be within the arm's reach of the axle without being taken: a capture takes
+# about 1 s from there (on the 200-episode bench 197 of 200 stayed within reach at most 1.5 s); at 5 s the back-off,
+# which must first brake the robot from the object's speed, left the object within reach past the criterion's 5 s
+# (seed 1242: a finger pushing the object in a tail chase, 6.3 s)
 BACK_OFF = 1.0  # s of backing away once stalled
 HAND_OVER = 1.0  # s the intercept planner drives after a back-off, while the new cold starts are solved
 FAR_MEETING = 6.0  # s: a meeting farther ahead is aimed at through a forecast the object will have changed by
