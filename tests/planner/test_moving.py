@@ -143,10 +143,43 @@ def test_object_near_but_not_taken_backs_the_robot_off():
     for k in range(n):
         cmd = planner.plan(0.05 * k, 0.05, robot, perfect_forecast(sc, 0.05 * k))
         stalls.append(planner._stalled_at)
-        if 0.0 <= 0.05 * k - planner._stalled_at < mp.BACK_OFF:
+        if planner._backing:
             backing.append(cmd.v)
     assert max(stalls) > 0.0
     assert len(backing) >= 2 and max(backing) <= 0.0 and min(backing) < 0.0
+
+
+@pytest.mark.parametrize("loss, stalls", [(0.5, True), (mp.NEAR_LOST + 0.5, False)])
+def test_the_stall_clock_goes_on_through_a_short_loss_of_the_track(loss, stalls):
+    """The object beside the base, its track lost for ``loss`` s 1 s in: a short loss leaves the clock running
+    (seed 1266 stayed within reach 7.2 s, the clock restarted by a 0.6 s loss), a long one restarts it."""
+    planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    sc = Scenario((0.0, 0.0, 0.0), (0.0, 0.3, 0.0), (Leg(100.0, 0.011, 0.0),))
+    robot = RobotSnapshot(0.0, 0.0, 0.0, 0.0, 0.0)
+    for k in range(round((mp.NEAR_STALL + loss + 0.1) / 0.05)):
+        now = 0.05 * k
+        lost = 1.0 <= now < 1.0 + loss
+        planner.plan(now, 0.05, robot, None if lost else perfect_forecast(sc, now))
+    assert (planner._stalled_at > 0.0) == stalls
+
+
+def test_a_back_off_ends_once_the_object_is_out_of_reach():
+    """After a stall the robot backs off until the object is BACK_OFF_CLEAR beyond the arm's reach, at most
+    BACK_OFF_MAX s, then the intercept planner drives (HAND_OVER)."""
+    planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    sc = Scenario((0.0, 0.0, 0.0), (0.3, 0.0, np.pi), (Leg(100.0, 0.0, 0.0),))  # still, just ahead of the gripper
+    robot = RobotSnapshot(0.0, 0.0, 0.0, 0.0, 0.0)
+    planner._stall(0.0)
+    assert planner._backing
+    for k in range(5):
+        cmd = planner.plan(0.05 * k, 0.05, robot, perfect_forecast(sc, 0.05 * k))
+        assert planner._backing and cmd.v < 0.0
+    far = replace(robot, x=-(GEOMETRY.reach_max + mp.BACK_OFF_CLEAR))  # the robot backed clear
+    planner.plan(0.3, 0.05, far, perfect_forecast(sc, 0.3))
+    assert not planner._backing and planner._hand_over_until == pytest.approx(0.3 + mp.HAND_OVER)
+    planner._stall(1.0)
+    planner.plan(1.0 + mp.BACK_OFF_MAX, 0.05, robot, perfect_forecast(sc, 1.0 + mp.BACK_OFF_MAX))
+    assert not planner._backing  # never clear, but not for longer than BACK_OFF_MAX
 
 
 def test_the_published_path_is_the_plan_tracked_through_the_wheel_limiter():
@@ -274,7 +307,6 @@ def test_a_plan_no_solve_renews_is_dropped_for_cold_starts_after_plan_stale(monk
     assert planner.plan_.t0 >= mp.PLAN_STALE - 1e-9 and planner.plan_.T < 25.0 - mp.PLAN_STALE
 
 
-
 def _loop_problem(turns: float = 1.0):
     """The OCP, the inputs of a robot at rest with the object behind it, and a guess that drives to the meeting
     turning ``turns`` times round on the way (a warm re-solve from the search's spin kept such plans)."""
@@ -316,7 +348,7 @@ def test_a_plan_the_long_way_round_is_replaced_by_the_short_way():
     planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
     planner.plan_, planner._plan_lam = long_way, None
     robot = RobotSnapshot(*sc.robot_pose, v=0.0, omega=0.0)
-    for k in range(8):  # the challenge is queued at the first call and solved cold over the next few
+    for _k in range(8):  # the challenge is queued at the first call and solved cold over the next few
         planner.plan(0.0, 0.05, robot, perfect_forecast(sc, 0.0))
         if planner.plan_ is not long_way:
             break

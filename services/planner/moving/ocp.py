@@ -43,7 +43,8 @@ MEET_TURN = 0.3  # rad/s: the robot's turn rate at the meeting (a spin sweeps th
 TURN_SPAN = 1.5 * math.pi  # rad: the plan's heading stays within this of the robot's. A loop (an extra 2 pi
 # of turn) is a local minimum the warm re-solves then keep: on the 200-episode rendered bench 5 of the 8
 # slowest episodes tracked plans turning 340-490 deg (seed 1206: a 2.1 s meeting head-on re-solved into a
-# 6.1 s one through a 322 deg loop). No meeting within FAR_MEETING needs more than 270 deg of turn.
+# 6.1 s one through a 322 deg loop). 270 deg covers turning to any bearing (at most 180) and then following the
+# object's own turn (at most 25 deg/s on the bench) for 3.6 s.
 RHO_U = 0.05  # s/m^2: weight of the wheel speeds: where the meeting leaves time to spare the robot waits still
 # rather than spinning on the spot (free under RHO alone; in the whole system a 3 s spin lost the camera's track)
 TIGHTEN = {"angle": math.radians(1.0), "length": 0.003, "speed": 0.003}  # inside each limit (tick-wise tracking)

@@ -25,8 +25,9 @@ its meeting point.
 Progress rule (no stalls): a plan whose meeting is near (SLIDE_NEAR) but slides later about as fast as the clock
 (less than SLIDE of the elapsed time gained over SLIDE_WINDOW) is replaced: the next solves start cold, the
 guess beside the path on the other side, the intercept planner driving meanwhile. An object near the gripper
-for longer than a capture takes (NEAR_STALL) without being taken is a stall: the robot backs off for BACK_OFF s,
-the intercept planner drives for HAND_OVER s, and the plan is replaced likewise.
+for longer than a capture takes (NEAR_STALL; the clock goes on through a loss of the track shorter than
+NEAR_LOST) without being taken is a stall: the robot backs off until the object is out of reach (at most
+BACK_OFF_MAX s), the intercept planner drives for HAND_OVER s, and the plan is replaced likewise.
 """
 
 from __future__ import annotations
@@ -62,7 +63,11 @@ NEAR_STALL = 3.0  # s the object may be within the arm's reach of the axle witho
 # about 1 s from there (on the 200-episode bench 197 of 200 stayed within reach at most 1.5 s); at 5 s the back-off,
 # which must first brake the robot from the object's speed, left the object within reach past the criterion's 5 s
 # (seed 1242: a finger pushing the object in a tail chase, 6.3 s)
-BACK_OFF = 1.0  # s of backing away once stalled
+NEAR_LOST = 1.0  # s: a loss of the track this short does not restart the stall clock (seed 1266: the object was
+# lost for 0.6 s 3 s into a stall, and the clock started afresh; it stayed within reach 7.2 s)
+BACK_OFF_MAX = 2.0  # s of backing away once stalled, at most ...
+BACK_OFF_CLEAR = 0.05  # m: ... ending once the object is this far beyond the arm's reach (a 1 s back-off at half
+# speed, as before, moved the robot less than 0.1 m: an object 0.4 m away, or one coming at it, stayed in reach)
 HAND_OVER = 1.0  # s the intercept planner drives after a back-off, while the new cold starts are solved
 FAR_MEETING = 6.0  # s: a meeting farther ahead is aimed at through a forecast the object will have changed by
 # then (the paper's case: plans 11-26 s ahead flipped sides of the path, 63.5 s against intercept's 22.2 s); the
@@ -111,7 +116,10 @@ class MovingPlanner(PlannerFrame):
         self._spent = 0  # iterations the solve under way has taken
         self._history: deque[tuple[float, float]] = deque()  # (now, capture time) of each renewed plan
         self._near_since: float | None = None
+        self._chased_at = -np.inf  # the last call with a target (the stall clock survives a short loss)
         self._stalled_at = -np.inf
+        self._backing = False  # backing off after a stall
+        self._hand_over_until = -np.inf  # the intercept planner drives until then after a back-off
         self._challenged_at = -np.inf  # when a cold start at the fallback's meeting was last queued
         self._side = 1.0  # the side of the object's path the next cold guess aims from (flipped by a stall)
         self.solves = self.failures = self.replaced = 0  # finished, abandoned, dropped plans (for the benchmark)
@@ -123,7 +131,6 @@ class MovingPlanner(PlannerFrame):
         self.plan_, self._iterate, self._lam, self._spent, self._queue = None, None, None, 0, []
         self._epoch += 1
         self._history.clear()
-        self._near_since = None
         self.fallback.target_lost()
 
     def chase(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> PlanCommand:
@@ -132,11 +139,15 @@ class MovingPlanner(PlannerFrame):
             self._asked = (now, robot, path, self._hint)
         else:
             self._solve(now, robot, path, self._hint)
-        if now - self._stalled_at < BACK_OFF:
-            return self._back_off(now, dt, robot, path)
+        if self._backing:
+            if self._distance(now, robot, path) <= self.geometry.reach_max + BACK_OFF_CLEAR and (
+                now - self._stalled_at < BACK_OFF_MAX
+            ):
+                return self._back_off(now, dt, robot, path)
+            self._backing, self._hand_over_until = False, now + HAND_OVER
         plan = self.plan_
         far = plan is not None and _far(plan.t0 + plan.T, now, path)
-        if plan is None or far or now - plan.t0 > PLAN_STALE or now - self._stalled_at < BACK_OFF + HAND_OVER:
+        if plan is None or far or now - plan.t0 > PLAN_STALE or now < self._hand_over_until:
             cmd = self.fallback.chase(now, dt, robot, path)
             self._hint = cmd.intercept_t
             return cmd
@@ -290,14 +301,19 @@ class MovingPlanner(PlannerFrame):
 
     def _watch_near(self, now: float, robot: RobotSnapshot, path: ObjectPath) -> None:
         """Note how long the object has been within the arm's reach of the axle without being taken."""
-        obj = path.at(now)[0]
-        near = float(np.hypot(obj[0] - robot.x, obj[1] - robot.y)) <= self.geometry.reach_max
-        if not near:
+        if now - self._chased_at > NEAR_LOST:
+            self._near_since = None  # lost for long: what it did meanwhile is not known
+        self._chased_at = now
+        if self._distance(now, robot, path) > self.geometry.reach_max:
             self._near_since = None
         elif self._near_since is None:
             self._near_since = now
         elif now - self._near_since > NEAR_STALL:
             self._stall(now)
+
+    def _distance(self, now: float, robot: RobotSnapshot, path: ObjectPath) -> float:
+        obj = path.at(now)[0]
+        return float(np.hypot(obj[0] - robot.x, obj[1] - robot.y))
 
     def _replace(self) -> None:
         """Drop the plan and the solve under way: the next call starts cold, from the other side."""
@@ -309,12 +325,13 @@ class MovingPlanner(PlannerFrame):
 
     def _stall(self, now: float) -> None:
         """The object is near and not taken: back off, then re-plan from the other side."""
-        self._stalled_at, self._near_since = now, None
+        self._stalled_at, self._near_since, self._backing = now, None, True
         self._replace()
 
     def _back_off(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> PlanCommand:
-        """Back away from the object along the heading, slowly, the guard watching."""
-        v, omega = self.guard(-0.5 * self.limits.v_max, 0.0, robot, path, now)
+        """Back away from the object along the heading, at full speed (faster than any object the robot can
+        catch comes at it), the guard watching."""
+        v, omega = self.guard(-self.limits.v_max, 0.0, robot, path, now)
         return command("straight", v, omega, robot, self.limits, dt)
 
 
