@@ -259,8 +259,8 @@ class MovingPlanner(PlannerFrame):
         T = plan.t0 + plan.T - now
         if T < 1.0 or np.max(np.abs(plan.X[:, 2] - plan.X[0, 2])) <= math.pi:
             return
-        obj_at = lambda t: path.at(now + t)[0]  # noqa: E731
-        self._queue = [straight_guess(now, state, obj_at, T, self.ocp.n, self.limits, short=True)]
+        guess = straight_guess(now, state, lambda t: path.at(now + t)[0], T, self.ocp.n, self.limits, short=True)
+        self._queue = [guess]
         self._challenged_at = now
 
     def _trusted(self, now: float) -> bool:
