@@ -205,7 +205,6 @@ class MovingPlanner(PlannerFrame):
             self._queue = self._cold_guesses(now, state, robot, path, t_hint)  # nothing to go on: start afresh
             self.plan_ = None
         self._challenge(now, state, path, t_hint)
-        self._challenge_long_way(now, state, path)
         if self._iterate is not None:  # a solve under way goes on
             guess, lam, cold = shift(self._iterate, now, state, self.ocp.n), self._lam, self._cold
             kind = "resume" if cold else "warm"
@@ -240,26 +239,23 @@ class MovingPlanner(PlannerFrame):
             self._iterate, self._lam, self._cold = sol, lam, job.cold  # goes on at the next step
 
     def _challenge(self, now: float, state, path: ObjectPath, t_hint: float | None) -> None:
-        """Queue a cold start at the fallback's meeting when that is CHALLENGE_MARGIN before the plan's: the warm
-        re-solves refine the plan within its basin and never look at another; the cold solve replaces the plan
-        only if it finishes with an earlier meeting (``_solve``)."""
-        if self._queue or self.plan_ is None or t_hint is None or now - self._challenged_at < CHALLENGE_EVERY:
-            return
-        if t_hint - now < 1.0 or t_hint > self._plan_meet(now) - CHALLENGE_MARGIN:
-            return  # a meeting within 1 s is the capture's now; a cold solve (2-3 calls) would land after it
-        self._queue = [straight_guess(now, state, lambda t: path.at(now + t)[0], t_hint - now, self.ocp.n, self.limits)]
-        self._challenged_at = now
-
-    def _challenge_long_way(self, now: float, state, path: ObjectPath) -> None:
-        """Queue a cold start turning the short way to the plan's meeting when the plan turns more than pi one
-        way (module doc); like the challenge, it replaces the plan only if it meets earlier."""
+        """Queue a cold start against the plan, at most every CHALLENGE_EVERY s: the warm re-solves refine the plan
+        within its basin and never look at another; the cold solve replaces the plan only if it finishes with an
+        earlier meeting (``_commit_ipopt``). The challenger is a straight drive to the fallback's meeting when that
+        is CHALLENGE_MARGIN before the plan's, else, when the plan turns more than pi one way, a drive turning the
+        short way to the plan's own meeting. A meeting within 1 s is the capture's now: a cold solve (2-3 calls)
+        would land after it."""
         plan = self.plan_
         if self._queue or plan is None or now - self._challenged_at < CHALLENGE_EVERY:
             return
-        T = plan.t0 + plan.T - now
-        if T < 1.0 or np.max(np.abs(plan.X[:, 2] - plan.X[0, 2])) <= math.pi:
+        t_plan = plan.t0 + plan.T
+        if t_hint is not None and t_hint - now >= 1.0 and t_hint <= t_plan - CHALLENGE_MARGIN:
+            T, short = t_hint - now, False
+        elif t_plan - now >= 1.0 and np.max(np.abs(plan.X[:, 2] - plan.X[0, 2])) > math.pi:
+            T, short = t_plan - now, True
+        else:
             return
-        guess = straight_guess(now, state, lambda t: path.at(now + t)[0], T, self.ocp.n, self.limits, short=True)
+        guess = straight_guess(now, state, lambda t: path.at(now + t)[0], T, self.ocp.n, self.limits, short=short)
         self._queue = [guess]
         self._challenged_at = now
 
