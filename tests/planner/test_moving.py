@@ -16,8 +16,9 @@ from services.common.capture_set import CaptureSet
 from services.common.forecast import ObjectPath
 from services.common.geometry import RobotGeometry
 from services.planner import make_planner
+from services.planner.moving import ocp as ocp_module
 from services.planner.moving import planner as mp
-from services.planner.moving.ocp import T_MAX, Solution, fit_legs
+from services.planner.moving.ocp import T_MAX, CaptureOCP, Solution, fit_legs, straight_guess
 from services.planner.stages.command import command
 from services.planner.types import RobotSnapshot
 
@@ -310,8 +311,6 @@ def test_a_plan_no_solve_renews_is_dropped_for_cold_starts_after_plan_stale(monk
 def _loop_problem(turns: float = 1.0):
     """The OCP, the inputs of a robot at rest with the object behind it, and a guess that drives to the meeting
     turning ``turns`` times round on the way (a warm re-solve from the search's spin kept such plans)."""
-    from services.planner.moving.ocp import CaptureOCP, straight_guess
-
     ocp = CaptureOCP(PAPER_LIMITS, CaptureSet.of(GEOMETRY), 0.05, max_iter=200)
     sc = SHAPES["robot ahead, parallel line 0.5 m off"]
     path = ObjectPath.from_forecast(perfect_forecast(sc, 0.0), 20.0)
@@ -326,8 +325,6 @@ def _loop_problem(turns: float = 1.0):
 def test_the_plans_heading_stays_within_turn_span(monkeypatch):
     """Unbounded, a guess turning twice round converges to a plan with a loop in it (a local minimum: 9.2 s
     where the way without the loop takes 5.0); with TURN_SPAN the same guess gives a plan within the span."""
-    from services.planner.moving import ocp as ocp_module
-
     ocp, _, state, legs, _, looped = _loop_problem(turns=2.0)
     monkeypatch.setattr(ocp_module, "TURN_SPAN", np.inf)
     free = ocp.solve(0.0, state, legs, looped, kind="cold")
