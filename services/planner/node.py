@@ -48,8 +48,6 @@ class PlannerStep:
         with self._lock:
             cmd = self.planner.plan(now, self.dt, snapshot(rs), rs.stamp, target, rs.cmd_stamp, rs.cmd_received_stamp)
         compute_ms = (time.perf_counter() - start) * 1e3
-        if self.worker is not None:
-            self.worker.poke()
         exposure = est.exposure_stamp if est is not None else None
         return {
             "wheel_cmd": WheelCmd(
@@ -62,6 +60,11 @@ class PlannerStep:
             ),
             "plan": _plan(tick, now, self.source, self.name, cmd, compute_ms),
         }
+
+    def after_publish(self) -> None:
+        """Realtime: the worker solves what this tick left, once its command is out (services/runtime/node.py)."""
+        if self.worker is not None:
+            self.worker.poke()
 
     def fallback(self, tick: int, now: float) -> dict:
         """Stand still: before there is a robot state, and when a step failed (the node runtime calls this)."""

@@ -30,6 +30,10 @@ per tick): the step's ``fallback(tick, now)`` when it has one (the planner's sto
 outputs re-stamped to this tick (hold); before it has any output, nothing. Queues are bounded and what they shed is
 counted in ``shed``: raw arrivals beyond ``MAX_QUEUED``, lockstep ticks more than ``JOIN_WINDOW`` ahead of the join,
 and held (delayed) messages beyond ``MAX_HELD``.
+
+A step may have an ``after_publish()``: the node calls it once the step's outputs are out. Work a step starts for
+later (the planner's solve worker) starts there, so it cannot delay this tick's messages: a zenoh put releases
+the GIL, and a thread started before it would hold the GIL for a switch interval as the put came back.
 """
 
 from __future__ import annotations
@@ -413,6 +417,8 @@ class Node:
         t = time.perf_counter()
         self.publish_all(outputs)
         self.timing.published(time.perf_counter() - t)
+        if callable(after := getattr(step, "after_publish", None)):
+            after()
         self._last_outputs.update(outputs)
         self.last_tick = tick
         self.steps += 1

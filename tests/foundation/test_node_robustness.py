@@ -137,3 +137,20 @@ def test_a_rejoined_node_answers_the_held_tick_without_inputs_then_joins_the_nex
     assert seen == [(7, 7 * 0.05, {})] and node.rejoined_at == 7
     assert [msgpack.unpackb(p)["tick"] for p in node._pubs["wheel_cmd"].sent] == [7]
     assert node._required(8) == {"camera"} and node._required(9) == {"camera", "estimate"}
+
+
+def test_after_publish_runs_once_the_steps_outputs_are_out():
+    """The planner starts its solve worker there, so the worker cannot hold the GIL while a put comes back."""
+    node = _publishing_node()
+    seen = []
+
+    class Step:
+        def __call__(self, tick, now, inbox):
+            return {"wheel_cmd": _wheel(tick)}
+
+        def after_publish(self):
+            seen.append(len(node._pubs["wheel_cmd"].sent))
+
+    for k in range(3):
+        node._step(Step(), k, k * 0.05, {})
+    assert seen == [1, 2, 3]  # each call came after that tick's message had been put
