@@ -7,12 +7,21 @@ only holds near the horizon). The command is proportional: ``target = current + 
 (pan error wrapped to [-pi, pi)); ``gain < 1`` because the pixel is one frame old by the time the joints move.
 
 **Lost.** For ``hold_frames`` frames after the object was last seen the head holds still (a missed detection
-is more often a bad frame than a lost object). After that, when the caller has a prediction of where the
-object is (the estimator's), the head points there; without one it sweeps: tilt at ``search_tilt`` (looking
-down to cover about 0.3 to 5 m of floor), pan at ``sweep_speed`` from limit to limit, first towards the side
-the object was last seen drifting to, or, after pointing at a prediction, on the way the head was turning to it
-(a prediction behind a pan limit is reached the long way round; a sweep that turned back would undo that).
-Any detection ends the search.
+is more often a bad frame than a lost object; before the first detection there is nothing to hold on to, so the
+search starts at once). After that, when the caller has a prediction of where the object is (the estimator's),
+the head points there; without one it sweeps: tilt at ``search_tilt`` (looking down to cover about 0.3 to 5 m
+of floor), pan at ``sweep_speed`` (the joints' full speed), first towards the side the object was last seen
+drifting to, or, after pointing at a prediction, on the way the head was turning to it (a prediction behind a
+pan limit is reached the long way round; a sweep that turned back would undo that). Any detection ends the
+search.
+
+**At a pan limit** the sweep turns back, unless the base is turning the sweep's way (``base_turn``, faster than
+``hold_turn``): then the head holds at the limit and the base carries the camera on round. Turning back would
+take the base's rate from the pan's, so that the camera's direction in the world went back over the bearings it
+had just looked at (1.33 - 2.0 rad/s for the paper's robot, whose search turns the base at 1.33 rad/s); held,
+it goes on at the base's 1.33. With the planner's search turn (planner/stages/search_turn.py) the camera's
+direction in the world sweeps at 3.3 rad/s until the pan reaches its limit (1.5 s) and at 1.33 rad/s after,
+so it has looked everywhere 1.7 s into a search (at 1.5 rad/s and turning back it took 1.9 s).
 
 **Limits.** Every target lies within the joint ranges, and within ``pan_tilt_speed * dt`` of the current
 angles, so the command is one the joints can follow within the frame. Deterministic: no clock reads, ``dt``
@@ -47,8 +56,9 @@ class ActiveCameraConfig:
     gain: float = 0.6  # fraction of the angular error taken out per frame
     hold_frames: int = 3  # missed frames before pointing at the prediction or sweeping
     search_tilt: float = math.radians(-25.0)
-    sweep_speed: float = 1.5  # rad/s, at most the joints' speed
-    limit_tolerance: float = 0.05  # rad: the sweep turns back this close to a pan limit
+    sweep_speed: float = 2.0  # rad/s, at most the joints' speed (RobotGeometry.pan_tilt_speed: all of it)
+    limit_tolerance: float = 0.05  # rad: the sweep turns back (or holds) this close to a pan limit
+    hold_turn: float = 0.3  # rad/s: a base turning the sweep's way faster than this keeps the head at the limit
 
 
 class ActiveCamera:
@@ -64,6 +74,7 @@ class ActiveCamera:
 
     def reset(self) -> None:
         self._misses = 0
+        self._seen = False  # any detection yet (until then a miss is not a bad frame: nothing to hold on to)
         self._last_side = 1.0  # +1: the object was last drifting left (positive pan)
         self._sweep_dir: float | None = None
 
@@ -73,19 +84,26 @@ class ActiveCamera:
         return self._misses
 
     def update(
-        self, pixel: Pixel | None, pan: float, tilt: float, dt: float, aim: tuple[float, float] | None = None
+        self,
+        pixel: Pixel | None,
+        pan: float,
+        tilt: float,
+        dt: float,
+        aim: tuple[float, float] | None = None,
+        base_turn: float = 0.0,
     ) -> PanTiltTarget:
         """Targets for this frame from the detection ``pixel`` (None: not seen) at the head angles of the frame.
 
         ``aim`` = (pan, tilt) of a predicted object position (see ``aim_at``), used once the object has been
-        missing for more than ``hold_frames`` frames, instead of sweeping.
+        missing for more than ``hold_frames`` frames, instead of sweeping. ``base_turn``: the base's turn rate
+        since the last frame, rad/s (positive: left), which decides what a sweep does at a pan limit.
         """
         if dt < 0:
             raise ValueError(f"dt must be >= 0, got {dt}")
         if pixel is not None:
             return self._track(pixel, pan, tilt, dt)
         self._misses += 1
-        if self._misses <= self.config.hold_frames:
+        if self._seen and self._misses <= self.config.hold_frames:
             return self._command(pan, tilt, pan, tilt, dt, "hold")
         if aim is not None:
             self._sweep_dir = None
@@ -93,7 +111,7 @@ class ActiveCamera:
             if target.pan != pan:  # a sweep after the prediction ends goes on the way the head was turning
                 self._last_side = math.copysign(1.0, target.pan - pan)
             return target
-        return self._sweep(pan, tilt, dt)
+        return self._sweep(pan, tilt, dt, base_turn)
 
     def aim_at(self, point, robot_pose: Pose2D) -> tuple[float, float]:
         """Head angles that centre the world ``point`` (x, y, z) seen from ``robot_pose``."""
@@ -105,7 +123,7 @@ class ActiveCamera:
         return self._command(want_pan, want_tilt, pan, tilt, dt, "point")
 
     def _track(self, pixel: Pixel, pan: float, tilt: float, dt: float) -> PanTiltTarget:
-        self._misses = 0
+        self._misses, self._seen = 0, True
         self._sweep_dir = None
         ray = head_rotation(pan, tilt) @ pixel_ray(pixel[0], pixel[1], self.intrinsics)
         want_pan, want_tilt = direction_angles(ray)
@@ -115,14 +133,16 @@ class ActiveCamera:
         gain = self.config.gain
         return self._command(pan + gain * pan_error, tilt + gain * (want_tilt - tilt), pan, tilt, dt, "track")
 
-    def _sweep(self, pan: float, tilt: float, dt: float) -> PanTiltTarget:
-        limit = self.geometry.pan_limit
+    def _sweep(self, pan: float, tilt: float, dt: float, base_turn: float) -> PanTiltTarget:
+        limit, c = self.geometry.pan_limit, self.config
         if self._sweep_dir is None:
             self._sweep_dir = self._last_side
-        if self._sweep_dir * pan >= limit - self.config.limit_tolerance:
+        if self._sweep_dir * pan >= limit - c.limit_tolerance:
+            if self._sweep_dir * base_turn > c.hold_turn:  # the base carries the camera on: hold at the limit
+                return self._command(self._sweep_dir * limit, c.search_tilt, pan, tilt, dt, "search")
             self._sweep_dir = -self._sweep_dir  # at the end stop: come back across
-        step = min(self.config.sweep_speed, self.geometry.pan_tilt_speed) * dt
-        return self._command(pan + self._sweep_dir * step, self.config.search_tilt, pan, tilt, dt, "search")
+        step = min(c.sweep_speed, self.geometry.pan_tilt_speed) * dt
+        return self._command(pan + self._sweep_dir * step, c.search_tilt, pan, tilt, dt, "search")
 
     def _command(self, want_pan: float, want_tilt: float, pan: float, tilt: float, dt: float, mode: str):
         g = self.geometry

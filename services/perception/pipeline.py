@@ -51,6 +51,7 @@ import numpy as np
 from services.common.arm_body import ArmReading, arm_bounds, arm_boxes, in_world
 from services.common.camera import Intrinsics
 from services.common.geometry import RobotGeometry
+from services.common.planar import wrap_scalar
 
 from . import calibration
 from .active_camera import ActiveCamera, ActiveCameraConfig, PanTiltTarget
@@ -145,6 +146,7 @@ class Perception:
         self.detector = detector
         self.camera = ActiveCamera(intrinsics, self.geometry, self.config.camera)
         self._last_xy: np.ndarray | None = None
+        self._last_heading: float | None = None  # the base's, at the last frame (its turn rate for the sweep)
         self.error_model = self._error_model()
         self._arm_bounds = arm_bounds(self.geometry)
 
@@ -159,7 +161,7 @@ class Perception:
 
     def reset(self) -> None:
         self.camera.reset()
-        self._last_xy = None
+        self._last_xy = self._last_heading = None
         if self.detector is not None:
             self.detector.reset()
 
@@ -205,8 +207,14 @@ class Perception:
         aim = None
         if predicted_xy is not None and misses < self.config.trust_prediction_frames:
             aim = self.camera.aim_at((*np.asarray(predicted_xy, float)[:2], self.plane_z), robot_pose)
-        pan_tilt = self.camera.update(detection.pixel, pan, tilt, dt, aim)
+        pan_tilt = self.camera.update(detection.pixel, pan, tilt, dt, aim, self._base_turn(robot_pose, dt))
         return PerceptionResult(detection, measurement, pan_tilt, rejected)
+
+    def _base_turn(self, robot_pose: Pose2D, dt: float) -> float:
+        """The base's turn rate since the last frame, rad/s (0 for the first frame or dt = 0)."""
+        heading, last = float(robot_pose[2]), self._last_heading
+        self._last_heading = heading
+        return 0.0 if last is None or dt <= 0.0 else wrap_scalar(heading - last) / dt
 
     @property
     def _source(self) -> str:

@@ -89,6 +89,7 @@ def test_lost_with_a_prediction_points_there(k160):
     camera = ActiveCamera(k160, GEOMETRY, ActiveCameraConfig(hold_frames=1))
     point = np.array([0.3, -1.4, 0.03])  # to the right, out of view
     pan, tilt = 0.0, -0.3
+    camera.update((k160.cx, k160.cy), pan, tilt, DT)  # seen once (a prediction comes from a track)
     aim = camera.aim_at(point, ROBOT)
     modes = []
     for _ in range(40):
@@ -118,6 +119,53 @@ def test_a_sweep_after_pointing_goes_on_the_way_the_head_was_turning(k160):
         pans.append(target.pan)
         pan, tilt = target.pan, target.tilt
     assert np.all(np.diff(pans) < 0.0)  # on down, towards the object, not back to the stop
+
+
+def test_before_the_first_detection_the_search_starts_at_once(k160):
+    """There is no bad frame to wait out before anything has been seen: the first miss already sweeps."""
+    camera = ActiveCamera(k160, GEOMETRY)
+    target = camera.update(None, 0.0, 0.0, DT)
+    assert target.mode == "search" and target.pan == pytest.approx(GEOMETRY.pan_tilt_speed * DT)
+
+
+@pytest.mark.parametrize(("base_turn", "holds"), [(1.33, True), (0.0, False), (-1.33, False)])
+def test_at_a_pan_limit_the_head_holds_while_the_base_carries_it_on(k160, base_turn, holds):
+    camera = ActiveCamera(k160, GEOMETRY)
+    pan, tilt, pans = 0.0, 0.0, []
+    for _ in range(60):  # 3 s: the pan reaches its left stop after 1.5 s
+        target = camera.update(None, pan, tilt, DT, base_turn=base_turn)
+        pan, tilt = target.pan, target.tilt
+        pans.append(pan)
+    assert max(pans) == pytest.approx(GEOMETRY.pan_limit, abs=0.1)
+    assert (pans[-1] == pytest.approx(GEOMETRY.pan_limit, abs=0.1)) == holds  # else on its way back across
+
+
+def _covered_at(k, config: ActiveCameraConfig, base_turn: float) -> float | None:
+    """Seconds into a search until the camera's direction in the world has swept every bearing, the base
+    turning at ``base_turn`` the sweep's way (the planner's search turn)."""
+    camera, half_fov = ActiveCamera(k, GEOMETRY, config), math.atan((k.width / 2) / k.fx)
+    pan = tilt = heading = 0.0
+    seen = np.zeros(3600, dtype=bool)  # tenths of a degree
+    for i in range(200):
+        edges = np.degrees(heading + pan + np.linspace(-half_fov, half_fov, 2000))
+        seen[np.round(edges * 10).astype(int) % 3600] = True
+        if seen.all():
+            return i * DT
+        target = camera.update(None, pan, tilt, DT, base_turn=base_turn)
+        pan, tilt, heading = target.pan, target.tilt, heading + base_turn * DT
+    return None
+
+
+def test_the_search_has_looked_everywhere_sooner_at_full_speed_holding_at_the_limit(k160):
+    """At the joints' full 2 rad/s the pan reaches its stop before the circle is covered; held there, the base
+    turns the camera on over the rest (1.55 s), where the old 1.5 rad/s sweep that turned back took 1.8 s."""
+    turn = 0.2 / 0.15  # the paper's robot turning on the spot at its wheels' full speed, rad/s
+    new = _covered_at(k160, ActiveCameraConfig(), turn)
+    old = _covered_at(k160, ActiveCameraConfig(sweep_speed=1.5, hold_turn=math.inf), turn)
+    turning_back = _covered_at(k160, ActiveCameraConfig(hold_turn=math.inf), turn)
+    assert new is not None and new <= 1.6
+    assert old is not None and old >= new + 0.2
+    assert turning_back is None or turning_back > 3.0  # a full-speed sweep that turned back would leave a gap
 
 
 def test_point_at_is_speed_limited_and_exact(k160):

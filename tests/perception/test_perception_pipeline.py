@@ -187,6 +187,7 @@ def test_a_prediction_steers_the_head_while_the_object_is_unseen_then_the_sweep_
     perception = Perception(k160, GEOMETRY, config)
     robot, pan, tilt = (0.0, 0.0, 0.0), 0.0, -0.3
     predicted = (0.2, -1.2)  # where the estimator believes the object is: to the right, out of view
+    perception.process(robot_pose=robot, pan=pan, tilt=tilt, dt=DT, pixel=k160.centre)  # seen once, then lost
     modes = []
     for _ in range(40):
         result = perception.process(robot_pose=robot, pan=pan, tilt=tilt, dt=DT, pixel=None, predicted_xy=predicted)
@@ -260,3 +261,17 @@ def test_an_object_cut_by_the_image_border_is_moved_out_to_its_centre(k160):
     assert 0.3 < corrected.visible_fraction < 0.8
     along = (corrected.xy - plain.xy) / np.hypot(*(corrected.xy - plain.xy))
     assert along @ corrected.covariance @ along > along @ plain.covariance @ along + (0.3 * 0.4 * miss) ** 2
+
+
+@pytest.mark.parametrize(("turn", "holds"), [(1.33, True), (0.0, False)])
+def test_the_sweep_reads_the_bases_turn_from_the_frames_poses(k160, turn, holds):
+    """The pipeline gives the camera the base's turn rate from successive robot poses (wrapped through +-pi):
+    a base spinning the sweep's way keeps the head at its stop, a still one sends it back across."""
+    perception = Perception(k160, GEOMETRY, PerceptionConfig(camera_mode="model"))
+    pan, tilt, heading = 0.0, 0.0, 3.0
+    for _ in range(60):
+        robot = (0.0, 0.0, math.remainder(heading, 2 * math.pi))
+        result = perception.process(robot_pose=robot, pan=pan, tilt=tilt, dt=DT, pixel=None)
+        pan, tilt, heading = result.pan_tilt.pan, result.pan_tilt.tilt, heading + turn * DT
+    assert result.pan_tilt.mode == "search"
+    assert (pan == pytest.approx(GEOMETRY.pan_limit, abs=0.1)) == holds

@@ -1,11 +1,11 @@
 """Search (mode "search"): with no object to chase, the base turns on the spot to help the camera find it.
 
-The camera sweeps its pan joint from limit to limit at 1.5 rad/s, first to the left (perception.active_camera).
-A robot that stands still meanwhile sees an object on its right only on the sweep's way back: 4 to 6 s into
-the run for an object 70 to 150 deg to the right. Turned at the wheels' full rate the same way
-(omega = v_max / b = 1.33 rad/s for the paper's robot), the base adds its rate to the pan's, so the camera's
-direction in the world covers the circle in one pass of the pan: it has looked everywhere about 2 s into the run.
-On the way back the two nearly cancel, and the camera then looks at the bearings it passed last.
+The camera sweeps its pan joint at the joints' full 2 rad/s, first to the left (perception.active_camera). A
+robot that stands still meanwhile sees an object on its right only on the sweep's way back: 3 to 5 s into the
+run for an object 70 to 150 deg to the right. Turned at the wheels' full rate the same way
+(omega = v_max / b = 1.33 rad/s for the paper's robot), the base adds its rate to the pan's until the pan
+reaches its stop (1.5 s), and the camera, held there while the base turns on, covers the rest of the circle at
+the base's rate: it has looked everywhere about 1.6 s into the run.
 
 The turn goes towards where the object was last known, usually also the side the camera sweeps first (it sweeps
 towards where it last saw the object drift). With nothing known, that is the left, as the camera's first sweep.
