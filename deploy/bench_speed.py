@@ -42,7 +42,7 @@ def world_alone(ticks: int, frames: int) -> dict[str, float]:
 def whole_system(camera: str, out: Path) -> dict:
     """One lockstep paper-scenario run with this camera (an ordinary ``capture run``): its report."""
     ep = Episode(PAPER_SCENARIO, out / camera, ("--camera-mode", camera, "--no-optimum"))
-    report = run_episode_process(ep)
+    report = run_episode_process(ep, Path(PAPER_SCENARIO).read_text())
     if report.get("exit_status") != 0:
         raise RuntimeError(f"the {camera} run failed: {report.get('stderr_tail', '')}")
     return report
