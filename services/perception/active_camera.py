@@ -21,7 +21,8 @@ take the base's rate from the pan's, so that the camera's direction in the world
 had just looked at (1.33 - 2.0 rad/s for the paper's robot, whose search turns the base at 1.33 rad/s); held,
 it goes on at the base's 1.33. With the planner's search turn (planner/stages/search_turn.py) the camera's
 direction in the world sweeps at 3.3 rad/s until the pan reaches its limit (1.5 s) and at 1.33 rad/s after,
-so it has looked everywhere 1.7 s into a search (at 1.5 rad/s and turning back it took 1.9 s).
+so it has looked everywhere 1.55 s into a search, against 1.8 s at 1.5 rad/s turning back (the base at its full
+turn rate from the start; the base's own spin-up adds a little to both in a run).
 
 **Limits.** Every target lies within the joint ranges, and within ``pan_tilt_speed * dt`` of the current
 angles, so the command is one the joints can follow within the frame. Deterministic: no clock reads, ``dt``
