@@ -53,7 +53,8 @@ def found_start(scenario: Scenario, robot_pose: tuple[float, float, float], t_fo
 
 
 def episode_bound(folder: Path) -> dict | None:
-    """One episode's search bound and its parts; None without a detection or an optimum."""
+    """One episode's search bound and its parts; None for an episode not caught, without a detection or an
+    optimum, or whose problem from the detection on has no optimum."""
     from deploy.optimum import optimum  # CasADi: only in the workers
 
     report = json.loads((folder / "report.json").read_text())
