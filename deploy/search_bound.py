@@ -1,6 +1,6 @@
 """How much of an episode's optimality ratio the search alone costs: the optimum from the moment it was found.
 
-    .venv/bin/python -m deploy.search_bound runs/bench [--jobs 2] [--json out.json]
+    .venv/bin/python -m deploy.search_bound runs/bench [--jobs 2] [--json out.json] [--closed-loop]
 
 The episode's optimum (deploy/optimum.py) knows the object from t = 0. A system that must first find it cannot
 start before ``t_found`` (the report's ``perception.first_found_s``). The *search bound* of an episode is
@@ -12,6 +12,17 @@ rest; it was turning in its search, so the bound is not strict), the object at i
 rest of its legs. A planner that played perfectly from the first detection would score this. The rest of the
 ratio, ``capture_time_s / (t_found + T_found)``, is what the planning after the search lost, including what no
 causal planner can know (the object's later legs, which the optimum does).
+
+With ``--closed-loop`` the same problem from ``t_found`` is also driven by the bench's planner in the small
+closed-loop simulator (deploy/evaluation/closed_loop.py: commands applied exactly, no camera, no estimator),
+once with each of its forecasts, which splits that rest further:
+
+- ``legs``: the true future legs, known for certain: ``(t_found + T_legs) / optimum_s`` is what the planner
+  itself loses after a perfect search;
+- ``model``: the true state at every tick, extrapolated at constant speed and turn rate (an exact estimator of
+  the paper's model): ``(t_found + T_model) / optimum_s`` adds what not knowing the later legs costs. No causal
+  system reads more than this forecast does; what the whole system loses beyond it is the estimator's error,
+  the camera's and the physics'.
 
 Reads each episode folder's report.json, scenario.json and recording.mcap (truth only); prints the bound's and
 the actual ratio's median and p90 and the episodes with the largest actual ratio.
@@ -26,9 +37,13 @@ from pathlib import Path
 
 import numpy as np
 
+from deploy.evaluation.closed_loop import FORECASTS, run_episode
 from deploy.evaluation.closed_loop import Scenario as LoopScenario
 from deploy.recorder import Recording
 from services.common.config import ObjectLeg, Scenario, load_scenario
+from services.planner.registry import make_planner
+
+CLOSED_LOOP = tuple(FORECASTS)  # the forecasts --closed-loop drives the planner with (legs, model)
 
 
 def legs_from(legs: tuple[ObjectLeg, ...], t: float) -> tuple[ObjectLeg, ...]:
@@ -52,8 +67,9 @@ def found_start(scenario: Scenario, robot_pose: tuple[float, float, float], t_fo
                         time_limit=max(scenario.time_limit_s - t_found, 10.0))  # fmt: skip
 
 
-def episode_bound(folder: Path) -> dict | None:
-    """One episode's search bound and its parts; None for an episode not caught, without a detection or an
+def episode_bound(folder: Path, closed_loop: bool = False) -> dict | None:
+    """One episode's search bound and its parts (with ``closed_loop``, the planner's own time from the detection
+    under each forecast, None where it did not catch); None for an episode not caught, without a detection or an
     optimum, or whose problem from the detection on has no optimum."""
     from deploy.optimum import optimum  # CasADi: only in the workers
 
@@ -68,18 +84,47 @@ def episode_bound(folder: Path) -> dict | None:
     t_rest = optimum(problem, scenario.limits, scenario.geometry, dt=scenario.clock.tick_s).time_s
     if t_rest is None:
         return None
-    return {"episode": folder.name, "t_found": t_found, "t_from_found": t_rest, "optimum_s": opt,
-            "capture_time_s": report["capture_time_s"], "optimality_ratio": report["optimality_ratio"],
-            "search_bound": (t_found + t_rest) / opt}  # fmt: skip
+    row = {"episode": folder.name, "t_found": t_found, "t_from_found": t_rest, "optimum_s": opt,
+           "capture_time_s": report["capture_time_s"], "optimality_ratio": report["optimality_ratio"],
+           "search_bound": (t_found + t_rest) / opt}  # fmt: skip
+    if closed_loop:
+        for forecast in CLOSED_LOOP:
+            t, gap = _closed_loop(scenario, problem, forecast)
+            row[f"{forecast}_ratio"] = None if t is None else (t_found + t) / opt
+            row[f"{forecast}_min_base_gap_m"] = gap
+    return row
+
+
+def _closed_loop(scenario: Scenario, problem: LoopScenario, forecast: str) -> tuple[float | None, float]:
+    """The scenario's planner, fresh, in the closed-loop simulator on ``problem``: its capture time (None if it
+    did not catch) and the base's closest approach to the object."""
+    planner = make_planner(scenario.planner.name, scenario.limits, scenario.geometry)
+    ep = run_episode(planner, problem, scenario.geometry, scenario.limits, dt=scenario.clock.tick_s,
+                     forecast=forecast)  # fmt: skip
+    return (ep.capture_time if ep.captured else None), ep.min_gap
+
+
+LOOP_LABELS = {"legs": "+ planner", "model": "+ legs unknown"}  # the --closed-loop rows (module doc)
 
 
 def summary(rows: list[dict]) -> str:
     bound = np.array([r["search_bound"] for r in rows])
     actual = np.array([r["optimality_ratio"] for r in rows])
-    after = actual / bound
-    lines = [f"{len(rows)} captured episodes with an optimum", "                 p50     p90     max"]
-    for name, x in (("search bound", bound), ("actual ratio", actual), ("actual / bound", after)):
-        lines.append(f"{name:14s} {np.median(x):7.3f} {np.percentile(x, 90):7.3f} {x.max():7.2f}")
+    parts, gaps = [("search bound", bound)], []
+    for forecast in CLOSED_LOOP:
+        if f"{forecast}_ratio" in rows[0]:
+            ratios = [r[f"{forecast}_ratio"] for r in rows]
+            missed = sum(x is None for x in ratios)
+            label = LOOP_LABELS[forecast] + (f" ({missed} missed)" if missed else "")
+            parts.append((label, np.array([x for x in ratios if x is not None])))
+            gaps.append(f"{forecast} {min(r[f'{forecast}_min_base_gap_m'] for r in rows):.3f} m")
+    parts += [("actual ratio", actual), ("actual / bound", actual / bound)]
+    lines = [f"{len(rows)} captured episodes with an optimum", " " * 22 + "p50     p90     max"]
+    for name, x in parts:
+        lines.append(f"{name:22s}" + (f"{np.median(x):5.3f} {np.percentile(x, 90):7.3f} {x.max():7.2f}" if len(x)
+                                     else "  -"))  # fmt: skip
+    if gaps:
+        lines.append("closed loop, closest base gap: " + ", ".join(gaps))
     lines.append("largest actual ratios: episode  ratio  bound  t_found  T_from_found  optimum  capture")
     for r in sorted(rows, key=lambda r: -r["optimality_ratio"])[:15]:
         lines.append(f"  {r['episode']:12s} {r['optimality_ratio']:5.2f} {r['search_bound']:6.2f} {r['t_found']:7.2f}"
@@ -93,12 +138,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--planner", default="moving", help="which planner's episodes (default moving)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--json", type=Path, help="also write every episode's figures here")
+    ap.add_argument(
+        "--closed-loop",
+        action="store_true",
+        help="also drive the planner from the detection with a perfect and an exact-state forecast",
+    )
     args = ap.parse_args(argv)
     folders = sorted(p for p in (args.bench / "episodes" / args.planner).glob("*") if (p / "report.json").is_file())
     if not folders:
         ap.error(f"{args.bench}: no episodes under episodes/{args.planner}/")
     with ProcessPoolExecutor(args.jobs) as pool:
-        rows = [r for r in pool.map(episode_bound, folders) if r is not None]
+        rows = [r for r in pool.map(episode_bound, folders, [args.closed_loop] * len(folders)) if r is not None]
     if not rows:
         ap.error(f"{args.bench}: no captured episode with a detection and an optimum")
     print(summary(rows))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from deploy.evaluation.closed_loop import Scenario as LoopScenario
-from deploy.search_bound import found_start, legs_from, main, summary
+from deploy.search_bound import _closed_loop, found_start, legs_from, main, summary
 from services.common.config import ObjectLeg, load_scenario
 
 LEGS = (ObjectLeg(2.0, 0.1, 0.0), ObjectLeg(3.0, 0.15, 0.3), ObjectLeg(4.0, 0.05, -0.2))
@@ -39,7 +39,39 @@ def test_the_summary_splits_the_ratio_into_search_and_after():
     rows = [{"episode": f"e{i}", "t_found": 1.0, "t_from_found": 4.0, "optimum_s": 4.0, "capture_time_s": 6.0,
              "optimality_ratio": 1.5, "search_bound": 1.25} for i in range(3)]  # fmt: skip
     text = summary(rows)
-    assert "search bound     1.250" in text and "actual / bound   1.200" in text and "e0" in text
+    assert "search bound          1.250" in text and "actual / bound        1.200" in text and "e0" in text
+
+
+def test_the_summary_adds_the_closed_loop_rows_and_counts_their_misses():
+    rows = [{"episode": f"e{i}", "t_found": 1.0, "t_from_found": 4.0, "optimum_s": 4.0, "capture_time_s": 6.0,
+             "optimality_ratio": 1.5, "search_bound": 1.25, "legs_ratio": 1.3, "model_ratio": 1.4 if i else None,
+             "legs_min_base_gap_m": 0.1 + i, "model_min_base_gap_m": 0.05}
+            for i in range(3)]  # fmt: skip
+    text = summary(rows)
+    assert "+ planner             1.300" in text
+    assert "+ legs unknown (1 missed)1.400" in text
+    assert "closest base gap: legs 0.100 m, model 0.050 m" in text
+
+
+def test_the_closed_loop_from_the_detection_catches_and_respects_the_problem():
+    """The planner driven from the found moment catches a near object, no sooner than the problem's own optimum
+    allows, under either forecast; they tell the planner the same about a straight object and differ once the
+    object's next leg turns (the model forecast does not know it)."""
+    from deploy.optimum import optimum
+
+    base = dataclasses.replace(load_scenario(), object_pose=(0.9, 0.3, math.radians(90.0)))
+    times = {}
+    for shape, legs in (("straight", (ObjectLeg(30.0, 0.08, 0.0),)),
+                        ("turning", (ObjectLeg(1.5, 0.08, 0.0), ObjectLeg(30.0, 0.08, 0.4)))):  # fmt: skip
+        scenario = dataclasses.replace(base, object_legs=legs)
+        problem = found_start(scenario, (0.0, 0.0, 0.3), 0.5)
+        best = optimum(problem, scenario.limits, scenario.geometry, dt=scenario.clock.tick_s).time_s
+        for forecast in ("legs", "model"):
+            t, gap = _closed_loop(scenario, problem, forecast)
+            times[shape, forecast] = t
+            assert t is not None and t >= best - scenario.clock.tick_s and gap > 0.0
+    assert times["straight", "legs"] == times["straight", "model"]
+    assert times["turning", "legs"] != times["turning", "model"]
 
 
 def test_a_folder_without_episodes_is_refused_by_name(tmp_path, capsys):

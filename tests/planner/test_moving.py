@@ -183,6 +183,47 @@ def test_a_back_off_ends_once_the_object_is_out_of_reach():
     assert not planner._backing  # never clear, but not for longer than BACK_OFF_MAX
 
 
+def test_a_back_off_moves_away_from_an_object_behind_the_axle():
+    """An object behind the base is backed off from forward: reversing drove into it, the guard held the robot
+    to a creep and the object stayed within reach (held-out seed 1511, a 6.4 s stall)."""
+    planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    sc = Scenario((0.0, 0.0, 0.0), (-0.3, 0.05, 0.0), (Leg(100.0, 0.0, 0.0),))  # still, behind the base
+    robot = RobotSnapshot(0.0, 0.0, 0.0, 0.0, 0.0)
+    planner._stall(0.0)
+    speeds = []
+    for k in range(10):
+        cmd = planner.plan(0.05 * k, 0.05, robot, perfect_forecast(sc, 0.05 * k))
+        speeds.append(cmd.v)
+        robot = replace(robot, v=cmd.v, x=robot.x + cmd.v * 0.05)
+    assert planner._backing and min(speeds) > 0.0
+    assert speeds[-1] == pytest.approx(PAPER_LIMITS.a_max * 0.05 * 10)  # full acceleration forward
+
+
+@pytest.mark.parametrize(
+    "to_meeting, v, horizon",
+    [(0.4, 0.0, 0.5), (0.4, 0.15, 1.1), (1.5, 0.05, 1.6), (5.0, 0.2, 2.0), (-0.2, 0.0, 0.1)],
+)
+def test_the_guard_looks_to_the_meeting_but_no_less_than_the_robot_brakes_in(to_meeting, v, horizon):
+    """The plan's command is guarded up to its meeting (the gripper takes the object there; held for the whole
+    horizon it ran the base into the object after the grasp, and the guard braked 20-40 % of the end game's
+    ticks), never less than braking to a stop needs (v / a_max), never more than GUARD_HORIZON."""
+    assert mp._guard_horizon(to_meeting, v, PAPER_LIMITS) == pytest.approx(horizon, abs=1e-9)
+
+
+def test_the_guard_checks_only_its_horizon():
+    """A wish that meets a standing object 1.5 s ahead passes a 1 s horizon and is replaced over 2 s."""
+    from services.planner.stages.clearance import guard
+
+    robot = RobotSnapshot(0.0, 0.0, 0.0, 0.2, 0.0)
+    obj = np.array([0.17 + 0.03 + 0.05 + 0.2 * 1.5, 0.0])  # base front + object half + clearance + 1.5 s at 0.2
+
+    def at(times):
+        return np.tile(obj, (len(times), 1))
+
+    assert guard(0.2, 0.0, robot, PAPER_LIMITS, GEOMETRY, at, horizon=1.0) == (0.2, 0.0)
+    assert guard(0.2, 0.0, robot, PAPER_LIMITS, GEOMETRY, at) != (0.2, 0.0)
+
+
 def test_the_published_path_is_the_plan_tracked_through_the_wheel_limiter():
     """A plan that speeds up straight from rest: the path the command carries starts at the robot, every 0.1 s
     over 2.5 s, accelerates at a_max (the limiter) to the plan's speed and lies where that drive takes it."""

@@ -46,6 +46,7 @@ from services.common.robot_path import PATH_AHEAD, PATH_DT, RobotPath
 from services.common.wheels import body_speeds, limit_wheels, wheel_speeds
 from services.planner.guided.guidance import motion_mode
 from services.planner.intercept.planner import InterceptPlanner
+from services.planner.stages.clearance import GUARD_HORIZON, GUARD_STEP
 from services.planner.stages.command import command
 from services.planner.stages.frame import PlannerFrame
 from services.planner.types import PlanCommand, RobotSnapshot
@@ -152,8 +153,9 @@ class MovingPlanner(PlannerFrame):
             self._hint = cmd.intercept_t
             return cmd
         left, right = plan.wheels_at(now + dt / 2)
-        v, omega = self.guard(*body_speeds(left, right, self.limits.half_track), robot, path, now)
         t_meet = plan.t0 + plan.T
+        v, omega = self.guard(*body_speeds(left, right, self.limits.half_track), robot, path, now,
+                              horizon=_guard_horizon(t_meet - now, robot.v, self.limits))  # fmt: skip
         mode = "capture" if t_meet - now < CAPTURE_MODE_T else motion_mode(v, omega)
         cmd = command(mode, v, omega, robot, self.limits, dt, intercept_xy=path.at(t_meet)[0],
                       intercept_t=t_meet, heading_target=float(plan.X[-1, 2]))  # fmt: skip
@@ -325,10 +327,21 @@ class MovingPlanner(PlannerFrame):
         self._replace()
 
     def _back_off(self, now: float, dt: float, robot: RobotSnapshot, path: ObjectPath) -> PlanCommand:
-        """Back away from the object along the heading, at full speed (faster than any object the robot can
-        catch comes at it), the guard watching."""
-        v, omega = self.guard(-self.limits.v_max, 0.0, robot, path, now)
+        """Move away from the object along the heading, at full speed (faster than any object the robot can
+        catch comes at it), the guard watching: in reverse from an object ahead of the axle, forward from one
+        behind it (reversing into that one, the guard held the robot to a creep forward and the object stayed
+        within reach: held-out seed 1511, a stall of 6.4 s, 4.4x its optimum)."""
+        obj = path.at(now)[0]
+        ahead = math.cos(robot.heading) * (obj[0] - robot.x) + math.sin(robot.heading) * (obj[1] - robot.y)
+        away = -1.0 if ahead >= 0.0 else 1.0
+        v, omega = self.guard(away * self.limits.v_max, 0.0, robot, path, now)
         return command("straight", v, omega, robot, self.limits, dt)
+
+
+def _guard_horizon(to_meeting: float, v: float, limits: RobotLimits) -> float:
+    """How far ahead the guard checks the plan's command: to the meeting, where the gripper takes the object,
+    but never less than the robot needs to brake to a stop, in case the meeting slips (clearance.guard)."""
+    return min(GUARD_HORIZON, max(to_meeting, abs(v) / limits.a_max) + GUARD_STEP)
 
 
 def _far(t_meet: float, now: float, path: ObjectPath) -> bool:

@@ -21,7 +21,7 @@ GUARD_HORIZON, GUARD_STEP = 2.0, 0.1  # s: how far ahead the guard looks, and ho
 
 
 def guard(v: float, omega: float, robot, limits, geometry: RobotGeometry, object_xy_at,
-          stop_after: float = np.inf) -> tuple[float, float]:  # fmt: skip
+          stop_after: float = np.inf, horizon: float = GUARD_HORIZON) -> tuple[float, float]:  # fmt: skip
     """Replace a wish that would carry the base into the object within GUARD_HORIZON.
 
     ``object_xy_at(times)`` gives the object's predicted positions (times relative to now). Each candidate
@@ -35,10 +35,10 @@ def guard(v: float, omega: float, robot, limits, geometry: RobotGeometry, object
     Used by the planners whose laws do not look where the base goes, and by the intercept planner as a
     backstop against a forecast that changed under its plan.
     """
-    times = np.arange(GUARD_STEP, GUARD_HORIZON + 1e-9, GUARD_STEP)
+    times = np.arange(GUARD_STEP, max(horizon, GUARD_STEP) + 1e-9, GUARD_STEP)
     obj = object_xy_at(times)
     # out of reach of each other within the horizon (both at most v_max): nothing to check
-    far = np.hypot(*(obj - [robot.x, robot.y]).T).min() - limits.v_max * GUARD_HORIZON - np.hypot(*geometry.base_half)
+    far = np.hypot(*(obj - [robot.x, robot.y]).T).min() - limits.v_max * times[-1] - np.hypot(*geometry.base_half)
     if far > MIN_CLEARANCE + geometry.object_radius:
         return v, omega
     need = min(MIN_CLEARANCE, float(geometry.base_gap(robot.x, robot.y, robot.heading, obj[0])))

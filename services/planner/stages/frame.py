@@ -32,9 +32,10 @@ class PlannerFrame:
         return self.chase(now, dt, robot, ObjectPath.from_forecast(target, now + self.horizon).after(now))
 
     def guard(self, v: float, omega: float, robot: RobotSnapshot, path: ObjectPath, now: float,
-              stop_after: float = np.inf) -> tuple[float, float]:  # fmt: skip
+              stop_after: float = np.inf, horizon: float = GUARD_HORIZON) -> tuple[float, float]:  # fmt: skip
         """The wish, or a safer one if it would carry the base into the object (clearance.guard)."""
-        return guard(v, omega, robot, self.limits, self.geometry, lambda t: path.at(now + t)[0], stop_after)
+        return guard(v, omega, robot, self.limits, self.geometry, lambda t: path.at(now + t)[0], stop_after,
+                     horizon)  # fmt: skip
 
     def _guarded_search(self, now: float, dt: float, robot: RobotSnapshot) -> PlanCommand:
         """The search turn, through the clearance guard with the last tracked forecast coasted for LOST_GUARD s.
