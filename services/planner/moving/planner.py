@@ -10,7 +10,8 @@ Each call (docs/planner.md, "The moving planner"):
    of one call stays bounded, and in lockstep the same seed gives the same iterates (no clock is read). In
    realtime (``solve_off_tick``) the step runs after the tick, on a worker (../solve_worker.py).
 3. A finished solve (converged, or its iterate feasible) becomes the plan; the robot then gets the plan's wheel
-   speeds at the middle of the coming tick (ocp.Solution.wheels_at), through the clearance guard.
+   speeds at the middle of the coming tick (ocp.Solution.wheels_at), through the clearance guard, which looks
+   as far as the plan's meeting (:func:`_guard_horizon`).
 4. The command carries the robot path the plan drives (:func:`tracked_path`: the tracker rolled out over
    PATH_AHEAD s), which the capture service predicts the robot by.
 5. Fallback: no plan yet, a plan older than PLAN_STALE, a meeting FAR_MEETING ahead where the forecast is
@@ -26,8 +27,9 @@ Progress rule (no stalls): a plan whose meeting is near (SLIDE_NEAR) but slides 
 (less than SLIDE of the elapsed time gained over SLIDE_WINDOW) is replaced: the next solves start cold, the
 guess beside the path on the other side, the intercept planner driving meanwhile. An object near the gripper
 for longer than a capture takes (NEAR_STALL; the clock goes on through a loss of the track shorter than
-NEAR_LOST) without being taken is a stall: the robot backs off until the object is out of reach (at most
-BACK_OFF_MAX s), the intercept planner drives for HAND_OVER s, and the plan is replaced likewise.
+NEAR_LOST) without being taken is a stall: the robot moves away from it along its heading until the object
+is out of reach (at most BACK_OFF_MAX s), the intercept planner drives for HAND_OVER s, and the plan is
+replaced likewise.
 """
 
 from __future__ import annotations

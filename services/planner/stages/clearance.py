@@ -22,7 +22,8 @@ GUARD_HORIZON, GUARD_STEP = 2.0, 0.1  # s: how far ahead the guard looks, and ho
 
 def guard(v: float, omega: float, robot, limits, geometry: RobotGeometry, object_xy_at,
           stop_after: float = np.inf, horizon: float = GUARD_HORIZON) -> tuple[float, float]:  # fmt: skip
-    """Replace a wish that would carry the base into the object within GUARD_HORIZON.
+    """Replace a wish that would carry the base into the object within ``horizon`` (GUARD_HORIZON, or less
+    where the wish ends sooner: the moving planner's at its plan's meeting, where the gripper takes the object).
 
     ``object_xy_at(times)`` gives the object's predicted positions (times relative to now). Each candidate
     wish (the wish, turning on the spot, standing still, then getting out of the way ahead or back) is held for
