@@ -43,7 +43,7 @@ import numpy as np
 from services.common.capture_set import CaptureSet
 from services.common.forecast import ObjectPath
 from services.common.geometry import RobotGeometry, RobotLimits
-from services.common.planar import advance_arc_scalar
+from services.common.planar import advance_arc_scalar, world_to_base
 from services.common.robot_path import PATH_AHEAD, PATH_DT, RobotPath
 from services.common.wheels import body_speeds, limit_wheels, wheel_speeds
 from services.planner.guided.guidance import motion_mode
@@ -333,8 +333,7 @@ class MovingPlanner(PlannerFrame):
         catch comes at it), the guard watching: in reverse from an object ahead of the axle, forward from one
         behind it (reversing into that one, the guard held the robot to a creep forward and the object stayed
         within reach: held-out seed 1511, a stall of 6.4 s, 4.4x its optimum)."""
-        obj = path.at(now)[0]
-        ahead = math.cos(robot.heading) * (obj[0] - robot.x) + math.sin(robot.heading) * (obj[1] - robot.y)
+        ahead = world_to_base(path.at(now)[0], robot.x, robot.y, robot.heading)[0]
         away = -1.0 if ahead >= 0.0 else 1.0
         v, omega = self.guard(away * self.limits.v_max, 0.0, robot, path, now)
         return command("straight", v, omega, robot, self.limits, dt)
