@@ -22,11 +22,13 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 	$(BIN)/lint-imports --no-cache
 
-# The unit tests are CPU-bound and independent: two workers. The multi-process tests run alone, one at a time,
-# since realtime ones measure wall-clock latency and must not share the two cores with other tests.
+# The unit tests are CPU-bound and independent: two workers. So are the lockstep multi-process runs (one seed,
+# one report, however loaded the machine): two workers. The `alone` ones run one at a time, since they measure
+# wall-clock time, time signals or flood the machine and must not share the two cores with other tests.
 test: lint
 	$(BIN)/python -m pytest -q -m "not slow" -n 2
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/python -m pytest -q -m "slow and not alone" -n 2
+	$(BIN)/python -m pytest -q -m "slow and alone"
 
 clean:
 	rm -rf runs .pytest_cache

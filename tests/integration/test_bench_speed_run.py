@@ -7,7 +7,7 @@ import pytest
 
 from .conftest import ROOT, capture_cmd, processes_with
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
 
 def test_bench_speed_measures_both_cameras_and_leaves_their_runs(tmp_path):

@@ -22,7 +22,7 @@ from deploy.report import WALL_CLOCK_KEYS
 
 from .conftest import ROOT, capture_cmd, processes_with
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
 BENCH = ("bench", "--episodes", "2", "--seed", "3", "--planners", "intercept", "--camera-mode", "model",
          "--time-limit", "5", "--no-optimum", "--quiet")  # fmt: skip

@@ -20,7 +20,7 @@ from services.runtime.session import ZenohSettings, free_tcp_port, open_session
 from ..foundation.test_user_credentials import Authority
 from .conftest import ROOT, capture_cmd, processes_with, scenario_file, wait_for
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
 
 def _service_pid(marker: str, name: str) -> int | None:

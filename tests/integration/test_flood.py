@@ -9,7 +9,7 @@ from deploy.flood import flood_episode
 
 from .conftest import processes_with
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
 
 def test_every_flooded_message_is_processed_or_counted(tmp_path):

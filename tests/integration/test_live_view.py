@@ -18,7 +18,7 @@ from tests.foundation.test_live_view import first_message
 
 from .conftest import ROOT, capture_cmd, processes_with, scenario_file
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
 
 async def _first_message_once_up(url: str, topic: str, advertised: set[str], timeout: float = 60.0):

@@ -13,7 +13,7 @@ from deploy.report import WALL_CLOCK_KEYS
 
 from .conftest import ROOT, capture_cmd, processes_with, run_capture, scenario_file
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
 REASON = namespaces_available()
 

@@ -56,6 +56,7 @@ def test_without_faults_lockstep_latency_is_zero(tmp_path):
     assert report["latency_ms"]["p50"] == 0.0 and report["latency_ms"]["p99"] == 0.0
 
 
+@pytest.mark.alone
 def test_realtime_run_completes_with_a_latency_figure(tmp_path):
     path = scenario_file(tmp_path, {'mode = "lockstep"': 'mode = "realtime"', "rate = 1.0": "rate = 2.0"})
     proc, report = run_capture(tmp_path / "run", str(path), "--time-limit", "6", "--no-images")

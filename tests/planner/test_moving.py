@@ -103,7 +103,7 @@ def test_failed_solves_fall_back_to_intercept(monkeypatch):
     """A solve that fails gives the intercept planner's command for that tick, exactly."""
     planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
 
-    def failing(t0, state, P, guess, lam=None, kind="warm"):
+    def failing(t0, state, P, guess, lam=None, kind="warm", mu=None):
         planner.ocp.last_lam = None
         status = "Infeasible_Problem_Detected"
         return Solution(t0, 1.0, guess.X, guess.A, guess.q, ok=False, iterations=8, status=status, feasible=False)
@@ -114,6 +114,25 @@ def test_failed_solves_fall_back_to_intercept(monkeypatch):
         args = _inputs(0.05 * k)
         assert planner.plan(*args) == reference.plan(*args)
     assert planner.plan_ is None and planner.failures == 3
+
+
+def test_a_cold_solve_spread_over_calls_finishes_while_the_robot_turns_under_it():
+    """Seed 1230 from its detection: the object 2.1 m behind, the fallback turning the robot while the first cold
+    solve runs over several calls. Resumed at IPOPT's cold barrier each call, five cold solves were abandoned
+    at 60 iterations in turn and the first plan came 2.45 s in; resumed at the barrier each had reached, the first
+    plan comes within 0.5 s."""
+    legs = (Leg(3.38, 0.0436, 0.409), Leg(4.04, 0.0566, -0.381), Leg(3.04, 0.0831, -0.432), Leg(60.0, 0.116, 0.02))
+    sc = Scenario((0.0, 0.0, -1.34), (0.63, 2.05, 3.28), legs)
+    planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    x, y, heading = sc.robot_pose
+    v = omega = 0.0
+    for k in range(10):
+        now = 0.05 * k
+        cmd = planner.plan(now, 0.05, RobotSnapshot(x, y, heading, v=v, omega=omega), perfect_forecast(sc, now))
+        v, omega = cmd.v, cmd.omega
+        x, y, heading = x + v * math.cos(heading) * 0.05, y + v * math.sin(heading) * 0.05, heading + omega * 0.05
+    assert planner.plan_ is not None and planner.failures == 0
+    assert planner.plan_.T < 12.0  # the earliest meeting: the optimum from here is 10.4 s
 
 
 def _solution(t0, T):
@@ -285,7 +304,7 @@ def test_a_far_meeting_is_driven_to_by_the_intercept_planner(monkeypatch, std_pe
     X = np.zeros((13, 5))
     X[:, 3:5] = 0.12  # the plan drives straight at 0.12 m/s
 
-    def solved(t0, state, P, guess, lam=None, kind="warm"):
+    def solved(t0, state, P, guess, lam=None, kind="warm", mu=None):
         planner.ocp.last_lam = None
         return Solution(t0, T, X, np.zeros((12, 2)), np.zeros(3), ok=True, iterations=5)
 
@@ -306,7 +325,7 @@ def test_a_far_plan_is_challenged_by_a_cold_start_at_the_fallbacks_meeting(monke
     planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
     far_meeting, colds = 25.0, []
 
-    def solve(t0, state, P, guess, lam=None, kind="warm"):  # every solve converges in its guess's basin
+    def solve(t0, state, P, guess, lam=None, kind="warm", mu=None):  # every solve converges in its guess's basin
         planner.ocp.last_lam = None
         if kind == "cold":
             colds.append(t0)
@@ -332,7 +351,7 @@ def test_a_plan_no_solve_renews_is_dropped_for_cold_starts_after_plan_stale(monk
     planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
     colds = []
 
-    def solve(t0, state, P, guess, lam=None, kind="warm"):
+    def solve(t0, state, P, guess, lam=None, kind="warm", mu=None):
         planner.ocp.last_lam = None
         if kind == "cold":
             colds.append(t0)

@@ -57,13 +57,13 @@ IPOPT = {
     "ipopt.warm_start_mult_bound_push": 1e-6,
     "ipopt.warm_start_slack_bound_push": 1e-6,
 }
-# how a solve starts: from a guess alone (IPOPT's defaults); going on with a cold solve's iterate and
-# multipliers (the barrier where such a solve is by then); re-solving from the shifted plan, near the solution
-STARTS = {
-    "cold": {},
-    "resume": {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-2},
-    "warm": {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4},
-}
+# how a solve starts: from a guess alone (IPOPT's defaults), or from an iterate and its multipliers with the
+# barrier at one of RESUME_MU: the plan shifted to now is near its solution (WARM_MU); a cold solve going on at
+# the next call resumes at the level nearest the barrier it had reached (Solution.mu). Resumed at 1e-2 whatever
+# it had reached, a cold solve was pushed back from its bounds at every call while the start state moved under
+# it: seed 1230 from its detection, five cold solves abandoned at 60 iterations each, the fallback driving 2.4 s
+RESUME_MU = (1e-1, 1e-2, 1e-3, 1e-4)
+WARM_MU = 1e-4
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,7 @@ class Solution:
     iterations: int
     status: str = ""
     feasible: bool = True  # the iterate meets every constraint (a converged one does)
+    mu: float = WARM_MU  # the barrier parameter at the last iterate (where a resumed solve goes on)
 
     @property
     def converging(self) -> bool:
@@ -124,17 +125,19 @@ class CaptureOCP:
         wheels = ca.vertcat(*[X[3:5] for X in Xs[1:]])
         cost = T + RHO * h * ca.sumsqr(ca.vertcat(*As)) + RHO_U * h * ca.sumsqr(wheels)
         nlp = {"x": w, "p": ca.vec(P), "f": cost, "g": g}
-        self.solvers = {
-            kind: ca.nlpsol(f"moving_{kind}", "ipopt", nlp, dict(IPOPT, **opts, **{"ipopt.max_iter": max_iter}))
-            for kind, opts in STARTS.items()
-        }
+        self.solvers = {"cold": ca.nlpsol("moving_cold", "ipopt", nlp, dict(IPOPT, **{"ipopt.max_iter": max_iter}))}
+        for mu in RESUME_MU:
+            opts = {"ipopt.max_iter": max_iter, "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": mu}
+            self.solvers[mu] = ca.nlpsol(f"moving_warm_mu{round(-math.log10(mu))}", "ipopt", nlp, dict(IPOPT, **opts))
         vm, am, jl = limits.v_max, limits.a_max, cs.joint_limit
         self._lbx = np.r_[dt, np.tile([-np.inf, -np.inf, -np.inf, -vm, -vm], n + 1), np.full(2 * n, -am), [-jl] * 3]
         self._ubx = np.r_[t_max, np.tile([np.inf, np.inf, np.inf, vm, vm], n + 1), np.full(2 * n, am), [jl] * 3]
         self._headings = 1 + 5 * np.arange(1, n + 1) + 2  # w's index of theta_j, j = 1..N (node-major after T)
 
-    def solve(self, t0: float, state, P: np.ndarray, guess: Solution, lam=None, kind: str = "warm") -> Solution:
-        """Solve from ``state`` = (x, y, heading, u_l, u_r) at ``t0`` with forecast parameters P, from ``guess``."""
+    def solve(self, t0: float, state, P: np.ndarray, guess: Solution, lam=None, kind: str = "warm",
+              mu: float = WARM_MU) -> Solution:  # fmt: skip
+        """Solve from ``state`` = (x, y, heading, u_l, u_r) at ``t0`` with forecast parameters P, from ``guess``:
+        ``kind`` "cold" from the guess alone, "warm" from it and the multipliers ``lam`` at barrier ``mu``."""
         lbx, ubx = self._lbx.copy(), self._ubx.copy()
         half = self.limits.a_max * self.dt / 2
         vm = self.limits.v_max
@@ -148,21 +151,27 @@ class CaptureOCP:
         w0 = np.r_[guess.T, guess.X.ravel(order="C"), guess.A.ravel(order="C"), guess.q]
         w0 = np.clip(w0, lbx, ubx)  # ca.vec of a (5, N+1) matrix is node-major: the row-major ravel
         kw = {} if lam is None else {"lam_x0": lam[0], "lam_g0": lam[1]}
-        solver = self.solvers[kind]
+        solver = self.solvers["cold"] if kind == "cold" else self.solvers[_nearest_level(mu)]
         sol = solver(x0=w0, p=P, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg, **kw)
         self.last_lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
         stats = solver.stats()
         T, X, A, q = self._unpack(np.asarray(sol["x"]).ravel())
         g = np.asarray(sol["g"]).ravel()
         feasible = bool(np.all(g >= self._lbg - 1e-5) and np.all(g <= self._ubg + 1e-5))
+        mus = stats.get("iterations", {}).get("mu") or [WARM_MU]
         return Solution(t0, T, X, A, q, ok=bool(stats["success"]), iterations=int(stats["iter_count"]),
-                        status=stats["return_status"], feasible=feasible)  # fmt: skip
+                        status=stats["return_status"], feasible=feasible, mu=float(mus[-1]))  # fmt: skip
 
     def _unpack(self, w: np.ndarray):
         n = self.n
         X = w[1 : 1 + 5 * (n + 1)].reshape(n + 1, 5)
         A = w[1 + 5 * (n + 1) : 1 + 5 * (n + 1) + 2 * n].reshape(n, 2)
         return float(w[0]), X, A, w[-3:].copy()
+
+
+def _nearest_level(mu: float) -> float:
+    """The RESUME_MU level nearest ``mu`` on a log scale."""
+    return min(RESUME_MU, key=lambda level: abs(math.log10(max(mu, 1e-12)) - math.log10(level)))
 
 
 def _step_function(f: ca.Function, n: int, substeps: int) -> ca.Function:

@@ -53,7 +53,7 @@ from services.planner.stages.command import command
 from services.planner.stages.frame import PlannerFrame
 from services.planner.types import PlanCommand, RobotSnapshot
 
-from .ocp import T_MAX, CaptureOCP, Solution, fit_legs, shift, straight_guess
+from .ocp import T_MAX, WARM_MU, CaptureOCP, Solution, fit_legs, shift, straight_guess
 
 ITER_PER_TICK = 8  # IPOPT iterations per call: a warm re-solve takes 5-10, a cold one 15-20 (spread)
 COLD_ITER_LIMIT = 60  # iterations a solve may take in all before it is abandoned
@@ -98,6 +98,7 @@ class SolveJob:
     lam: tuple | None
     kind: str
     cold: bool
+    mu: float = WARM_MU
 
 
 class MovingPlanner(PlannerFrame):
@@ -210,18 +211,18 @@ class MovingPlanner(PlannerFrame):
             self.plan_ = None
         self._challenge(now, state, path, t_hint)
         if self._iterate is not None:  # a solve under way goes on
-            guess, lam, cold = shift(self._iterate, now, state, self.ocp.n), self._lam, self._cold
-            kind = "resume" if cold else "warm"
+            guess, lam, cold, kind = shift(self._iterate, now, state, self.ocp.n), self._lam, self._cold, "warm"
+            mu = self._iterate.mu  # on from the barrier it had reached
         elif self._queue:
-            guess, lam, cold, kind, self._spent = self._queue.pop(0), None, True, "cold", 0
+            guess, lam, cold, kind, self._spent, mu = self._queue.pop(0), None, True, "cold", 0, WARM_MU
         else:
             guess, lam, cold, kind = shift(self.plan_, now, state, self.ocp.n), self._plan_lam, False, "warm"
-            self._spent = 0
+            self._spent, mu = 0, WARM_MU
         legs = fit_legs(path.at, now).ravel(order="F")
-        return SolveJob(self._epoch, now, state, legs, guess, lam, kind, cold)
+        return SolveJob(self._epoch, now, state, legs, guess, lam, kind, cold, mu)
 
     def _run_ipopt(self, job: SolveJob) -> tuple[Solution, tuple | None]:
-        sol = self.ocp.solve(job.now, job.state, job.legs, job.guess, job.lam, job.kind)
+        sol = self.ocp.solve(job.now, job.state, job.legs, job.guess, job.lam, job.kind, job.mu)
         return sol, self.ocp.last_lam
 
     def _commit_ipopt(self, job: SolveJob, sol: Solution, lam) -> None:
