@@ -72,16 +72,26 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
     }
 
 
+def parse_settings(items: list[str]) -> dict:
+    """``--set KEY=VALUE`` items as TrackerConfig keywords (values as Python literals: 1e-3, True, "imm")."""
+    settings = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        try:
+            if not sep or not key:
+                raise ValueError("expected KEY=VALUE")
+            settings[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError) as exc:
+            raise ValueError(f"--set {item!r}: {exc}") from None
+    return settings
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("episodes", nargs="+", type=Path, help="episode folders (with recording.mcap)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a TrackerConfig setting")
     args = ap.parse_args(argv)
-    settings = {}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        settings[key] = ast.literal_eval(value)
-    cfg = TrackerConfig(**settings)
+    cfg = TrackerConfig(**parse_settings(args.set))
     for ep in args.episodes:
         r = replay(ep, cfg)
         print(f"{ep.name}: " + "  ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()))
