@@ -21,7 +21,7 @@ import json
 import sys
 from pathlib import Path
 
-from deploy.evaluation.stats import mean, quantile, wilson_interval
+from deploy.evaluation.stats import NEES_BAND, mean, quantile, wilson_interval
 
 from .batch import Episode, run_all
 from .executors import executor_for
@@ -73,7 +73,9 @@ def planner_summary(results: list[dict]) -> dict:
             [(r.get("estimator") or {}).get("pred1s_rmse_m") for r in results], 0.5
         ),
         "estimator_nees_median": quantile([(r.get("estimator") or {}).get("nees_mean") for r in results], 0.5),
-        "estimator_nees_in_2.5_8": _share_in([(r.get("estimator") or {}).get("nees_mean") for r in results], 2.5, 8.0),
+        "estimator_nees_in_2.5_8": _share_in(
+            [(r.get("estimator") or {}).get("nees_mean") for r in results], *NEES_BAND
+        ),
         "estimator_gated_out_total": _counter_total(results, "gated_out"),
         "estimator_errors_total": _counter_total(results, "filter_errors") + _counter_total(results, "node_errors"),
         "perception_found_rate_mean": mean([(r.get("perception") or {}).get("found_rate") for r in results]),

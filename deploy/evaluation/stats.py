@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 
+NEES_BAND = (2.5, 8.0)  # issue 15: an episode's mean 5-D NEES inside this (a consistent filter's mean is 5)
+
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float] | None:
     """The Wilson score interval for a binomial proportion (95 % by default); None when n = 0."""

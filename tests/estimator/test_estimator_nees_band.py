@@ -6,23 +6,31 @@ import numpy as np
 import pytest
 
 from deploy import nees_band
+from deploy.recorder import McapSink
 from deploy.replay_estimator import parse_settings
+from messages import Detection, Truth, encode
+
+CFG = nees_band.TrackerConfig()
 
 
-def test_on_its_own_model_the_tracker_is_consistent_track_by_track():
+def test_on_its_own_model_the_tracker_is_consistent_track_by_track(tmp_path):
     # truth drawn from the filter's own random walks: the per-track mean NEES must centre on 5 and mostly fall
     # in the band (a mis-scaled covariance, a broken Joseph form or a wrong Q would move the median off 5)
-    r = nees_band.band_share([200] * 16, "walk", 0.004, repeats=1)
+    r = nees_band.band_share(_bench(tmp_path, [200] * 16), "walk", 0.004, repeats=1)
     assert np.all(np.isfinite(r.means))
     assert 3.8 <= np.median(r.means) <= 6.5
     assert r.inside >= 12
     assert r.under + r.inside + r.over == 16
 
 
+def _mean(seed: int, truth="hard", n=60) -> float:
+    rng = np.random.default_rng(seed)
+    return nees_band.track_mean_nees(nees_band.synthetic_track(rng, truth, n, CFG), n, 0.004, CFG, rng)
+
+
 def test_the_same_seed_gives_the_same_track_and_seeds_differ():
-    a = nees_band.track_mean_nees(7, 60, "hard", 0.004, nees_band.TrackerConfig())
-    assert a == nees_band.track_mean_nees(7, 60, "hard", 0.004, nees_band.TrackerConfig())
-    assert a != nees_band.track_mean_nees(8, 60, "hard", 0.004, nees_band.TrackerConfig())
+    assert _mean(7) == _mean(7)
+    assert _mean(7) != _mean(8)
 
 
 def test_counts_and_quartiles_follow_the_band():
@@ -44,9 +52,35 @@ def _bench(tmp_path, ticks):
     return tmp_path
 
 
+def _record(episode, ticks=80, first_found=10):
+    """A recording of an object at 0.1 m/s along x, detected from ``first_found`` on, the robot at (0, 1)."""
+    with (episode / "recording.mcap").open("wb") as f:
+        sink = McapSink(f, "r1", t0_ns=1_000_000_000)
+        for k in range(ticks):
+            t = Truth(tick=k, stamp=k * 0.05, source="world", object_x=0.005 * k, object_y=0.0, object_heading=0.0,
+                      object_speed=0.1, object_turn_rate=0.0, robot_x=0.0, robot_y=1.0, robot_heading=0.5,
+                      robot_v=0.0, robot_omega=0.0, wheel_left=0.0, wheel_right=0.0, captured=False)  # fmt: skip
+            d = Detection(tick=k, stamp=k * 0.05, source="perception", found=k >= first_found, detector="blocks")
+            sink.write(0.05 * k, "capture/r1/world/truth", encode(t), None)
+            sink.write(0.05 * k, "capture/r1/perception/detection", encode(d), None)
+        sink.finish()
+
+
+def test_a_recorded_truth_is_read_from_its_first_detection_with_the_robot_pose(tmp_path):
+    folder = _bench(tmp_path, [50])
+    episode = next(iter(nees_band.bench_episodes(folder)))
+    _record(episode)
+    track = nees_band.recorded_track(episode)
+    assert track.stamps[0] == pytest.approx(0.5) and len(track.stamps) == 70
+    np.testing.assert_allclose(track.states[0], [0.05, 0.0, 0.0, 0.1, 0.0])
+    assert track.observers[0] == (0.0, 1.0, 0.5)
+    r = nees_band.band_share(folder, "recorded", 0.004, repeats=2)
+    assert len(r.means) == 2 and np.all(np.isfinite(r.means)) and r.means[0] != r.means[1]  # fresh noise each
+
+
 def test_the_command_reads_the_bench_lengths_and_prints_the_share(tmp_path, capsys):
     folder = _bench(tmp_path, [30, 40])
-    assert nees_band.bench_lengths(folder) == [30, 40]
+    assert list(nees_band.bench_episodes(folder).values()) == [30, 40]
     assert nees_band.main(["--lengths", str(folder), "--truth", "hard", "--repeats", "1", "--set", "q_speed=2e-3"]) == 0
     out = capsys.readouterr().out
     assert "q_speed=2e-3; truth hard" in out and "2 track lengths x 1" in out and "/2 = " in out
