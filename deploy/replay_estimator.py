@@ -91,7 +91,10 @@ def main(argv=None) -> int:
     ap.add_argument("episodes", nargs="+", type=Path, help="episode folders (with recording.mcap)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a TrackerConfig setting")
     args = ap.parse_args(argv)
-    cfg = TrackerConfig(**parse_settings(args.set))
+    try:
+        cfg = TrackerConfig(**parse_settings(args.set))
+    except (ValueError, TypeError) as exc:
+        ap.error(str(exc))
     for ep in args.episodes:
         r = replay(ep, cfg)
         print(f"{ep.name}: " + "  ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()))

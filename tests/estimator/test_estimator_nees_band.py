@@ -7,6 +7,7 @@ import pytest
 
 from deploy import nees_band
 from deploy.recorder import McapSink
+from deploy.replay_estimator import main as replay_main
 from deploy.replay_estimator import parse_settings
 from messages import Detection, Truth, encode
 
@@ -96,3 +97,10 @@ def test_bad_input_names_the_folder_or_the_setting(tmp_path, capsys):
     assert "no_such_key" in capsys.readouterr().err
     with pytest.raises(ValueError, match="--set 'q_speed=1e-3x'"):
         parse_settings(["q_speed=1e-3x"])
+
+
+def test_the_replay_command_refuses_a_bad_setting_by_name(tmp_path, capsys):
+    for bad, says in (("q_speed", "--set 'q_speed': expected KEY=VALUE"), ("nope=1", "nope")):
+        with pytest.raises(SystemExit) as stop:
+            replay_main([str(tmp_path), "--set", bad])
+        assert stop.value.code == 2 and says in capsys.readouterr().err
