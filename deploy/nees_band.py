@@ -35,6 +35,7 @@ import numpy as np
 
 from deploy.bench_estimator import GRID_DT, generator_legs
 from deploy.evaluation import synthetic_tracks as synthetic
+from deploy.evaluation.metrics import truth_state
 from deploy.evaluation.stats import NEES_BAND, wilson_interval
 from deploy.generator import HARD
 from deploy.recorder import Recording
@@ -110,7 +111,7 @@ def recorded_track(episode: Path) -> Track:
     truth = sorted((t for t in rec["truth"] if first is not None and t.tick >= first), key=lambda t: t.tick)
     if not truth:
         raise ValueError(f"--truth recorded: {episode} has no truth after a detection")
-    states = np.array([[t.object_x, t.object_y, t.object_heading, t.object_speed, t.object_turn_rate] for t in truth])
+    states = np.array([truth_state(t) for t in truth])
     observers = [(t.robot_x, t.robot_y, t.robot_heading) for t in truth]
     return Track(np.array([t.stamp for t in truth]), states, observers)
 

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from deploy.evaluation import synthetic_tracks as synthetic
-from deploy.evaluation.metrics import free_motion_ticks
+from deploy.evaluation.metrics import free_motion_ticks, truth_state
 from deploy.recorder import Recording
 from services.estimator import ObjectTracker, TrackerConfig
 
@@ -51,9 +51,9 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
         e = tracker.estimate(d.stamp)
         if t is None or e.status not in ("tracking", "coasting"):
             continue
-        truth_state = np.array([t.object_x, t.object_y, t.object_heading, t.object_speed, t.object_turn_rate])
-        err = synthetic.state_error(e.state, truth_state)
-        nees.append(synthetic.nees(e.state, e.cov, truth_state))
+        state = truth_state(t)
+        err = synthetic.state_error(e.state, state)
+        nees.append(synthetic.nees(e.state, e.cov, state))
         if d.tick in free:
             nees_free.append(nees[-1])
         parts.append(err**2 / np.diag(e.cov))

@@ -84,12 +84,13 @@ def free_motion_ticks(truth: dict[int, Truth], tick_s: float) -> set[int]:
     return free
 
 
-def _truth_state(t: Truth) -> np.ndarray:
+def truth_state(t: Truth) -> np.ndarray:
+    """The object's true state [x, y, heading, speed, turn rate], the estimator's state vector (eq. 9-13)."""
     return np.array([t.object_x, t.object_y, t.object_heading, t.object_speed, t.object_turn_rate])
 
 
 def _nees(e: Estimate, t: Truth) -> float | None:
-    err = np.asarray(e.state) - _truth_state(t)
+    err = np.asarray(e.state) - truth_state(t)
     err[2] = wrap_scalar(err[2])
     cov = np.asarray(e.cov).reshape(5, 5)
     try:
