@@ -1,14 +1,14 @@
 """Bench the whole system against its world: lockstep realtime factors side by side, in one run.
 
-    capture bench-speed [--ticks N] [--frames N] [--repeat N] [--out DIR]
+    capture bench-speed [--ticks N] [--frames N] [--repeat N] [--out DIR] [--scenario FILE]
     python -m deploy.bench_speed ...
 
 Prints, on this machine and in this one run:
 
 - the world alone (deploy/bench_world's measurement): physics steps per second / physics rate for the model
   camera, the lockstep tick (step + observe with a rendered 160x120 frame) for the rendered camera;
-- the whole system: the paper scenario in lockstep with the default planner, an ordinary ``capture run`` per
-  camera, its realtime factor = sim time / episode wall time;
+- the whole system: the paper scenario (or ``--scenario``'s, which must be lockstep) with its planner and
+  settings, an ordinary ``capture run`` per camera, its realtime factor = sim time / episode wall time;
 - their ratio (the issue-16 target is >= 40 %), and per service where the tick goes: compute (its step with
   publishing) and wait (for its inputs) per tick, p50 / p99 in ms, from the report's ``timing_ms``.
 
@@ -39,16 +39,18 @@ def world_alone(ticks: int, frames: int) -> dict[str, float]:
     return {"model": stepped / physics_hz, "render": rendered}
 
 
-def whole_system(camera: str, out: Path) -> dict:
-    """One lockstep paper-scenario run with this camera (an ordinary ``capture run``): its report."""
-    ep = Episode(PAPER_SCENARIO, out / camera, ("--camera-mode", camera, "--no-optimum"))
-    report = run_episode_process(ep, Path(PAPER_SCENARIO).read_text())
+def whole_system(camera: str, out: Path, scenario: Path = PAPER_SCENARIO) -> dict:
+    """One lockstep run of ``scenario`` with this camera (an ordinary ``capture run``): its report."""
+    ep = Episode(Path(scenario), out / camera, ("--camera-mode", camera, "--no-optimum"))
+    report = run_episode_process(ep, Path(scenario).read_text())
     if report.get("exit_status") != 0:
         raise RuntimeError(f"the {camera} run failed: {report.get('stderr_tail', '')}")
     return report
 
 
-def measure(ticks: int, frames: int, repeat: int, out: Path) -> tuple[dict[str, float], dict[str, dict]]:
+def measure(
+    ticks: int, frames: int, repeat: int, out: Path, scenario: Path = PAPER_SCENARIO
+) -> tuple[dict[str, float], dict[str, dict]]:
     """World alone and whole system, interleaved ``repeat`` times; the best of each is kept.
 
     Other load on the machine only ever slows a measurement, so the fastest is the least disturbed, and
@@ -60,7 +62,7 @@ def measure(ticks: int, frames: int, repeat: int, out: Path) -> tuple[dict[str, 
         for camera, factor in world_alone(ticks, frames).items():
             alone[camera] = max(alone.get(camera, 0.0), factor)
         for camera in CAMERAS:
-            report = whole_system(camera, out / f"run{i}")
+            report = whole_system(camera, out / f"run{i}", scenario)
             if (report.get("realtime_factor") or 0.0) > (runs.get(camera, {}).get("realtime_factor") or 0.0):
                 runs[camera] = report
     return alone, runs
@@ -71,8 +73,8 @@ def _row(name: str, t: dict) -> str:
     return f"  {name:<11} {'  '.join(cells)}"
 
 
-def print_results(alone: dict[str, float], runs: dict[str, dict]) -> None:
-    print("lockstep, paper scenario, default planner; world alone as deploy/bench_world measures it")
+def print_results(alone: dict[str, float], runs: dict[str, dict], scenario: str = "paper scenario") -> None:
+    print(f"lockstep, {scenario}, its planner; world alone as deploy/bench_world measures it")
     print(f"{'camera':<8} {'world alone':>12} {'whole system':>13} {'ratio':>7} {'capture_time_s':>15}")
     for camera in CAMERAS:
         r = runs[camera]
@@ -94,14 +96,20 @@ def add_flags(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--frames", type=int, default=200, help="rendered frames for the world's camera figure")
     ap.add_argument("--repeat", type=int, default=3, help="rounds of world alone + whole system (best kept)")
     ap.add_argument("--out", type=Path, help="keep the run folders here (default: a temporary folder)")
+    ap.add_argument("--scenario", type=Path, default=PAPER_SCENARIO,
+                    help="the lockstep scenario the whole system runs (default: the paper's Fig. 5 case)")  # fmt: skip
 
 
 def bench_speed(args: argparse.Namespace) -> int:
     if min(args.ticks, args.frames, args.repeat) < 1:
         raise ValueError("--ticks, --frames and --repeat must be at least 1")
+    scenario = load_scenario(args.scenario)  # a bad file is named before anything runs (ScenarioError)
+    if scenario.clock.mode != "lockstep":
+        raise ValueError(f"{args.scenario}: clock.mode is {scenario.clock.mode!r}; bench-speed measures lockstep")
     with tempfile.TemporaryDirectory(prefix="capture-bench-speed-") as tmp:
-        alone, runs = measure(args.ticks, args.frames, args.repeat, args.out or Path(tmp))
-    print_results(alone, runs)
+        alone, runs = measure(args.ticks, args.frames, args.repeat, args.out or Path(tmp), args.scenario)
+    label = "paper scenario" if Path(args.scenario) == Path(PAPER_SCENARIO) else f"scenario {scenario.name}"
+    print_results(alone, runs, label)
     return 0
 
 

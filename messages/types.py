@@ -75,14 +75,27 @@ class Message(msgspec.Struct, kw_only=True):
 
 
 def _check_real(name: str, value: object, bound: float) -> None:
-    """Every float of a float or list-of-floats field is finite and within +-bound."""
+    """Every float of a float or list-of-floats field is finite and within +-bound.
+
+    A list is passed by min, max and fsum, which run in C (an estimate's forecast path is ~500 floats, checked at
+    every publish and every decode); only a list they do not pass is walked, to name the element."""
     if isinstance(value, float):
         if not -bound <= value <= bound:  # False for NaN too
             raise ValueError(_out_of_range(value, bound) + f" - at `$.{name}`")
-    elif isinstance(value, list):
+    elif isinstance(value, list) and value:
+        if _within(value, bound):
+            return
         for i, x in enumerate(value):
             if isinstance(x, float) and not -bound <= x <= bound:
                 raise ValueError(_out_of_range(x, bound) + f" - at `$.{name}[{i}]`")
+
+
+def _within(values: list, bound: float) -> bool:
+    """True when every element is a number in [-bound, bound]: fsum is NaN when one is NaN or infinite."""
+    try:
+        return -bound <= min(values) and max(values) <= bound and math.isfinite(math.fsum(values))
+    except (TypeError, OverflowError):  # not numbers (a list of names): walked element by element
+        return False
 
 
 def _out_of_range(x: float, bound: float) -> str:
@@ -301,7 +314,7 @@ class Estimate(Message, kw_only=True):
             raise _bad("path_x", f"path_t, path_x and path_y must have one length, got {lengths}")
         if self.path_std and len(self.path_std) != len(self.path_t):
             raise _bad("path_std", f"must be empty or as long as path_t ({len(self.path_t)}), got {len(self.path_std)}")
-        if any(s < 0.0 for s in self.path_std):
+        if self.path_std and min(self.path_std) < 0.0:
             raise _bad("path_std", "a standard deviation is >= 0")
 
 

@@ -29,16 +29,21 @@ class PlannerStep:
         planner = make_planner(self.name, sc.limits, sc.geometry)
         self.planner = LatencyCompensated(planner, sc.limits, sc.clock.tick_s, sc.planner.command_compensation)
         self.latest = Latest()
-        # realtime: a planner with solve steps runs them off the tick (solve_worker.py); lockstep keeps them in it
-        off_tick = sc.clock.mode == "realtime" and hasattr(planner, "solve_off_tick")
+        # a planner with solve steps runs them off the tick (solve_worker.py): in realtime always, in lockstep when
+        # the scenario asks (the next tick then waits for them)
+        off_tick = hasattr(planner, "solve_off_tick") and (
+            sc.clock.mode == "realtime" or sc.planner.lockstep_solve == "off_tick"
+        )
         self._lock = threading.Lock() if off_tick else nullcontext()
-        self.worker = SolveWorker(planner, self._lock) if off_tick else None
+        self.worker = SolveWorker(planner, self._lock, sc.clock.mode == "lockstep") if off_tick else None
 
     def close(self) -> None:
         if self.worker is not None:
             self.worker.close()
 
     def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
+        if self.worker is not None:
+            self.worker.wait()
         self.latest.update(inbox)
         rs, est = self.latest.get("robot_state"), self.latest.get("estimate")
         if rs is None:  # realtime start-up: nothing to act on yet, so stand still

@@ -181,3 +181,31 @@ def test_a_bad_plan_path_is_rejected_naming_the_field(change, field, fragment):
     with pytest.raises(MessageError) as info:
         decode("planner", "plan", _plan(**change))
     assert info.value.field == field and fragment in info.value.reason
+
+
+def _long_path(n: int = 500, **at) -> bytes:
+    """An estimate whose forecast path has ``n`` samples, with the elements of ``at`` ({index: value}) in path_x."""
+    xs = [1.0 + 0.001 * i for i in range(n)]
+    for i, x in at.items():
+        xs[int(i)] = x
+    path = {"path_t": [0.05 * i for i in range(n)], "path_x": xs, "path_y": [2.0] * n, "path_std": [0.01] * n}
+    return msgpack.packb(valid("estimate") | path)
+
+
+@pytest.mark.parametrize(
+    ("at", "fragment"),
+    [({"317": math.nan}, "not a finite"), ({"0": -math.inf}, "not a finite"), ({"499": 2e6}, "out of range")],
+)
+def test_one_bad_element_of_a_long_list_is_named(at, fragment):
+    """Lists are checked as a whole first (min, max, fsum); a bad element anywhere is still found and named."""
+    assert len(decode("estimator", "estimate", _long_path()).path_x) == 500
+    with pytest.raises(MessageError) as info:
+        decode("estimator", "estimate", _long_path(**at))
+    assert info.value.field == f"$.path_x[{next(iter(at))}]" and fragment in info.value.reason
+
+
+def test_a_negative_path_std_is_refused():
+    body = valid("estimate") | {"path_std": [0.01, -0.01]}
+    with pytest.raises(MessageError) as info:
+        decode("estimator", "estimate", msgpack.packb(body))
+    assert info.value.field == "$.path_std" and ">= 0" in info.value.reason

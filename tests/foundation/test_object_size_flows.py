@@ -26,7 +26,9 @@ def test_object_size_changes_the_ground_plane_and_the_clearance():
     for size in (0.04, 0.06):
         step = PerceptionStep(_ctx("perception", size))
         planes.append(Perception(k, step.geometry, step.config).plane_z)
-        planner = PlannerStep(_ctx("planner", size)).planner.planner
+        planner_step = PlannerStep(_ctx("planner", size))
+        planner_step.close()  # its solve worker: only the geometry is looked at here
+        planner = planner_step.planner.planner
         gaps.append(float(planner.geometry.base_gap(0.0, 0.0, 0.0, np.array([0.5, 0.0]))))
         grips.append(CaptureStep(_ctx("capture", size)).controller.geometry.object_size)
     assert planes == [0.02, 0.03]

@@ -19,8 +19,8 @@ from .wire_samples import valid
 TICK = 0.05
 
 
-def _ctx(service: str) -> RunContext:
-    scenario = with_overrides(load_scenario(), **{"planner.name": "moving"})
+def _ctx(service: str, **settings) -> RunContext:
+    scenario = with_overrides(load_scenario(), **{"planner.name": "moving"}, **settings)
     return RunContext(run_id="t", service=service, scenario=scenario, zenoh=ZenohSettings(), graph=load_graph())
 
 
@@ -36,13 +36,19 @@ def _inputs(k: int) -> dict:
     return {"robot_state": [rs], "estimate": [est]}
 
 
-def test_the_moving_planners_path_reaches_the_capture_service_and_is_used_there():
-    planner, capture = PlannerStep(_ctx("planner")), CaptureStep(_ctx("capture"))
+@pytest.mark.parametrize("solve", ["in_tick", "off_tick"])
+def test_the_moving_planners_path_reaches_the_capture_service_and_is_used_there(solve):
+    planner = PlannerStep(_ctx("planner", **{"planner.lockstep_solve": solve}))
+    capture = CaptureStep(_ctx("capture"))
     plan = None
-    for k in range(8):  # a cold start takes a few calls
-        plan = planner(k, k * TICK, _inputs(k))["plan"]
-        if plan.path_t:
-            break
+    try:
+        for k in range(8):  # a cold start takes a few calls, each solved after its tick (the node's order)
+            plan = planner(k, k * TICK, _inputs(k))["plan"]
+            if plan.path_t:
+                break
+            planner.after_publish()
+    finally:
+        planner.close()
     assert plan.path_t, "the moving planner published no path"
     wire = decode("planner", "plan", encode(plan))  # the path survives the wire (validated on decode)
     assert wire.path_t[0] == pytest.approx(k * TICK) and 20 <= len(wire.path_t) <= 64
@@ -60,3 +66,17 @@ def test_the_moving_planners_path_reaches_the_capture_service_and_is_used_there(
 def _ready(capture):
     ctl = capture.controller
     return type(ctl)._command(ctl)
+
+
+def test_lockstep_solves_in_the_tick_unless_the_scenario_says_off_tick_and_realtime_always_off_it():
+    steps = {
+        "in_tick": PlannerStep(_ctx("planner")),
+        "off_tick": PlannerStep(_ctx("planner", **{"planner.lockstep_solve": "off_tick"})),
+        "realtime": PlannerStep(_ctx("planner", **{"clock.mode": "realtime"})),
+    }
+    try:
+        assert steps["in_tick"].worker is None
+        assert steps["off_tick"].worker.lockstep and not steps["realtime"].worker.lockstep
+    finally:
+        for step in steps.values():
+            step.close()

@@ -47,6 +47,7 @@ def test_paper_scenario_in_si_units():
             "<=",
         ),
         (lambda t: t.replace("name = ", "name == "), "(syntax)", ""),
+        (lambda t: t + '\n[planner]\nlockstep_solve = "later"\n', "planner.lockstep_solve", "in_tick"),
         (lambda t: t.replace("legs =", "motor_force_n = 0.0\nlegs ="), "object.motor_force_n", "> 0"),
         (lambda t: t.replace("legs =", "motor_torque_nm = -1\nlegs ="), "object.motor_torque_nm", "> 0"),
         (lambda t: t.replace("legs =", "mass_kg = 0.01\nlegs ="), "object.mass_kg", ">= 0.05"),

@@ -5,18 +5,19 @@ import subprocess
 
 import pytest
 
-from .conftest import ROOT, capture_cmd, processes_with
+from .conftest import ROOT, capture_cmd, processes_with, scenario_file
 
 pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
 
 def test_bench_speed_measures_both_cameras_and_leaves_their_runs(tmp_path):
+    """On a scenario of the user's: the paper's with the planner's solves off the tick (docs/planner.md)."""
     out = tmp_path / "speed"
-    proc = subprocess.run(
-        capture_cmd("bench-speed", "--ticks", "40", "--frames", "10", "--repeat", "1", "--out", str(out)),
-        cwd=ROOT, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+    scenario = scenario_file(tmp_path, extra='[planner]\nlockstep_solve = "off_tick"\n')
+    flags = ("--ticks", "40", "--frames", "10", "--repeat", "1", "--out", str(out), "--scenario", str(scenario))
+    proc = subprocess.run(capture_cmd("bench-speed", *flags), cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "lockstep, scenario paper-fig5, its planner" in proc.stdout
     for camera in ("model", "render"):
         row = re.search(rf"^{camera}\s+([\d.]+)x\s+([\d.]+)x\s+(\d+)%\s+([\d.]+)", proc.stdout, re.M)
         assert row, proc.stdout
@@ -25,3 +26,13 @@ def test_bench_speed_measures_both_cameras_and_leaves_their_runs(tmp_path):
         assert (out / "run0" / camera / "report.json").is_file()
         assert f"per tick, {camera} camera" in proc.stdout
     assert not processes_with(str(out))
+
+
+@pytest.mark.parametrize(("text", "reason"), [(None, "cannot read"), ("realtime", "bench-speed measures lockstep")])
+def test_bench_speed_names_a_scenario_it_cannot_run(tmp_path, text, reason):
+    path = tmp_path / "missing.toml"
+    if text:
+        path = scenario_file(tmp_path, {'mode = "lockstep"': 'mode = "realtime"'})
+    proc = subprocess.run(capture_cmd("bench-speed", "--scenario", str(path)), cwd=ROOT, capture_output=True,
+                          text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == 2 and str(path) in proc.stderr and reason in proc.stderr

@@ -37,6 +37,20 @@ def test_lockstep_twice_same_seed_gives_identical_reports(tmp_path):
     assert (tmp_path / "run0" / "trajectory.png").stat().st_size > 10_000
 
 
+def test_lockstep_with_the_solves_off_the_tick_is_as_repeatable(tmp_path):
+    """``[planner] lockstep_solve = "off_tick"``: the solver runs on its own thread beside the chain and the next
+    tick waits for it (services/planner/solve_worker.py), so a seed still gives one report."""
+    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'}, '[planner]\nlockstep_solve = "off_tick"\n')
+    reports = []
+    for i in range(2):
+        proc, report = run_capture(tmp_path / f"run{i}", str(path), "--time-limit", "6", "--no-images", "--no-optimum")
+        assert proc.returncode == 0, proc.stderr + proc.stdout
+        reports.append(report)
+    a, b = reports
+    assert _without_wall_clock(a) == _without_wall_clock(b) and a["ticks"] > 100
+    assert a["timing_ms"]["planner"]["steps"] == a["ticks"] and a["messages"]["rejected"] == 0
+
+
 def test_delay_on_detection_shows_up_as_that_latency(tmp_path):
     path = scenario_file(
         tmp_path, {'mode = "render"': 'mode = "model"'}, '[faults."estimator/detection"]\ndelay_ms = 200.0\n'

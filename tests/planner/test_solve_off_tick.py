@@ -1,5 +1,7 @@
-"""Realtime: the moving planner's solve steps off the tick (services/planner/solve_worker.py)."""
+"""The planners' solve steps off the tick (services/planner/solve_worker.py): realtime, and lockstep waiting for
+them at the next tick."""
 
+import random
 import sys
 import threading
 import time
@@ -116,3 +118,74 @@ def test_a_solve_step_that_raises_is_counted_and_the_worker_goes_on(caplog):
     assert planner.committed.wait(30.0)
     worker.close()
     assert worker.errors == 1 and "solve step failed" in caplog.text
+
+
+class ThroughTheWorker:
+    """The node's order with the real worker in lockstep: the tick waits for the last step, plans, and leaves
+    its step to the worker once its command is out (services/planner/node.py)."""
+
+    def __init__(self, planner):
+        self.inner, self.lock = planner, threading.Lock()
+        self.worker = SolveWorker(planner, self.lock, lockstep=True)
+
+    def plan(self, *args):
+        self.worker.wait()
+        with self.lock:
+            cmd = self.inner.plan(*args)
+        self.worker.poke()
+        return cmd
+
+
+@pytest.mark.slow
+def test_lockstep_through_the_worker_is_the_plan_one_tick_behind_exactly():
+    """Whatever the threads' timing, a lockstep tick drives the plan solved from the tick before: the same
+    episode, tick for tick, as the solve run right after each tick's command."""
+    sc = SHAPES["circling object"]
+    after_tick = run_episode(SolvedAfterTick(make_planner("moving", PAPER_LIMITS, GEOMETRY)), sc, GEOMETRY, record=True)
+    driven = ThroughTheWorker(make_planner("moving", PAPER_LIMITS, GEOMETRY))
+    try:
+        worker_run = run_episode(driven, sc, GEOMETRY, record=True)
+    finally:
+        driven.worker.close()
+    assert worker_run.captured and worker_run.capture_time == after_tick.capture_time
+    assert worker_run.robot_path == after_tick.robot_path and driven.worker.errors == 0
+
+
+class SlowAndCounting:
+    """A planner whose steps take a random few milliseconds: counts what was left, taken and committed."""
+
+    solve_off_tick = False
+
+    def __init__(self, fail_on: int = -1):
+        self.left = self.taken = self.committed = 0
+        self.fail_on, self.rng = fail_on, random.Random(3)
+
+    def take_solve(self):
+        self.taken += 1
+        return self.taken
+
+    def run_solve(self, job):
+        time.sleep(self.rng.uniform(0.0, 0.01))
+        if job == self.fail_on:
+            raise FloatingPointError("this step went wrong")
+        return job
+
+    def commit_solve(self, job, result):
+        self.committed += 1
+
+
+@pytest.mark.parametrize("fail_on", [-1, 4])
+def test_in_lockstep_the_next_tick_waits_for_the_step_the_last_one_left(fail_on):
+    planner = SlowAndCounting(fail_on)
+    switch_interval = sys.getswitchinterval()
+    worker = SolveWorker(planner, threading.Lock(), lockstep=True)
+    assert sys.getswitchinterval() == switch_interval  # nothing in a lockstep tick runs beside the step
+    try:
+        for tick in range(12):
+            worker.wait()
+            assert planner.taken == tick and planner.committed == tick - (0 <= fail_on <= tick)
+            worker.poke()
+        worker.wait()
+    finally:
+        worker.close()
+    assert planner.taken == 12 and worker.errors == (1 if fail_on >= 0 else 0)
