@@ -152,12 +152,12 @@ def test_lockstep_through_the_worker_is_the_plan_one_tick_behind_exactly():
 
 
 class SlowAndCounting:
-    """A planner whose steps take a random few milliseconds: counts what was left, taken and committed."""
+    """A planner whose steps take a random few milliseconds: counts the steps taken and committed."""
 
     solve_off_tick = False
 
     def __init__(self, fail_on: int = -1):
-        self.left = self.taken = self.committed = 0
+        self.taken = self.committed = 0
         self.fail_on, self.rng = fail_on, random.Random(3)
 
     def take_solve(self):
