@@ -5,11 +5,16 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from deploy.evaluation.closed_loop import PAPER_LIMITS, limit_violation, perfect_forecast, random_scenario
+from messages.codec import decode, encode
 from services.common.geometry import RobotGeometry, RobotLimits
 from services.common.wheels import limit, wheel_speeds
 from services.planner import PLANNERS, make_planner
+from services.planner.node import _plan
+from services.planner.stages.command import SPOT_SPEED, command
 from services.planner.types import RobotSnapshot
 
 GEOMETRY = RobotGeometry()
@@ -83,3 +88,32 @@ def test_unknown_planner_is_named():
     with pytest.raises(ValueError, match="nosuch"):
         make_planner("nosuch", PAPER_LIMITS, GEOMETRY)
     assert set(PLANNERS) == {"paper", "pursuit", "pn", "intercept", "moving"}
+
+
+WHEEL = st.floats(-PAPER_LIMITS.v_max, PAPER_LIMITS.v_max)
+
+
+@settings(max_examples=300, deadline=None)
+@given(left=WHEEL, right=WHEEL, wish_v=st.floats(-1, 1), wish_omega=st.floats(-5, 5),
+       creep=st.floats(-5e-3, 5e-3))  # fmt: skip
+def test_every_limited_command_makes_a_plan_the_wire_accepts(left, right, wish_v, wish_omega, creep):
+    """Near standstill too: a 1e-6 m/s creep with a turn gave a curvature past the Plan message's bound, the step
+    raised and the tick's command was lost (seen 10 times on the 200-episode bench)."""
+    b = PAPER_LIMITS.half_track
+    robot = RobotSnapshot(0.0, 0.0, 0.0, (left + right) / 2, (right - left) / (2 * b))
+    for v in (wish_v, robot.v + creep):  # a wish, and one that creeps within a tick's reach of the robot's speed
+        cmd = command("curve", v, wish_omega, robot, PAPER_LIMITS, 0.05)
+        plan = decode("planner", "plan", encode(_plan(1, 0.05, "planner", "moving", cmd)))
+        assert abs(plan.curvature) <= PAPER_LIMITS.turn_rate_max / SPOT_SPEED + TOL
+        if abs(cmd.v) >= SPOT_SPEED:
+            assert plan.curvature == pytest.approx(cmd.omega / cmd.v)
+        else:
+            assert plan.curvature == 0.0
+
+
+def test_a_creeping_turn_is_a_turn_on_the_spot():
+    robot = RobotSnapshot(0.0, 0.0, 0.0, 0.0, 1.1)
+    cmd = command("rotate", 1.05e-6, 1.1, robot, PAPER_LIMITS, 0.05)  # the 200-bench's case: -1.05e6 1/m
+    assert 1e-6 < cmd.v < 1.1e-6
+    assert cmd.curvature == 0.0
+    decode("planner", "plan", encode(_plan(1, 0.05, "planner", "moving", cmd)))

@@ -6,6 +6,10 @@ from services.common.geometry import RobotLimits
 from services.common.wheels import limit, wheel_speeds
 from services.planner.types import Mode, PlanCommand, RobotSnapshot
 
+SPOT_SPEED = 1e-3  # m/s: slower than this a command is a turn on the spot, whose curvature omega / v is
+# reported as 0. At 1e-6 m/s a 1 rad/s turn gave 1e6 1/m, past the Plan message's bound: 10 planner steps of
+# the 200-episode rendered bench raised, and each lost its tick's command to the stand-still fallback.
+
 
 def command(
     mode: Mode,
@@ -32,6 +36,6 @@ def command(
         intercept_xy=None if intercept_xy is None else (float(intercept_xy[0]), float(intercept_xy[1])),
         intercept_t=None if intercept_t is None else float(intercept_t),
         speed=abs(v) if speed is None else float(speed),
-        curvature=omega / v if abs(v) > 1e-6 else 0.0,  # a turn on the spot has none to speak of: 0
+        curvature=omega / v if abs(v) >= SPOT_SPEED else 0.0,
         heading_target=None if heading_target is None else float(heading_target),
     )
