@@ -182,10 +182,10 @@ class EstimatorSection(_Section):
 class PlannerSection(_Section):
     name: ChoiceName = "moving"  # docs/planner.md "The default"; intercept (its fallback) and paper are baselines
     command_compensation: bool = True  # plan for the moment the wheel command takes effect (docs/latency.md)
-    # in_tick: lockstep runs the solver's steps in the tick, the command waiting for them; off_tick: beside the
-    # chain, a tick driving the plan solved from the tick before (realtime always; docs/planner.md "Solves off
-    # the tick")
-    lockstep_solve: Literal["in_tick", "off_tick"] = "in_tick"
+    # off_tick: the solver's steps beside the chain, a tick driving the plan solved from the tick before, as
+    # realtime always does; in_tick: lockstep runs them in the tick, the command waiting for them (1.5x slower,
+    # the captures the same within the bench's sensitivity: docs/planner.md "Solves off the tick")
+    lockstep_solve: Literal["in_tick", "off_tick"] = "off_tick"
 
 
 class CaptureSection(_Section):

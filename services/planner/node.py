@@ -29,8 +29,8 @@ class PlannerStep:
         planner = make_planner(self.name, sc.limits, sc.geometry)
         self.planner = LatencyCompensated(planner, sc.limits, sc.clock.tick_s, sc.planner.command_compensation)
         self.latest = Latest()
-        # a planner with solve steps runs them off the tick (solve_worker.py): in realtime always, in lockstep when
-        # the scenario asks (the next tick then waits for them)
+        # a planner with solve steps runs them off the tick (solve_worker.py): in realtime always, in lockstep
+        # unless the scenario says in_tick (the next tick then waits for them)
         off_tick = hasattr(planner, "solve_off_tick") and (
             sc.clock.mode == "realtime" or sc.planner.lockstep_solve == "off_tick"
         )

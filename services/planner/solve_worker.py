@@ -7,8 +7,8 @@ thread woke within 1.9 ms at p99 while solves ran, measured; the Python search s
 set short in realtime) and commits the result under the lock again (``commit_solve``), for the next tick. One
 step per tick; a tick tracks the plan finished since the tick before.
 
-Realtime: a tick drives whatever plan is committed when it runs. Lockstep, when the scenario asks for it
-(``[planner] lockstep_solve = "off_tick"``; the default keeps the steps in the tick): the next tick waits for
+Realtime: a tick drives whatever plan is committed when it runs. Lockstep (``[planner] lockstep_solve =
+"off_tick"``, the default; ``"in_tick"`` keeps the steps in the tick, without this worker): the next tick waits for
 the commit (``wait``), so a tick always drives the plan solved from the tick before, however fast the machine:
 one seed, one report, and the solve overlaps the world's next physics step and the rest of the chain instead of
 lying on it (docs/planner.md "Solves off the tick").

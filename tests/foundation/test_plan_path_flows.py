@@ -68,10 +68,10 @@ def _ready(capture):
     return type(ctl)._command(ctl)
 
 
-def test_lockstep_solves_in_the_tick_unless_the_scenario_says_off_tick_and_realtime_always_off_it():
+def test_lockstep_solves_off_the_tick_unless_the_scenario_says_in_tick_and_realtime_always_off_it():
     steps = {
-        "in_tick": PlannerStep(_ctx("planner")),
-        "off_tick": PlannerStep(_ctx("planner", **{"planner.lockstep_solve": "off_tick"})),
+        "in_tick": PlannerStep(_ctx("planner", **{"planner.lockstep_solve": "in_tick"})),
+        "off_tick": PlannerStep(_ctx("planner")),
         "realtime": PlannerStep(_ctx("planner", **{"clock.mode": "realtime"})),
     }
     try:

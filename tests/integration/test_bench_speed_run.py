@@ -11,7 +11,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
 
 def test_bench_speed_measures_both_cameras_and_leaves_their_runs(tmp_path):
-    """On a scenario of the user's: the paper's with the planner's solves off the tick (docs/planner.md)."""
+    """On a scenario of the user's: the paper's with its planner's solves off the tick, said (the default)."""
     out = tmp_path / "speed"
     scenario = scenario_file(tmp_path, extra='[planner]\nlockstep_solve = "off_tick"\n')
     flags = ("--ticks", "40", "--frames", "10", "--repeat", "1", "--out", str(out), "--scenario", str(scenario))

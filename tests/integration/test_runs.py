@@ -37,10 +37,11 @@ def test_lockstep_twice_same_seed_gives_identical_reports(tmp_path):
     assert (tmp_path / "run0" / "trajectory.png").stat().st_size > 10_000
 
 
-def test_lockstep_with_the_solves_off_the_tick_is_as_repeatable(tmp_path):
-    """``[planner] lockstep_solve = "off_tick"``: the solver runs on its own thread beside the chain and the next
-    tick waits for it (services/planner/solve_worker.py), so a seed still gives one report."""
-    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'}, '[planner]\nlockstep_solve = "off_tick"\n')
+def test_lockstep_with_the_solves_in_the_tick_is_as_repeatable(tmp_path):
+    """``[planner] lockstep_solve = "in_tick"``: no solver thread, each command waiting for its solve (the
+    default, off the tick, is the test above: the next tick waits for the solver's thread,
+    services/planner/solve_worker.py, so a seed gives one report either way)."""
+    path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"'}, '[planner]\nlockstep_solve = "in_tick"\n')
     reports = []
     for i in range(2):
         proc, report = run_capture(tmp_path / f"run{i}", str(path), "--time-limit", "6", "--no-images", "--no-optimum")

@@ -7,8 +7,9 @@ Each call (docs/planner.md, "The moving planner"):
 2. The NLP runs at most ITER_PER_TICK IPOPT iterations from the last iterate shifted to now (primal and dual
    warm start), or, with none, from a straight drive to the object timed at the fallback's meeting. A solve
    that does not finish goes on from its iterate at the next call: a long solve is spread over ticks, the cost
-   of one call stays bounded, and in lockstep the same seed gives the same iterates (no clock is read). In
-   realtime (``solve_off_tick``) the step runs after the tick, on a worker (../solve_worker.py).
+   of one call stays bounded, and in lockstep the same seed gives the same iterates (no clock is read). With
+   ``solve_off_tick`` (realtime, and lockstep by default) the step runs after the tick, on a worker
+   (../solve_worker.py).
 3. A finished solve (converged, or its iterate feasible) becomes the plan; the robot then gets the plan's wheel
    speeds at the middle of the coming tick (ocp.Solution.wheels_at), through the clearance guard, which looks
    as far as the plan's meeting (:func:`_guard_horizon`).
@@ -127,7 +128,7 @@ class MovingPlanner(PlannerFrame):
         self._challenged_at = -np.inf  # when a cold start at the fallback's meeting was last queued
         self._side = 1.0  # the side of the object's path the next cold guess aims from (flipped by a stall)
         self.solves = self.failures = self.replaced = 0  # finished, abandoned, dropped plans (for the benchmark)
-        self.solve_off_tick = False  # the steps in the tick (lockstep) unless a worker takes them (realtime)
+        self.solve_off_tick = False  # the steps in the tick, unless a worker takes them (services/planner/node.py)
         self._asked: tuple | None = None  # the newest tick's solve inputs, off the tick
         self._epoch = 0  # bumped whenever the plan is dropped: a solve prepared before then is not committed
 
