@@ -11,7 +11,9 @@ are paired. Output folder:
                       capture time, path length, estimator errors, wall time, failures, and the count of
                       captures with lower_bound_s <= optimum_s <= capture_time_s; the capture issue's
                       tails: the worst optimality ratio and the captures over 3x, base touches and the
-                      closest gap, the longest stall and the episodes with one over STALL_S
+                      closest gap, the longest stall and the episodes with one over STALL_S; the service
+                      steps that raised (each counted and replaced by the node's fallback: a defect to look
+                      at, never a result), per service, and the episodes they happened in
     bench.png         success per planner and the time-ratio, optimality-ratio and capture-time distributions
 """
 
@@ -87,7 +89,27 @@ def planner_summary(results: list[dict]) -> dict:
         "infeasible": len(infeasible),
         "infeasible_captured": sum(bool(r.get("captured")) for r in infeasible),
         "failures": [r.get("episode_dir") for r in results if r.get("exit_status") != 0],
+        "step_errors_total": sum(sum(_step_errors(r).values()) for r in results),
+        "step_errors_by_service": _by_service(results),
+        "step_errors_episodes": [
+            r.get("episode_dir") or r.get("scenario") for r in results if any(_step_errors(r).values())
+        ],
     }
+
+
+def _step_errors(r: dict) -> dict[str, int]:
+    """Per service, the steps that raised in this episode (the report's ``rejected["step"]``, services/runtime)."""
+    services = ((r.get("messages") or {}).get("services")) or {}
+    return {name: ((s.get("by_topic") or {}).get("rejected") or {}).get("step", 0) for name, s in services.items()}
+
+
+def _by_service(results: list[dict]) -> dict[str, int]:
+    totals: dict[str, int] = {}
+    for r in results:
+        for name, n in _step_errors(r).items():
+            if n:
+                totals[name] = totals.get(name, 0) + n
+    return totals
 
 
 def _share_in(values, lo: float, hi: float) -> float | None:
@@ -113,7 +135,7 @@ def summarise(results: list[dict], planners: list[str]) -> dict:
 def print_table(summary: dict, out=sys.stdout) -> None:
     head = f"{'planner':<10} {'caught':>9} {'rate':>6} {'95% CI':>15} {'ratio p50':>9} {'ratio p90':>9} "
     head += f"{'opt p50':>8} {'opt p90':>8} {'opt max':>8} {'>3x':>4} {'lb<=opt<=t':>10} {'t p50 s':>8} "
-    head += f"{'touched':>7} {'stall s':>7} {'fail':>4}"
+    head += f"{'touched':>7} {'stall s':>7} {'fail':>4} {'errs':>4}"
     print(head, file=out)
     for name, s in summary.items():
         rate = f"{s['success_rate']:.3f}" if s["success_rate"] is not None else "-"
@@ -123,7 +145,8 @@ def print_table(summary: dict, out=sys.stdout) -> None:
             f"{_f(s['time_ratio_p90']):>9} {_f(s['optimality_ratio_median']):>8} {_f(s['optimality_ratio_p90']):>8} "
             f"{_f(s['optimality_ratio_max'], 2):>8} {s['optimality_over_3x']:>4} "
             f"{s['optimum_ordered']:>5}/{s['captured']:<4} {_f(s['capture_time_median_s'], 1):>8} "
-            f"{s['base_touched']:>7} {_f(s['longest_stall_max_s'], 1):>7} {len(s['failures']):>4}",
+            f"{s['base_touched']:>7} {_f(s['longest_stall_max_s'], 1):>7} {len(s['failures']):>4} "
+            f"{s['step_errors_total']:>4}",
             file=out,
         )
 

@@ -83,6 +83,30 @@ def test_bench_summary_counts_the_capture_issues_tails():
     assert s["longest_stall_max_s"] == 8.0 and s["stalls_over_5s"] == 2
     empty = planner_summary([_bench_result(0, False, 1.0)])
     assert empty["optimality_ratio_max"] is None and empty["longest_stall_max_s"] is None
+    assert s["step_errors_total"] == 0 and s["step_errors_episodes"] == [] and s["step_errors_by_service"] == {}
+
+
+def test_bench_summary_counts_the_steps_that_raised():
+    """A step that raised is replaced by its node's fallback and counted in the report (services/runtime/node.py):
+    the bench adds them up per service and names the episodes, so a defect cannot hide in a capture rate."""
+    from deploy.bench import planner_summary, print_table, summarise
+
+    def rejected(planner_steps, world_steps=0):
+        by = {"planner": {"rejected": {"estimate": 0, "step": planner_steps}},
+              "world": {"rejected": {"step": world_steps}}, "estimator": {"rejected": {"detection": 2}}}  # fmt: skip
+        return {"messages": {"services": {name: {"by_topic": t} for name, t in by.items()}}}
+
+    results = [_bench_result(s, True, 1.0) | {"episode_dir": f"ep{s}"} for s in range(4)]
+    results[1] |= rejected(3)
+    results[3] |= rejected(1, 2)
+    results[2] |= {"messages": {}}  # an older report without the per-service figures
+    s = planner_summary(results)
+    assert s["step_errors_total"] == 6 and s["step_errors_by_service"] == {"planner": 4, "world": 2}
+    assert s["step_errors_episodes"] == ["ep1", "ep3"]
+    table = io.StringIO()
+    print_table(summarise(results, ["intercept"]), table)
+    header, row = table.getvalue().splitlines()
+    assert header.split()[-1] == "errs" and row.split()[-1] == "6"
 
 
 def test_wilson_interval_known_values():
