@@ -48,6 +48,7 @@ def planner_summary(results: list[dict]) -> dict:
     ci = wilson_interval(len(caught), len(feasible))
     ratios = [r.get("time_ratio") for r in caught]
     optimality = [r["optimality_ratio"] for r in caught if r.get("optimality_ratio") is not None]
+    errors = [_step_errors(r) for r in results]
     gaps = [r["min_base_gap_m"] for r in results if r.get("min_base_gap_m") is not None]
     stalls = [r["longest_stall_s"] for r in results if r.get("longest_stall_s") is not None]
     return {
@@ -89,10 +90,10 @@ def planner_summary(results: list[dict]) -> dict:
         "infeasible": len(infeasible),
         "infeasible_captured": sum(bool(r.get("captured")) for r in infeasible),
         "failures": [r.get("episode_dir") for r in results if r.get("exit_status") != 0],
-        "step_errors_total": sum(sum(_step_errors(r).values()) for r in results),
-        "step_errors_by_service": _by_service(results),
+        "step_errors_total": sum(sum(e.values()) for e in errors),
+        "step_errors_by_service": _by_service(errors),
         "step_errors_episodes": [
-            r.get("episode_dir") or r.get("scenario") for r in results if any(_step_errors(r).values())
+            r.get("episode_dir") or r.get("scenario") for r, e in zip(results, errors, strict=True) if any(e.values())
         ],
     }
 
@@ -103,10 +104,10 @@ def _step_errors(r: dict) -> dict[str, int]:
     return {name: ((s.get("by_topic") or {}).get("rejected") or {}).get("step", 0) for name, s in services.items()}
 
 
-def _by_service(results: list[dict]) -> dict[str, int]:
+def _by_service(errors: list[dict[str, int]]) -> dict[str, int]:
     totals: dict[str, int] = {}
-    for r in results:
-        for name, n in _step_errors(r).items():
+    for per_service in errors:
+        for name, n in per_service.items():
             if n:
                 totals[name] = totals.get(name, 0) + n
     return totals
