@@ -143,6 +143,7 @@ class EstimatorSection(_Section):
     q_accel: _Pos | None = None  # m^2/s^3 (the CV filter)
     init_turn_rate_std: _Pos | None = None  # rad/s
     turn_rate_speed_z: _NonNeg | None = None  # the speed's significance below which w is not corrected (U1)
+    velocity_spread_time_s: _NonNeg | None = None  # s, tau of (V2): the slow object's velocity spread
     imm_steady_scale: _Pos | None = None  # the IMM filter's Q scale per mode and switching rates, 1/s
     imm_manoeuvre_scale: _Pos | None = None
     imm_onset_rate: _Pos | None = None

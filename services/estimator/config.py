@@ -34,6 +34,9 @@ class TrackerConfig:
     # z0 of (U1): the turn rate's gain withheld below |v| = z0 sigma_v; off (0) by default, since on held-out
     # seeds 1.5 gave no NEES gain and slower captures (docs/estimator.md, "Slow objects")
     turn_rate_speed_z: float = 0.0
+    # tau of (V2), s: the velocity's spread the EKF's linearisation leaves out, added to the position's covariance
+    # over that time (filters.velocity_spread); 0 turns it off. The EKF and the IMM's modes; the UKF has none.
+    velocity_spread_time_s: float = 1.0
     # the IMM filter (imm.py, eq. IMM1-IMM6): Q's scale in its steady and manoeuvring modes, and the switching
     # rates, 1/s (docs/estimator.md, "IMM")
     imm_steady_scale: float = 1.0
@@ -78,6 +81,7 @@ class TrackerConfig:
         for name in ("imm_steady_scale", "imm_manoeuvre_scale", "imm_onset_rate", "imm_settle_rate"):
             _positive(self, name)
         _non_negative(self, "turn_rate_speed_z")
+        _non_negative(self, "velocity_spread_time_s")
         for name in ("init_min_span_s", "history_s"):
             _non_negative(self, name)
         _positive(self, "path_dt")

@@ -256,32 +256,76 @@ class _CtrvFilter:
         return ctrv_predict(x, dts)[:, :MEAS_DIM], std
 
 
+def velocity_spread(x: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """The velocity's spread the EKF's linearisation leaves out (V1-V2): a (2, 2) PSD matrix, m^2/s^2.
+
+    The object's velocity is v (cos h, sin h). With v ~ N(v^, s_v^2) and h ~ N(h^, s_h^2), along the estimated
+    heading a = (cos h^, sin h^) and across it n, its exact covariance is diagonal,
+
+        along:  (v^2 + s_v^2)(1 + e^(-2 s_h^2)) / 2 - v^2 e^(-s_h^2),   across:  (v^2 + s_v^2)(1 - e^(-2 s_h^2)) / 2,
+
+    where the linearisation states s_v^2 along and v^2 s_h^2 across. The two agree while the heading is well
+    known; at low speed they do not: a slow object's course is unknown (s_h ~ 1 rad), so its velocity may point
+    anywhere within about s_v, while the linearisation thins that to v s_h across, which goes to 0 with v. The
+    deficit, clipped at 0 in each direction,
+
+        D = max(d_along, 0) a a^T + max(d_across, 0) n n^T                                          (V1)
+
+    is what ``CtrvEKF.predict`` adds to the position's covariance (V2). Replayed on the rendered bench's
+    episodes the EKF without it put the position of slow objects 2-4 sigma off for seconds (docs/estimator.md).
+    """
+    v, h = x.item(SPEED), x.item(HEADING)
+    var_v, var_h = P.item(SPEED, SPEED), max(P.item(HEADING, HEADING), 0.0)
+    second = v * v + var_v
+    e2 = math.exp(-2.0 * var_h)
+    along = max(0.5 * second * (1.0 + e2) - v * v * math.exp(-var_h) - var_v, 0.0)
+    across = max(0.5 * second * (1.0 - e2) - v * v * var_h, 0.0)
+    c, s = math.cos(h), math.sin(h)
+    return np.array([[along * c * c + across * s * s, (along - across) * c * s],
+                     [(along - across) * c * s, along * s * s + across * c * c]])  # fmt: skip
+
+
 class CtrvEKF(_CtrvFilter):
     """Extended Kalman filter on the paper's CTRV model (eq. 14-22).
 
     ``use_filterpy``: run predict and correct through filterpy's ``KalmanFilter`` (the reference) instead of
     the same equations written out in ``_LeanKF`` (the default, cheaper per update).
+    ``velocity_spread_time_s``: tau of (V2), 0 for the paper's prediction alone.
     """
 
     name = "ekf"
 
-    def __init__(self, q_speed: float, q_turn_rate: float, turn_rate_speed_z: float = 0.0, use_filterpy: bool = False):
+    def __init__(self, q_speed: float, q_turn_rate: float, turn_rate_speed_z: float = 0.0, use_filterpy: bool = False,
+                 velocity_spread_time_s: float = 0.0):  # fmt: skip
         if use_filterpy and turn_rate_speed_z > 0.0:
             raise ValueError("the filterpy reference has no turn-rate gain rule (eq. U1): turn_rate_speed_z = 0")
         super().__init__(q_speed, q_turn_rate, turn_rate_speed_z)
         self._kf = _linear_kf(STATE_DIM, use_filterpy)
         self._lean = not use_filterpy
+        self.velocity_spread_time_s = velocity_spread_time_s
 
     def predict(self, x: np.ndarray, P: np.ndarray, dt: float, q_scale: float = 1.0):
-        """eq. 17-18: x <- f(x, dt) exactly, P <- Phi P Phi^T + q_scale Q(dt) with Phi = df/dx at x."""
+        """eq. 17-18: x <- f(x, dt) exactly, P <- Phi P Phi^T + q_scale Q(dt) with Phi = df/dx at x; then
+
+            P_pos += tau dt D(x, P)                                                                 (V2)
+
+        D of (V1), tau = ``velocity_spread_time_s``. A velocity error persists, so over a time tau it moves the
+        position by tau times itself (variance tau^2 D); spread over the steps as a random walk that is tau dt
+        per step. tau stands for how long the filter keeps a position before measurements replace it."""
         if self._lean:
             # filterpy's predict bypassed (see _LeanKF: same products, without its per-call overhead); mean,
             # Jacobian and noise from one evaluation of their shared terms
             x_new, Phi, Q = ctrv_step(x, dt, self.q_speed * q_scale, self.q_turn_rate * q_scale)
-            return guarded(x_new, self._kf.predict_cov(P, Phi, Q))
-        # filterpy's predict also forms Phi x, the linearised mean; the exact mean replaces it
-        _, P = self._kf.predict(x, P, ctrv_jacobian(x, dt), q_scale * self.Q(x, dt))
-        return guarded(ctrv_predict(x, dt), P)
+            P_new = self._kf.predict_cov(P, Phi, Q)
+        else:
+            # filterpy's predict also forms Phi x, the linearised mean; the exact mean replaces it
+            _, P_new = self._kf.predict(x, P, ctrv_jacobian(x, dt), q_scale * self.Q(x, dt))
+            x_new = ctrv_predict(x, dt)
+        tau = self.velocity_spread_time_s
+        if tau > 0.0 and dt > 0.0:
+            P_new = P_new.copy()
+            P_new[:MEAS_DIM, :MEAS_DIM] += (tau * dt) * velocity_spread(x, P)
+        return guarded(x_new, P_new)
 
     def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
         """eq. 20-22 with H = [I 0] (Joseph-form covariance), the turn rate's gain scaled by (U1)."""

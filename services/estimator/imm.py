@@ -113,11 +113,12 @@ class ImmCtrv:
     def __init__(
         self, q_speed: float, q_turn_rate: float, steady_scale: float, manoeuvre_scale: float, onset_rate: float,
         settle_rate: float, turn_rate_speed_z: float = 0.0, output: str = "mixture",
+        velocity_spread_time_s: float = 0.0,
     ):  # fmt: skip
         if output not in IMM_OUTPUTS:
             raise ValueError(f"IMM output {output!r}: choose one of {IMM_OUTPUTS}")
         self.reported = output
-        self.base = CtrvEKF(q_speed, q_turn_rate, turn_rate_speed_z)
+        self.base = CtrvEKF(q_speed, q_turn_rate, turn_rate_speed_z, velocity_spread_time_s=velocity_spread_time_s)
         self.scales = (steady_scale, manoeuvre_scale)
         self.onset_rate, self.settle_rate = onset_rate, settle_rate
         stationary = onset_rate / (onset_rate + settle_rate) if onset_rate + settle_rate > 0.0 else 0.0

@@ -29,8 +29,9 @@ measurement's range and condition (``edge``: the object is cut by the image bord
 mode, or no fitting table) ``J diag(pixel_sigma^2) J^T`` (see ``ground``) plus ``floor_sigma^2 I``: the floor
 stands for what the pixel model leaves out (the cube's 6 cm extent, the silhouette centroid versus the centre's
 projection, the robot pose at exposure). Their defaults depend on the mode (``ANALYTIC_SIGMAS``): the model
-camera's stated pixel noise (0.5 px) with a 5 mm floor; for the rendered pipeline 0.3 px and 3 mm, which put
-the closed loop's NEES median at 5.0 for a 5-state filter (docs/perception.md). The table's correlation time
+camera's stated pixel noise (0.5 px) with a 5 mm floor; for the rendered pipeline 0.3 px and 2 mm (3 mm until
+the estimator's velocity spread, eq. V2, took up what the floor had covered for: at 0.45-1.2 m the 3 mm floor
+stated twice the error the 200-episode bench measured; docs/estimator.md). The table's correlation time
 and share travel with each measurement (``corr_time_s``, ``corr_share``; 0 for the analytic model, whose pixel
 noise is white). Measurements beyond ``max_range`` are dropped: near the horizon the map is too ill-conditioned
 to be worth a measurement.
@@ -64,7 +65,7 @@ from .occlusion import NONE, Occlusion, beyond_the_arm, occlusion
 
 CAMERA_MODES = ("render", "model")
 # mode -> (pixel sigma px, floor sigma m) of the analytic covariance when the config leaves them None
-ANALYTIC_SIGMAS = {"render": (0.3, 0.003), "model": (0.5, 0.005)}
+ANALYTIC_SIGMAS = {"render": (0.3, 0.002), "model": (0.5, 0.005)}
 POSE_ITERATIONS, POSE_TOLERANCE_M = 4, 5e-4  # re-posing the correction with no prediction: x = d + c(x)
 OCCLUDED_BELOW = 0.98  # predicted visible share under which a measurement is flagged ``occluded``
 

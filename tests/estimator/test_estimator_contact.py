@@ -65,7 +65,7 @@ def test_filter_mode_near_the_robot_the_prediction_uses_the_contact_scale():
     assert tracker.counters.contact_predictions == 15
     track = tracker._history.latest
     assert track.contact
-    ekf = CtrvEKF(cfg.q_speed, cfg.q_turn_rate)
+    ekf = CtrvEKF(cfg.q_speed, cfg.q_turn_rate, velocity_spread_time_s=cfg.velocity_spread_time_s)
     _, P_scaled = ekf.predict(track.x, track.P, 0.4, 25.0)
     _, P_plain = ekf.predict(track.x, track.P, 0.4, 1.0)
     e = tracker.estimate(track.t + 0.4)
@@ -88,7 +88,8 @@ def test_covariance_mode_keeps_the_filters_state_and_reports_the_gains_error_cov
     assert np.all(b.path_std >= a.path_std)
     # one more step by hand: the filter's P^-, C^- = Phi C Phi^T + kappa Q, then the Joseph form with P^-'s gain
     before = tracker._history.latest
-    ekf, dt, z = CtrvEKF(cfg.q_speed, cfg.q_turn_rate), 0.1, np.array([1.2, 0.0])
+    ekf = CtrvEKF(cfg.q_speed, cfg.q_turn_rate, velocity_spread_time_s=cfg.velocity_spread_time_s)
+    dt, z = 0.1, np.array([1.2, 0.0])
     x_prior, P_prior = ekf.predict(before.x, before.P, dt)
     C_prior = ekf.propagated_cov(before.x, before.C, dt, 25.0)
     K = P_prior[:, :2] @ np.linalg.inv(P_prior[:2, :2] + R)
