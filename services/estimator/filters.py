@@ -274,6 +274,12 @@ def velocity_spread(x: np.ndarray, P: np.ndarray) -> np.ndarray:
     is what ``CtrvEKF.predict`` adds to the position's covariance (V2). Replayed on the rendered bench's
     episodes the EKF without it put the position of slow objects 2-4 sigma off for seconds (docs/estimator.md).
     """
+    xx, xy, yy = _spread_entries(x, P)
+    return np.array([[xx, xy], [xy, yy]])
+
+
+def _spread_entries(x: np.ndarray, P: np.ndarray) -> tuple[float, float, float]:
+    """D of (V1) as its entries (xx, xy, yy), Python floats (the filter's hot path)."""
     v, h = x.item(SPEED), x.item(HEADING)
     var_v, var_h = P.item(SPEED, SPEED), max(P.item(HEADING, HEADING), 0.0)
     second = v * v + var_v
@@ -281,8 +287,17 @@ def velocity_spread(x: np.ndarray, P: np.ndarray) -> np.ndarray:
     along = max(0.5 * second * (1.0 + e2) - v * v * math.exp(-var_h) - var_v, 0.0)
     across = max(0.5 * second * (1.0 - e2) - v * v * var_h, 0.0)
     c, s = math.cos(h), math.sin(h)
-    return np.array([[along * c * c + across * s * s, (along - across) * c * s],
-                     [(along - across) * c * s, along * s * s + across * c * c]])  # fmt: skip
+    return along * c * c + across * s * s, (along - across) * c * s, along * s * s + across * c * c
+
+
+def _add_velocity_spread(P_new: np.ndarray, x: np.ndarray, P: np.ndarray, scale: float) -> None:
+    """P_new's position block += scale D(x, P) (V2), in place on P_new (a fresh array: the filters never
+    change an input)."""
+    xx, xy, yy = _spread_entries(x, P)
+    P_new[0, 0] += scale * xx
+    P_new[0, 1] += scale * xy
+    P_new[1, 0] += scale * xy
+    P_new[1, 1] += scale * yy
 
 
 class CtrvEKF(_CtrvFilter):
@@ -323,8 +338,9 @@ class CtrvEKF(_CtrvFilter):
             x_new = ctrv_predict(x, dt)
         tau = self.velocity_spread_time_s
         if tau > 0.0 and dt > 0.0:
-            P_new = P_new.copy()
-            P_new[:MEAS_DIM, :MEAS_DIM] += (tau * dt) * velocity_spread(x, P)
+            if not self._lean:
+                P_new = P_new.copy()  # filterpy's own array
+            _add_velocity_spread(P_new, x, P, tau * dt)
         return guarded(x_new, P_new)
 
     def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):

@@ -71,8 +71,9 @@ class TrackCounters:
 
 #: The filters by name (``[estimator] filter``, ``--filter``): the one list of them.
 FILTERS = {
-    "ekf": lambda c: CtrvEKF(c.q_speed, c.q_turn_rate, c.turn_rate_speed_z,
-                             velocity_spread_time_s=c.velocity_spread_time_s),
+    "ekf": lambda c: CtrvEKF(
+        c.q_speed, c.q_turn_rate, c.turn_rate_speed_z, velocity_spread_time_s=c.velocity_spread_time_s
+    ),
     "ukf": lambda c: CtrvUKF(c.q_speed, c.q_turn_rate, c.turn_rate_speed_z),
     "cv": lambda c: CvKF(c.q_accel, c.init_turn_rate_std**2),
     "imm": lambda c: ImmCtrv(
