@@ -338,9 +338,7 @@ class CtrvEKF(_CtrvFilter):
             x_new = ctrv_predict(x, dt)
         tau = self.velocity_spread_time_s
         if tau > 0.0 and dt > 0.0:
-            if not self._lean:
-                P_new = P_new.copy()  # filterpy's own array
-            _add_velocity_spread(P_new, x, P, tau * dt)
+            _add_velocity_spread(P_new, x, P, tau * dt)  # both paths hand back a fresh array (symmetric)
         return guarded(x_new, P_new)
 
     def correct(self, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray):
