@@ -129,13 +129,20 @@ def _add_zenoh_flags(p: argparse.ArgumentParser, default_mode: str) -> None:
     p.add_argument("--tls-key", metavar="PEM", help="mutual TLS: this session's private key")
 
 
+def _add_registry_flag(p: argparse.ArgumentParser, flag: str, key: str, **kwargs) -> None:
+    """A flag taking a registry's names (deploy/choices.py), listed in its help. The metavar is what keeps the
+    registries unimported while the parser is built (argparse would list ``choices`` for the usage line): every
+    service process parses these flags, and the registries pull in every service's libraries."""
+    p.add_argument(flag, choices=names(key), metavar="NAME", help="one of %(choices)s", **kwargs)
+
+
 def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--planner", choices=names("planner.name"))
+    _add_registry_flag(p, "--planner", "planner.name")
     p.add_argument("--seed", type=int)
     p.add_argument("--camera-mode", choices=literal_choices("camera.mode"))
     p.add_argument("--clock-mode", choices=literal_choices("clock.mode"))
-    p.add_argument("--detector", choices=names("perception.detector"))
-    p.add_argument("--filter", choices=names("estimator.filter"))
+    _add_registry_flag(p, "--detector", "perception.detector")
+    _add_registry_flag(p, "--filter", "estimator.filter")
     p.add_argument("--time-limit", type=float, metavar="S")
     p.add_argument("--graph", default=str(GRAPH_FILE), help="dataflow graph file")
 
@@ -524,7 +531,7 @@ def _parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     _add_batch_flags(stress, "runs/stress")
     _add_generator_flags(stress)
-    stress.add_argument("--planner", default=DEFAULT_PLANNER, choices=names("planner.name"))
+    _add_registry_flag(stress, "--planner", "planner.name", default=DEFAULT_PLANNER)
     stress.add_argument(
         "--links",
         type=lambda t: t.split(","),

@@ -33,9 +33,9 @@ heading difference on the circle so they stay correct even if sigma points strad
 from __future__ import annotations
 
 import math
+from functools import cache
 
 import numpy as np
-from filterpy.kalman import KalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from services.common.planar import wrap
 
@@ -103,6 +103,8 @@ class _FilterpyKF:
     """
 
     def __init__(self, dim: int):
+        from filterpy.kalman import KalmanFilter  # not at import: see _filterpy_ukf
+
         self._kf = KalmanFilter(dim_x=dim, dim_z=MEAS_DIM)
         self._kf.inv = _inverse_2x2
         self._H = np.eye(MEAS_DIM, dim)
@@ -370,20 +372,30 @@ def _unscented_transform(sigmas, Wm, Wc, noise_cov=None, mean_fn=None, residual_
     return mean, P if noise_cov is None else P + noise_cov
 
 
-class _VectorisedUKF(UnscentedKalmanFilter):
-    """filterpy's UKF with its per-sigma-point Python loops replaced by array operations (same results)."""
+@cache
+def _filterpy_ukf():
+    """filterpy's UKF and sigma points, vectorised: (UKF class, sigma-point class).
 
-    def cross_variance(self, x, z, sigmas_f, sigmas_h):
-        return (self.residual_x(sigmas_f, x).T * self.Wc) @ self.residual_z(sigmas_h, z)
+    Built on first use: importing filterpy imports scipy.stats (about 1 s of every estimator start-up, and an
+    episode starts one), and only the UKF and the filterpy reference path need it.
+    """
+    from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
+    class VectorisedUKF(UnscentedKalmanFilter):
+        """filterpy's UKF with its per-sigma-point Python loops replaced by array operations (same results)."""
 
-class _VectorisedSigmaPoints(MerweScaledSigmaPoints):
-    """Van der Merwe's scaled points x, x + U_k, x - U_k (U upper Cholesky factor of (n + lambda) P)."""
+        def cross_variance(self, x, z, sigmas_f, sigmas_h):
+            return (self.residual_x(sigmas_f, x).T * self.Wc) @ self.residual_z(sigmas_h, z)
 
-    def sigma_points(self, x, P):
-        n = self.n
-        U = np.linalg.cholesky((self.alpha**2 * (n + self.kappa)) * P).T  # n + lambda = alpha^2 (n + kappa)
-        return np.vstack((x, x + U, x - U))
+    class VectorisedSigmaPoints(MerweScaledSigmaPoints):
+        """Van der Merwe's scaled points x, x + U_k, x - U_k (U upper Cholesky factor of (n + lambda) P)."""
+
+        def sigma_points(self, x, P):
+            n = self.n
+            U = np.linalg.cholesky((self.alpha**2 * (n + self.kappa)) * P).T  # n + lambda = alpha^2 (n + kappa)
+            return np.vstack((x, x + U, x - U))
+
+    return VectorisedUKF, VectorisedSigmaPoints
 
 
 class CtrvUKF(_CtrvFilter):
@@ -405,8 +417,9 @@ class CtrvUKF(_CtrvFilter):
     def __init__(self, q_speed: float, q_turn_rate: float, turn_rate_speed_z: float = 0.0):
         super().__init__(q_speed, q_turn_rate, turn_rate_speed_z)
         self._linear = _LeanKF(STATE_DIM)
-        self._points = _VectorisedSigmaPoints(STATE_DIM, alpha=1.0, beta=2.0, kappa=0.0)
-        self._kf = _VectorisedUKF(
+        ukf, sigma_points = _filterpy_ukf()
+        self._points = sigma_points(STATE_DIM, alpha=1.0, beta=2.0, kappa=0.0)
+        self._kf = ukf(
             dim_x=STATE_DIM,
             dim_z=MEAS_DIM,
             dt=0.0,

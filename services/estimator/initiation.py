@@ -22,7 +22,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.stats import chi2 as chi_square
+from scipy.special import gammaincinv
 
 Point = tuple[float, np.ndarray, np.ndarray]  # (stamp, z (2,), R (2, 2))
 
@@ -56,13 +56,20 @@ def fit_residual(points: Sequence[Point], x: np.ndarray) -> float:
     return total
 
 
+def chi_square_quantile(probability: float, dof: int) -> float:
+    """The chi-square quantile: 2 P^-1(dof / 2, probability), P the regularised lower incomplete gamma function.
+
+    scipy.stats.chi2.ppf's own formula, bit for bit, without importing scipy.stats (about 1 s of start-up)."""
+    return float(2.0 * gammaincinv(dof / 2, probability))
+
+
 def consistent_tail(points: Sequence[Point], probability: float) -> tuple[Point, ...]:
     """The longest newest run of ``points`` that a least-squares line explains (eq. T1), at least 3 points (the
     fewest with residual dof); fewer than that is returned as the newest points alone, to wait for more."""
     points = tuple(points)
     while len(points) >= 3:
         x, _ = fit_position_velocity(points, "least_squares")
-        if fit_residual(points, x) <= chi_square.ppf(probability, 2 * len(points) - 4):
+        if fit_residual(points, x) <= chi_square_quantile(probability, 2 * len(points) - 4):
             return points
         points = points[1:]
     return points
