@@ -10,7 +10,9 @@ Prints, on this machine and in this one run:
 - the whole system: the paper scenario (or ``--scenario``'s, which must be lockstep) with its planner and
   settings, an ordinary ``capture run`` per camera, its realtime factor = sim time / episode wall time;
 - their ratio (the issue-16 target is >= 40 %), and per service where the tick goes: compute (its step with
-  publishing) and wait (for its inputs) per tick, p50 / p99 in ms, from the report's ``timing_ms``.
+  publishing) and wait (for its inputs) per tick, p50 / p99 in ms, from the report's ``timing_ms``, and its
+  process's CPU per tick; the sum with the launcher's (the report's ``cpu``) and what it allows on this
+  machine's cores: tick x cores / CPU per tick is the fastest any overlap of the same work can run.
 
 ``--repeat`` rounds of both, interleaved, the fastest of each kept (the machine's other load only ever slows a
 measurement, so the fastest is the least disturbed).
@@ -68,9 +70,19 @@ def measure(
     return alone, runs
 
 
-def _row(name: str, t: dict) -> str:
+def _row(name: str, t: dict, cpu_ms: float | None) -> str:
     cells = [f"{t.get(f'{k}_{q}', float('nan')):7.2f}" for k in ("compute", "wait") for q in ("p50", "p99")]
-    return f"  {name:<11} {'  '.join(cells)}"
+    return f"  {name:<11} {'  '.join(cells)}  {'-' if cpu_ms is None else f'{cpu_ms:7.2f}':>7}"
+
+
+def _cpu_bound(cpu: dict | None, alone: float) -> str:
+    """The line saying what the tick's CPU allows on this machine's cores (deploy/report.py cpu_per_tick)."""
+    if not cpu or not cpu.get("realtime_factor_bound"):
+        return "  cpu: not reported"
+    bound, launcher = cpu["realtime_factor_bound"], cpu["per_tick_ms"].get("launcher", 0.0)
+    return (f"  cpu per tick {cpu['total_per_tick_ms']:.1f} ms (launcher {launcher:.1f}) "
+            f"on {cpu['cores']} cores: at most {bound:.1f}x real time however it overlaps, "
+            f"{bound / alone:.0%} of the world alone")  # fmt: skip
 
 
 def print_results(alone: dict[str, float], runs: dict[str, dict], scenario: str = "paper scenario") -> None:
@@ -83,9 +95,11 @@ def print_results(alone: dict[str, float], runs: dict[str, dict], scenario: str 
         print(f"{camera:<8} {alone[camera]:11.1f}x {rtf:12.1f}x {rtf / alone[camera]:6.0%} "
               f"{'-' if caught is None else f'{caught:.2f}':>15}")  # fmt: skip
     for camera in CAMERAS:
-        print(f"per tick, {camera} camera (ms)  compute p50  p99     wait p50  p99")
+        print(f"per tick, {camera} camera (ms)  compute p50  p99     wait p50  p99   cpu/tick")
+        cpu = runs[camera].get("cpu") or {}
         for name, t in (runs[camera].get("timing_ms") or {}).items():
-            print(_row(name, t))
+            print(_row(name, t, (cpu.get("per_tick_ms") or {}).get(name)))
+        print(_cpu_bound(cpu, alone[camera]))
         hops = runs[camera].get("latency_wall_ms") or {}
         chain = ", ".join(f"{h} {v['p50']:.1f}/{v['p99']:.1f}" for h, v in hops.items() if v.get("p50") is not None)
         print(f"  hops p50/p99 (ms): {chain}")

@@ -87,6 +87,8 @@ class RunResult:
     publishers: dict[str, str] = field(default_factory=dict)  # topic -> its service (the graph's): the report's
     secure: bool = False
     restarts: dict[str, dict] = field(default_factory=dict)  # service -> {"count", "lost_s"} (realtime restarts)
+    launcher_cpu_s: float | None = None  # this process's CPU (router, recorder) from the first clock to the last
+    clocks: int = 0  # clock messages seen (the ticks the launcher's CPU is spread over)
 
 
 class Terminated(KeyboardInterrupt):
@@ -108,13 +110,18 @@ class _Watch:
         self.end_reason = ""
         self.first_clock_wall: float | None = None
         self.last_clock_wall: float | None = None
+        self.first_clock_cpu = self.last_clock_cpu = 0.0  # this process's CPU time then (the router, the recorder)
+        self.clocks = 0
 
     def on_message(self, wall: float, service: str, topic: str, payload: bytes) -> None:
         if self.publishers.get(topic) != service:
             return
         if topic == "clock":
-            self.first_clock_wall = self.first_clock_wall if self.first_clock_wall is not None else wall
+            self.last_clock_cpu = time.process_time()
+            if self.first_clock_wall is None:
+                self.first_clock_wall, self.first_clock_cpu = wall, self.last_clock_cpu
             self.last_clock_wall = wall
+            self.clocks += 1
         elif topic == "event":
             try:
                 event = decode(service, topic, payload)
@@ -189,6 +196,7 @@ def run_episode(scenario: Scenario, graph: Graph, opts: RunOptions) -> RunResult
     result.wall_s = time.monotonic() - t0
     if watch.first_clock_wall is not None and watch.last_clock_wall is not None:
         result.episode_wall_s = watch.last_clock_wall - watch.first_clock_wall
+        result.launcher_cpu_s, result.clocks = watch.last_clock_cpu - watch.first_clock_cpu, watch.clocks
     return result
 
 

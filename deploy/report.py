@@ -23,7 +23,7 @@ log = logging.getLogger("capture.report")
 
 #: report keys that depend on the wall clock (everything else is identical for the same scenario and seed)
 WALL_CLOCK_KEYS = ("wall_s", "realtime_factor", "episode_wall_s", "run_id", "latency_wall_ms", "load_average",
-                   "optimum_wall_s", "timing_ms", "planner_tick_ms")  # fmt: skip
+                   "optimum_wall_s", "timing_ms", "planner_tick_ms", "cpu")  # fmt: skip
 
 
 def finish_run(scenario: Scenario, result: RunResult, optimum: bool = True) -> dict:
@@ -111,11 +111,29 @@ def build_report(scenario: Scenario, rec: Recording, result: RunResult, opt=None
         "why_not_captured": None if capture is not None else safe("why", _why_not, scenario, truth, bound, result, end),
         "restarts": result.restarts,
         "timing_ms": {name: s.timing for name, s in sorted(result.stats.items())},  # runtime/timing.py
+        "cpu": safe("cpu", cpu_per_tick, result, scenario.clock.tick_s),
         "messages": _message_totals(result) | _recording_counts(rec),
         "run_id": result.run_id,
     }
     report["report_errors"] = errors
     return report
+
+
+def cpu_per_tick(result: RunResult, tick_s: float, cores: int | None = None) -> dict | None:
+    """What a tick costs the machine: each process's CPU per tick in ms (services/runtime/timing.py; the
+    launcher's router and recorder, from the first clock to the last), their sum, and the lockstep realtime
+    factor that sum allows on ``cores`` (default: this process's), however the work overlaps: tick * cores / sum.
+    Meaningful when every process runs on this machine (not across hosts)."""
+    per_tick = {name: s.timing["cpu_per_step_ms"] for name, s in sorted(result.stats.items())
+                if "cpu_per_step_ms" in s.timing}  # fmt: skip
+    if result.launcher_cpu_s is not None and result.clocks > 1:
+        per_tick["launcher"] = result.launcher_cpu_s / (result.clocks - 1) * 1000.0
+    if not per_tick:
+        return None
+    cores = cores or len(os.sched_getaffinity(0))
+    total = sum(per_tick.values())
+    bound = tick_s * 1000.0 * cores / total if total > 0 else None
+    return {"per_tick_ms": per_tick, "total_per_tick_ms": total, "cores": cores, "realtime_factor_bound": bound}
 
 
 def _recording_counts(rec) -> dict:

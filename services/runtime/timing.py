@@ -6,6 +6,11 @@ publishing (*publish*, the encoding and putting of its outputs, is also kept apa
 is serial (world, perception, estimator, planner, world), so each service waits while the others compute. The
 summary (percentiles in ms, totals in s) travels in ``NodeStats.timing`` and lands in the report's ``timing_ms``
 (docs/architecture.md, "Speed"). Wall-clock figures: never part of the same-seed determinism check.
+
+Beside them, the process's CPU time from its first step to its last (``cpu_total_s``, every thread: a planner's
+solve worker and zenoh's own threads count), and per step (``cpu_per_step_ms``): what the service costs the
+machine, whoever waits. Summed over the services (and the launcher's router and recorder), a tick's CPU over the
+machine's cores bounds the lockstep realtime factor however the work overlaps.
 """
 
 from __future__ import annotations
@@ -25,23 +30,31 @@ class StepTiming:
         self.wait: list[float] = []
         self.publish: list[float] = []  # the part of compute spent encoding and putting the outputs
         self._free = time.perf_counter()  # when the last step ended (or the service started)
+        self._cpu_first: float | None = None  # process CPU time when the first step started ...
+        self._cpu_last = 0.0  # ... and when the last one ended
 
     def started(self) -> float:
         """Mark the start of a step (its inputs are in); returns the mark for :meth:`finished`."""
         now = time.perf_counter()
         if self.compute:  # before the first step the service was starting up, not waiting for a tick
             self._add(self.wait, now - self._free)
+        elif self._cpu_first is None:
+            self._cpu_first = time.process_time()
         return now
 
     def finished(self, started: float) -> None:
         """Mark the end of the step begun at ``started``."""
         self._free = time.perf_counter()
         self._add(self.compute, self._free - started)
+        self._cpu_last = time.process_time()
 
     def record(self, compute_s: float, wait_s: float) -> None:
         """One step measured by its caller (the realtime world, whose waits are interleaved with its work)."""
         self._add(self.compute, compute_s)
         self._add(self.wait, wait_s)
+        self._cpu_last = time.process_time()
+        if self._cpu_first is None:  # the first step's own CPU is not counted: its start was not marked
+            self._cpu_first = self._cpu_last
 
     def published(self, seconds: float) -> None:
         """Record the publishing part of the current step."""
@@ -54,8 +67,12 @@ class StepTiming:
         samples.append(x)
 
     def summary(self) -> dict[str, float]:
-        """``<compute|publish|wait>_<p50|p99>`` in ms, ``<...>_total_s``, and ``steps``."""
+        """``<compute|publish|wait>_<p50|p99>`` in ms, ``<...>_total_s``, ``steps``, and ``cpu_total_s`` and
+        ``cpu_per_step_ms`` once a step has run."""
         out: dict[str, float] = {"steps": float(len(self.compute))}
+        if self._cpu_first is not None and self.compute:
+            cpu = max(self._cpu_last - self._cpu_first, 0.0)
+            out |= {"cpu_total_s": cpu, "cpu_per_step_ms": cpu / len(self.compute) * 1000.0}
         for name, samples in (("compute", self.compute), ("publish", self.publish), ("wait", self.wait)):
             if samples:
                 p50, p99 = np.percentile(samples, [50, 99]) * 1000.0

@@ -27,3 +27,32 @@ def test_samples_stay_bounded(monkeypatch):
     for i in range(25):
         t.record(i, 0.0)
     assert len(t.compute) <= 10 and t.compute[-1] == 24
+
+
+def test_the_process_cpu_from_the_first_step_to_the_last_is_reported(monkeypatch):
+    """cpu_total_s spans the first step's start to the last step's end (start-up before it is not counted),
+    per step on average in cpu_per_step_ms."""
+    cpu = iter([3.0, 3.010, 3.025, 3.040])  # start-up used 3 s; steps and what lies between use 40 ms
+    monkeypatch.setattr(timing.time, "process_time", lambda: next(cpu))
+    t = StepTiming()
+    assert "cpu_total_s" not in t.summary()  # no step yet: no figure
+    for _ in range(3):
+        t.finished(t.started())
+    s = t.summary()
+    assert s["cpu_total_s"] == pytest.approx(0.040) and s["cpu_per_step_ms"] == pytest.approx(40.0 / 3)
+
+
+def test_the_cpu_figure_is_this_process_s_cpu_not_its_wall_time():
+    """A step that sleeps costs next to no CPU; one that computes costs what it computes."""
+    import time
+
+    t = StepTiming()
+    t.finished(t.started())
+    t.finished(t.started())
+    time.sleep(0.2)  # between steps: waiting for a tick
+    start, spun = t.started(), time.process_time()
+    while time.process_time() - spun < 0.05:
+        pass
+    t.finished(start)
+    s = t.summary()
+    assert 0.05 <= s["cpu_total_s"] < 0.15
