@@ -7,7 +7,9 @@ import pytest
 
 from .conftest import ROOT, capture_cmd, processes_with, scenario_file
 
-pytestmark = [pytest.mark.slow, pytest.mark.alone]
+# not alone: what it asserts (both cameras measured, their ratio and CPU lines consistent, the world alone the
+# faster) holds beside another test; the figures it prints are only meaningful on an idle machine
+pytestmark = pytest.mark.slow
 
 
 def test_bench_speed_measures_both_cameras_and_leaves_their_runs(tmp_path):
@@ -25,6 +27,11 @@ def test_bench_speed_measures_both_cameras_and_leaves_their_runs(tmp_path):
         assert 0 < whole < alone and abs(ratio - 100 * whole / alone) < 1.5 and caught_at > 0  # printed rounded
         assert (out / "run0" / camera / "report.json").is_file()
         assert f"per tick, {camera} camera" in proc.stdout
+    line = r"cpu per tick ([\d.]+) ms \(launcher ([\d.]+)\) on (\d+) cores: at most ([\d.]+)x"
+    bounds = [tuple(float(g) for g in found) for found in re.findall(line, proc.stdout)]
+    assert len(bounds) == 2, proc.stdout  # one per camera, from the runs' own reports
+    for total, launcher, cores, bound in bounds:
+        assert 0 < launcher < total and bound == pytest.approx(50 * cores / total, rel=0.05)  # printed rounded
     assert not processes_with(str(out))
 
 

@@ -24,6 +24,10 @@ def test_paper_scenario_is_caught_physically_within_the_limits(tmp_path):
     assert report["captured"] and report["end_reason"] == "captured", report["why_not_captured"]
     assert "captured at" in proc.stdout and report["why_not_captured"] is None
     assert report["capture_time_s"] < 40.0 and report["time_ratio"] < 2.0
+    # the one real run here that computes its optimum (the others say --no-optimum): judged against it
+    assert report["lower_bound_s"] <= report["optimum_s"] and report["optimum"] is not None
+    assert report["optimality_ratio"] == pytest.approx(report["capture_time_s"] / report["optimum_s"])
+    assert 0.95 < report["optimality_ratio"] < 1.5  # the intercept planner on the paper's case: 22 s against 21
     assert report["min_base_gap_m"] > 0.0  # the base never touched the object
 
     truth = sorted(Recording(tmp_path / "run" / "recording.mcap", skip=("camera",))["truth"], key=lambda t: t.tick)

@@ -189,3 +189,44 @@ def test_in_lockstep_the_next_tick_waits_for_the_step_the_last_one_left(fail_on)
     finally:
         worker.close()
     assert planner.taken == 12 and worker.errors == (1 if fail_on >= 0 else 0)
+
+
+class PriorityProbe:
+    """A planner whose solve step notes the nice value of the thread it runs on."""
+
+    solve_off_tick = False
+
+    def __init__(self):
+        self.nice, self.done = None, threading.Event()
+
+    def take_solve(self):
+        return "job"
+
+    def run_solve(self, job):
+        import os
+
+        self.nice = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+        return None
+
+    def commit_solve(self, job, result):
+        self.done.set()
+
+
+@pytest.mark.parametrize("lockstep", [False, True])
+def test_the_worker_yields_the_cores_to_the_chain_in_realtime_only(lockstep):
+    """Realtime: the solver's thread runs NICE lower than the tick's (the chain camera -> wheel_cmd wins the
+    cores); lockstep: the next tick waits for the step, so it keeps the tick's priority."""
+    import os
+
+    from services.planner.solve_worker import NICE
+
+    own = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    planner = PriorityProbe()
+    worker = SolveWorker(planner, threading.Lock(), lockstep=lockstep)
+    try:
+        worker.poke()
+        assert planner.done.wait(30.0)
+    finally:
+        worker.close()
+    assert planner.nice == (own if lockstep else min(own + NICE, 19))
+    assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == own  # the tick's thread is untouched
