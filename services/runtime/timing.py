@@ -32,6 +32,7 @@ class StepTiming:
         self._free = time.perf_counter()  # when the last step ended (or the service started)
         self._cpu_first: float | None = None  # process CPU time when the first step started ...
         self._cpu_last = 0.0  # ... and when the last one ended
+        self._cpu_steps = 0  # steps since then (the sample lists are bounded, this count is not)
 
     def started(self) -> float:
         """Mark the start of a step (its inputs are in); returns the mark for :meth:`finished`."""
@@ -47,6 +48,7 @@ class StepTiming:
         self._free = time.perf_counter()
         self._add(self.compute, self._free - started)
         self._cpu_last = time.process_time()
+        self._cpu_steps += 1
 
     def record(self, compute_s: float, wait_s: float) -> None:
         """One step measured by its caller (the realtime world, whose waits are interleaved with its work)."""
@@ -55,6 +57,8 @@ class StepTiming:
         self._cpu_last = time.process_time()
         if self._cpu_first is None:  # the first step's own CPU is not counted: its start was not marked
             self._cpu_first = self._cpu_last
+        else:
+            self._cpu_steps += 1
 
     def published(self, seconds: float) -> None:
         """Record the publishing part of the current step."""
@@ -70,9 +74,9 @@ class StepTiming:
         """``<compute|publish|wait>_<p50|p99>`` in ms, ``<...>_total_s``, ``steps``, and ``cpu_total_s`` and
         ``cpu_per_step_ms`` once a step has run."""
         out: dict[str, float] = {"steps": float(len(self.compute))}
-        if self._cpu_first is not None and self.compute:
+        if self._cpu_first is not None and self._cpu_steps:
             cpu = max(self._cpu_last - self._cpu_first, 0.0)
-            out |= {"cpu_total_s": cpu, "cpu_per_step_ms": cpu / len(self.compute) * 1000.0}
+            out |= {"cpu_total_s": cpu, "cpu_per_step_ms": cpu / self._cpu_steps * 1000.0}
         for name, samples in (("compute", self.compute), ("publish", self.publish), ("wait", self.wait)):
             if samples:
                 p50, p99 = np.percentile(samples, [50, 99]) * 1000.0

@@ -56,3 +56,14 @@ def test_the_cpu_figure_is_this_process_s_cpu_not_its_wall_time():
     t.finished(start)
     s = t.summary()
     assert 0.05 <= s["cpu_total_s"] < 0.15
+
+
+def test_the_cpu_per_step_counts_every_step_beyond_the_bounded_samples(monkeypatch):
+    monkeypatch.setattr(timing, "MAX_SAMPLES", 10)
+    cpu = iter(range(100))  # one CPU second per mark
+    monkeypatch.setattr(timing.time, "process_time", lambda: float(next(cpu)))
+    t = StepTiming()
+    for _ in range(25):
+        t.record(0.001, 0.0)  # the realtime world's path: the first record starts the count
+    s = t.summary()
+    assert len(t.compute) <= 10 and s["cpu_total_s"] == 24.0 and s["cpu_per_step_ms"] == 1000.0
