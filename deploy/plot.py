@@ -9,10 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from .recorder import Recording
 
@@ -37,7 +35,10 @@ def _frame_paths(ax, truth, margin: float = 0.5) -> None:
 def plot_trajectory(rec: Recording, scenario, report: dict, path: Path, optimal_path=None) -> Path:
     """``optimal_path``: the optimum's replayed robot poses (K, >= 3: t, x, y, ...), drawn beside the robot's."""
     truth = sorted(rec["truth"], key=lambda t: t.tick)
-    fig, ax = plt.subplots(figsize=(6.4, 7.2), dpi=110)
+    # a Figure on the Agg canvas, not pyplot: no GUI state, and pyplot's import is 1.2 s of every run's end
+    fig = Figure(figsize=(6.4, 7.2), dpi=110)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
     ax.plot([t.robot_x for t in truth], [t.robot_y for t in truth], "-", color="tab:blue", label="robot path")
     ax.plot([t.object_x for t in truth], [t.object_y for t in truth], "-", color="tab:orange", label="object path")
     if optimal_path is not None and len(optimal_path):
@@ -83,5 +84,4 @@ def plot_trajectory(rec: Recording, scenario, report: dict, path: Path, optimal_
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
     return path
