@@ -5,9 +5,7 @@ search for the earliest capture) leaves each tick's solve inputs behind; this wo
 (``take_solve``) under the lock the ticks hold, runs it outside (``run_solve``; IPOPT releases the GIL: the tick
 thread woke within 1.9 ms at p99 while solves ran, measured; the Python search shares it in switch intervals,
 set short in realtime) and commits the result under the lock again (``commit_solve``), for the next tick. One
-step per tick; a tick tracks the plan finished since the tick before. In realtime the worker's thread runs at a
-lower priority (``NICE``): the solve refines a plan the ticks already drive, the chain camera -> wheel_cmd is
-what the robot waits for.
+step per tick; a tick tracks the plan finished since the tick before.
 
 Realtime: a tick drives whatever plan is committed when it runs. Lockstep (``[planner] lockstep_solve =
 "off_tick"``, the default; ``"in_tick"`` keeps the steps in the tick, without this worker): the next tick waits for
@@ -22,14 +20,12 @@ fallback drives, as after a failed solve.
 from __future__ import annotations
 
 import logging
-import os
 import sys
 import threading
 
 log = logging.getLogger(__name__)
 
 SWITCH_INTERVAL_S = 0.0005  # a tick waits at most this for the GIL while the worker runs Python (default 5 ms)
-NICE = 10  # realtime: the worker's thread yields the cores to the chain's (camera -> wheel_cmd) on a busy machine
 
 
 class SolveWorker:
@@ -66,8 +62,6 @@ class SolveWorker:
         sys.setswitchinterval(self._switch_interval)
 
     def _loop(self) -> None:
-        if not self.lockstep:  # lockstep: the next tick waits for the step, so it must not wait for the cores
-            _lower_priority(NICE)
         while True:
             self._wake.wait()
             self._wake.clear()
@@ -91,14 +85,3 @@ class SolveWorker:
         result = self.planner.run_solve(job)
         with self.lock:
             self.planner.commit_solve(job, result)
-
-
-def _lower_priority(increment: int) -> None:
-    """Raise this thread's nice value by ``increment`` (Linux: a thread's own; lowering priority needs no
-    privilege). Without it the solver, a background refinement of the plan, takes a core from perception, the
-    estimator and the planner's tick as often as they take it from the solver."""
-    try:
-        tid = threading.get_native_id()
-        os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + increment)
-    except (AttributeError, OSError) as exc:  # no per-thread priority here: the worker runs at the tick's
-        log.info("solve worker priority unchanged: %s", exc)
