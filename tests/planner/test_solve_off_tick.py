@@ -189,4 +189,3 @@ def test_in_lockstep_the_next_tick_waits_for_the_step_the_last_one_left(fail_on)
     finally:
         worker.close()
     assert planner.taken == 12 and worker.errors == (1 if fail_on >= 0 else 0)
-
