@@ -124,16 +124,21 @@ class World:
         self._dt = self._tick_s / self._substeps
         if gui:
             _require_display()
-        self._dir = Path(tempfile.mkdtemp(prefix="capture-world-"))
-        self._files = model.write_scene(self._dir, g, scenario.object_drive.mass)
         self._p = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         self._gui = gui
         self._setup_physics()
-        self._floor = self._load_floor()
-        self._robot = self._load_robot()
         self._path = ScheduledPath(scenario.object_pose, scenario.object_legs)
         self._object_time = 0.0  # the object's own clock: it stops when the object is caught
-        self._object = self._load_object()
+        # the scene's files are read only while the bodies load: gone before the episode, so a world killed
+        # mid-run (kill -9 in the failure tests, a crash) leaves none of them behind
+        scene_dir = Path(tempfile.mkdtemp(prefix="capture-world-"))
+        try:
+            self._files = model.write_scene(scene_dir, g, scenario.object_drive.mass)
+            self._floor = self._load_floor()
+            self._robot = self._load_robot()
+            self._object = self._load_object()
+        finally:
+            shutil.rmtree(scene_dir, ignore_errors=True)
         inertia_z = self._p.getDynamicsInfo(self._object, -1)[2][2]
         self._motor = ObjectMotor(self._path, scenario.object_drive, inertia_z)
         self._hold: int | None = None  # the fixed constraint holding a caught object
@@ -508,7 +513,6 @@ class World:
     def close(self) -> None:
         with contextlib.suppress(pybullet.error):
             self._p.disconnect()
-        shutil.rmtree(self._dir, ignore_errors=True)
 
     def __enter__(self) -> World:
         return self

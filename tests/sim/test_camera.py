@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sim import camera as cam
-from sim.robot_model import OBJECT_ORANGE
+from sim.robot_model import OBJECT_ORANGE, write_scene
 from sim.world import World
 
 from .helpers import scenario
@@ -140,14 +140,16 @@ def test_projection_is_none_behind_and_off_the_image():
     assert cam.project(k, pose, [1, 0, 1]) == pytest.approx((k.cx, k.cy))
 
 
-def test_painted_floor_matches_the_renderers_textured_floor():
+def test_painted_floor_matches_the_renderers_textured_floor(tmp_path):
     """The GUI's floor is a textured mesh that TinyRenderer draws; without the GUI the camera paints it instead."""
     k = cam.Intrinsics.from_fov(160, 120, math.radians(60.0))
     pose = cam.CameraPose.look_at([0.3, -0.2, 0.45], [1.5, 0.8, 0.0])
-    with World(scenario()) as world:
+    sc = scenario()
+    files = write_scene(tmp_path, sc.geometry, sc.object_drive.mass)  # the world's own scene files
+    with World(sc) as world:
         p = world._p
-        mesh = p.createMultiBody(0, -1, p.createVisualShape(p.GEOM_MESH, fileName=str(world._files.floor_obj)))
-        p.changeVisualShape(mesh, -1, textureUniqueId=p.loadTexture(str(world._files.floor_texture)))
+        mesh = p.createMultiBody(0, -1, p.createVisualShape(p.GEOM_MESH, fileName=str(files.floor_obj)))
+        p.changeVisualShape(mesh, -1, textureUniqueId=p.loadTexture(str(files.floor_texture)))
         drawn = cam.render(p, k, pose)
         painted = drawn.rgb.copy()
         world._floor_look.paint(k, pose, painted, np.ones((k.height, k.width), bool))

@@ -64,3 +64,32 @@ def test_gui_without_a_display_raises_instead_of_ending_the_process(monkeypatch)
     monkeypatch.delenv("DISPLAY", raising=False)
     with pytest.raises(RuntimeError, match="display"):
         World(scenario(), gui=True)
+
+
+def test_the_scene_files_are_gone_once_the_bodies_are_loaded(monkeypatch):
+    """The URDFs and textures live only while the bodies load: a world killed mid-episode (the failure tests'
+    kill -9) leaves no folder behind, and neither does one whose construction fails."""
+    import os
+    import tempfile
+
+    import sim.world as world_module
+
+    made = []
+    real_mkdtemp = tempfile.mkdtemp
+
+    def recording_mkdtemp(*args, **kwargs):
+        made.append(real_mkdtemp(*args, **kwargs))
+        return made[-1]
+
+    monkeypatch.setattr(world_module.tempfile, "mkdtemp", recording_mkdtemp)
+    with World(scenario()) as world:
+        world.step()
+        assert len(made) == 1 and not os.path.exists(made[0])
+
+    def broken_robot(self):
+        raise RuntimeError("the robot's URDF is bad")
+
+    monkeypatch.setattr(World, "_load_robot", broken_robot)
+    with pytest.raises(RuntimeError, match="URDF"):
+        World(scenario())
+    assert len(made) == 2 and not os.path.exists(made[1])
