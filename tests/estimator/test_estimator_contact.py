@@ -59,7 +59,7 @@ def _carried(x):
 
 
 def test_filter_mode_near_the_robot_the_prediction_uses_the_contact_scale():
-    cfg = TrackerConfig(contact_q=True, contact_q_scale=25.0, manoeuvre_q=False, contact_mode="filter")
+    cfg = TrackerConfig(filter="ekf", contact_q=True, contact_q_scale=25.0, manoeuvre_q=False, contact_mode="filter")
     tracker = _run(cfg, _carried, n=20)
     # every prediction once the track has started (5 points spanning init_min_span_s 0.4 s)
     assert tracker.counters.contact_predictions == 15
@@ -79,9 +79,10 @@ def test_filter_mode_near_the_robot_the_prediction_uses_the_contact_scale():
 
 def test_covariance_mode_keeps_the_filters_state_and_reports_the_gains_error_covariance():
     """(I2): the same state as without the law, bit for bit; C propagated with kappa_C Q, corrected with P's gain."""
-    cfg = TrackerConfig(contact_q=True, contact_q_scale=25.0, manoeuvre_q=False)
+    cfg = TrackerConfig(filter="ekf", contact_q=True, contact_q_scale=25.0, manoeuvre_q=False)
     assert cfg.contact_mode == "covariance"
-    plain, tracker = _run(TrackerConfig(manoeuvre_q=False, contact_q=False), _carried, n=20), _run(cfg, _carried, n=20)
+    plain = _run(TrackerConfig(filter="ekf", manoeuvre_q=False, contact_q=False), _carried, n=20)
+    tracker = _run(cfg, _carried, n=20)
     a, b = plain.estimate(2.3), tracker.estimate(2.3)
     assert np.array_equal(a.state, b.state) and np.array_equal(a.path_xy, b.path_xy) and a.status == b.status
     assert np.all(np.linalg.eigvalsh(b.cov - a.cov) > -1e-15) and b.cov[4, 4] > 1.5 * a.cov[4, 4]

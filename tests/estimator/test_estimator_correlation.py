@@ -32,7 +32,7 @@ def run(correlated: bool, seeds=range(6)) -> float:
         rng = np.random.default_rng(seed)
         truth = synthetic.leg_truth((0.0, 0.0, 0.3), LEGS, 30.0, DT)
         z = truth[:, :2] + correlated_errors(rng, len(truth))
-        tracker = ObjectTracker(TrackerConfig(correlated_r=correlated))
+        tracker = ObjectTracker(TrackerConfig(filter="ekf", correlated_r=correlated))
         for k, zk in enumerate(z):
             tracker.update(k * DT, zk, SIGMA**2 * np.eye(2), corr_time_s=TAU, corr_share=SHARE)
             if k * DT >= 5.0 and k % 10 == 0:

@@ -65,7 +65,7 @@ def _worst_turn_rate_nees(z0: float, runs: int = 20) -> float:
     for seed in range(runs):
         rng = np.random.default_rng(seed)
         truth = np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi), 0.005, -0.35])
-        tracker, parts = ObjectTracker(TrackerConfig(turn_rate_speed_z=z0)), []
+        tracker, parts = ObjectTracker(TrackerConfig(filter="ekf", turn_rate_speed_z=z0)), []
         for k in range(240):
             stamp = 0.05 * k
             tracker.update(stamp, truth[:2] + rng.normal(0.0, 0.01, 2), R)

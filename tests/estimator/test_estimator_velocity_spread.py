@@ -68,7 +68,7 @@ def _run_means(tau: float, speed: float, runs: int = 20) -> np.ndarray:
     for seed in range(runs):
         rng = np.random.default_rng(seed)
         truth = np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi), speed, 0.0])
-        tracker, whole, position = ObjectTracker(TrackerConfig(velocity_spread_time_s=tau)), [], []
+        tracker, whole, position = ObjectTracker(TrackerConfig(filter="ekf", velocity_spread_time_s=tau)), [], []
         for k in range(200):
             stamp = 0.05 * k
             tracker.update(stamp, truth[:2] + rng.normal(0.0, 0.01, 2), R)
