@@ -133,10 +133,10 @@ class World:
         # mid-run (kill -9 in the failure tests, a crash) leaves none of them behind
         scene_dir = Path(tempfile.mkdtemp(prefix="capture-world-"))
         try:
-            self._files = model.write_scene(scene_dir, g, scenario.object_drive.mass)
-            self._floor = self._load_floor()
-            self._robot = self._load_robot()
-            self._object = self._load_object()
+            files = model.write_scene(scene_dir, g, scenario.object_drive.mass)
+            self._floor = self._load_floor(files)
+            self._robot = self._load_robot(files)
+            self._object = self._load_object(files)
         finally:
             shutil.rmtree(scene_dir, ignore_errors=True)
         inertia_z = self._p.getDynamicsInfo(self._object, -1)[2][2]
@@ -176,25 +176,25 @@ class World:
             x, y, _ = self.scenario.robot_pose
             p.resetDebugVisualizerCamera(3.0, -90.0, -50.0, (x, y + 1.0, 0.0))
 
-    def _load_floor(self) -> int:
+    def _load_floor(self, files: model.SceneFiles) -> int:
         """The ground plane; it gets a visual only for the GUI, the camera paints it (see camera.Floor)."""
         p = self._p
         col = p.createCollisionShape(p.GEOM_PLANE)
-        vis = p.createVisualShape(p.GEOM_MESH, fileName=str(self._files.floor_obj)) if self._gui else -1
+        vis = p.createVisualShape(p.GEOM_MESH, fileName=str(files.floor_obj)) if self._gui else -1
         body = p.createMultiBody(0, col, vis)
         if self._gui:
-            p.changeVisualShape(body, -1, textureUniqueId=p.loadTexture(str(self._files.floor_texture)))
+            p.changeVisualShape(body, -1, textureUniqueId=p.loadTexture(str(files.floor_texture)))
         else:
             # PyBullet gives a plane without a visual a default one: hide it from the renderer
             p.changeVisualShape(body, -1, rgbaColor=(0, 0, 0, 0))
         p.changeDynamics(body, -1, lateralFriction=FRICTION)
         return body
 
-    def _load_robot(self) -> int:
+    def _load_robot(self, files: model.SceneFiles) -> int:
         p = self._p
         x, y, h = self.scenario.robot_pose
         body = p.loadURDF(
-            str(self._files.robot_urdf),
+            str(files.robot_urdf),
             basePosition=(x, y, 0.0),
             baseOrientation=p.getQuaternionFromEuler((0, 0, h)),
             flags=p.URDF_USE_IMPLICIT_CYLINDER,
@@ -215,7 +215,7 @@ class World:
         )
         return body
 
-    def _load_object(self) -> int:
+    def _load_object(self, files: model.SceneFiles) -> int:
         """The object: a dynamic cube on the floor at its scheduled start, already moving as scheduled.
 
         Its contacts have no friction: the floor carries its weight, and all that drives it or holds it back
@@ -225,7 +225,7 @@ class World:
         p = self._p
         st = self._path.state(0.0)
         pose = ((st.x, st.y, self.geometry.object_size / 2.0), p.getQuaternionFromEuler((0, 0, st.heading)))
-        body = p.loadURDF(str(self._files.object_urdf), *pose)
+        body = p.loadURDF(str(files.object_urdf), *pose)
         p.changeDynamics(
             body, -1, lateralFriction=0.0, rollingFriction=0.0, spinningFriction=0.0, linearDamping=0.0,
             angularDamping=0.0, activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING,
@@ -234,7 +234,7 @@ class World:
         c, s = math.cos(st.heading), math.sin(st.heading)
         lin = ((c * forward - s * left) / self._dt, (s * forward + c * left) / self._dt, 0.0)
         p.resetBaseVelocity(body, lin, (0.0, 0.0, turn / self._dt))
-        p.changeVisualShape(body, -1, textureUniqueId=p.loadTexture(str(self._files.object_texture)))
+        p.changeVisualShape(body, -1, textureUniqueId=p.loadTexture(str(files.object_texture)))
         return body
 
     # ------------------------------------------------------------ commands -----------------------------------

@@ -86,7 +86,7 @@ def test_the_scene_files_are_gone_once_the_bodies_are_loaded(monkeypatch):
         world.step()
         assert len(made) == 1 and not os.path.exists(made[0])
 
-    def broken_robot(self):
+    def broken_robot(self, files):
         raise RuntimeError("the robot's URDF is bad")
 
     monkeypatch.setattr(World, "_load_robot", broken_robot)
