@@ -415,39 +415,42 @@ def test_a_plan_the_long_way_round_is_replaced_by_the_short_way():
 
 
 @pytest.mark.parametrize(
-    "meeting_in, later, kept",
+    "meeting_in, later, dropped",
     [(1.2, 3.3, True), (1.2, 0.5, False), (3.0, 3.3, False)],  # near and far later; near, a little later; far
 )
-def test_a_warm_solve_far_later_than_a_near_plan_does_not_replace_it(meeting_in, later, kept):
+def test_a_warm_solve_far_later_than_a_near_plan_drops_both(meeting_in, later, dropped):
     """Bench seed 1272 under the IMM: with the meeting 1.2 s ahead, the warm re-solves wandered for several calls
-    and one ended feasible 3.3 s later; taken as the plan, the capture missed (27.25 s against the EKF's 2.75).
-    A warm solve JUMP later than a plan meeting within HOLD_NEAR is abandoned; a small slip, or a far plan, is
-    replaced as before (the forecast's change)."""
+    and one ended 3.3 s later; taken as the plan, the capture missed (27.25 s against the EKF's 2.75). A warm
+    solve JUMP later than a plan meeting within HOLD_NEAR drops the plan and is not taken; a small slip, or a far
+    plan, is replaced as before (the forecast's change)."""
     planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
     now = 0.5
     planner.plan_ = _solution(0.0, now + meeting_in)
     job = mp.SolveJob(planner._epoch, now, np.zeros(5), np.zeros(1), _solution(now, meeting_in), None, "warm", False)
     planner._commit_ipopt(job, _solution(now, meeting_in + later), None)
-    meet = planner.plan_.t0 + planner.plan_.T
-    assert meet == pytest.approx(now + meeting_in + (0.0 if kept else later))
-    assert (planner.failures, planner.solves) == ((1, 0) if kept else (0, 1))
+    if dropped:
+        assert planner.plan_ is None and (planner.failures, planner.solves) == (1, 0)
+    else:
+        assert planner.plan_.t0 + planner.plan_.T == pytest.approx(now + meeting_in + later)
+        assert (planner.failures, planner.solves) == (0, 1)
 
 
-def test_a_near_plan_only_later_solves_would_replace_hands_over_to_the_fallback_once_stale(monkeypatch):
-    """The kept plan drives until it is PLAN_STALE old; then the intercept planner drives (the tick's command is
-    exactly its), as when every re-solve fails, while the cold starts are solved."""
+def test_a_near_plan_dropped_so_hands_over_to_the_fallback_at_once(monkeypatch):
+    """From such a solve on the intercept planner drives (the tick's command is exactly its, as when every
+    re-solve fails), while cold starts are solved. In the tick here (lockstep in the tick): that tick already."""
     planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    kinds = []
 
     def solve(t0, state, P, guess, lam=None, kind="warm", mu=None):  # warm solves end 3 s later, cold ones run on
         planner.ocp.last_lam = None
-        T = guess.T + (3.0 if kind == "warm" else 0.0)
-        return Solution(t0, T, guess.X, guess.A, guess.q, ok=kind == "warm", iterations=5)
+        kinds.append(kind)
+        ok = kind == "warm"
+        T = guess.T + (3.0 if ok else 0.0)
+        return Solution(t0, T, guess.X, guess.A, guess.q, ok=ok, iterations=5, status="Maximum_Iterations_Exceeded")
 
     monkeypatch.setattr(planner.ocp, "solve", solve)
     planner.plan_, planner._plan_lam = _solution(0.0, 1.8), None
-    reference = make_planner("intercept", PAPER_LIMITS, GEOMETRY)  # from the first stale tick
-    for k in range(1, 20):
-        cmd = planner.plan(*_inputs(0.05 * k))
-        assert cmd.intercept_t == pytest.approx(1.8) and planner.plan_.t0 == 0.0
-    assert planner.failures == 19 and planner.solves == 0
-    assert planner.plan(*_inputs(mp.PLAN_STALE)) == reference.plan(*_inputs(mp.PLAN_STALE))
+    reference = make_planner("intercept", PAPER_LIMITS, GEOMETRY)
+    for k in range(1, 6):
+        assert planner.plan(*_inputs(0.05 * k)) == reference.plan(*_inputs(0.05 * k))
+    assert planner.failures == 1 and kinds[:2] == ["warm", "cold"]  # the next solve starts afresh

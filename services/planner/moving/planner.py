@@ -235,7 +235,7 @@ class MovingPlanner(PlannerFrame):
             return
         self._spent += sol.iterations
         if sol.ok and self._left_basin(job, sol):
-            self._iterate = None  # abandoned: the plan ages, and stale, hands over to the fallback
+            self.plan_, self._iterate = None, None  # the basin is lost: the fallback drives, cold starts follow
             self.failures += 1
         elif sol.ok:
             self._iterate = None
@@ -252,9 +252,11 @@ class MovingPlanner(PlannerFrame):
     def _left_basin(self, job: SolveJob, sol: Solution) -> bool:
         """Whether a warm solve ended JUMP later than a plan whose meeting is within HOLD_NEAR: near a meeting the
         warm re-solves from the plan may fail to converge for several calls, their iterates wandering seconds
-        later, and a feasible one is not a better plan but another basin. The plan is kept; if no re-solve
-        renews it, it goes stale and the fallback drives, as when every re-solve fails (bench seed 1272 under the IMM:
-        the meeting 1.2 s ahead went 2.83 -> 6.14 s while the arm reached; the capture missed, 27.25 s)."""
+        later, and where one ends is another basin, or the near meeting is gone; neither the old plan nor the
+        new one is to be trusted. Both are dropped: the intercept planner drives, as when every re-solve fails,
+        while cold starts look for the earliest meeting afresh. Taken as the plan (bench seed 1272 under the IMM:
+        the meeting 1.2 s ahead went 2.83 -> 6.14 s while the arm reached) the capture missed, 27.25 s; the old
+        plan kept until stale, 2.70 s, but held-out seed 1526 drove straight past its lost meeting, 7.2 -> 14.3 s."""
         t_plan = self._plan_meet(job.now)
         return not job.cold and t_plan - job.now < HOLD_NEAR and sol.t0 + sol.T > t_plan + JUMP
 
