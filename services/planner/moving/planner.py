@@ -83,8 +83,6 @@ FAR_STD = 0.05  # m: ... unless the forecast is certain of it: its position std 
 CHALLENGE_MARGIN = 1.0  # s: a fallback meeting this much before the plan's is tried as a cold start ...
 CHALLENGE_EVERY = 1.0  # s: ... at most this often (a warm re-solve stays in its basin: seed 903 planned 10 s past
 # the intercept planner's meeting for 20 s, every far plan refined, the near basin never tried)
-HOLD_NEAR = 2.0  # s: a plan meeting this close is not replaced by a warm solve meeting ...
-JUMP = 1.0  # s: ... this much later (_left_basin)
 SIDE_OFFSET = 0.3  # m beside the object's path where a cold guess ends
 DT_DEFAULT = 0.05  # s: the tick the NLP's first-node bounds assume (the world's default clock)
 
@@ -234,10 +232,7 @@ class MovingPlanner(PlannerFrame):
         if job.epoch != self._epoch:
             return
         self._spent += sol.iterations
-        if sol.ok and self._left_basin(job, sol):
-            self.plan_, self._iterate = None, None  # the basin is lost: the fallback drives, cold starts follow
-            self.failures += 1
-        elif sol.ok:
+        if sol.ok:
             self._iterate = None
             self.solves += 1
             if not job.cold or self.plan_ is None or sol.t0 + sol.T < self._plan_meet(job.now) - 0.05:
@@ -248,17 +243,6 @@ class MovingPlanner(PlannerFrame):
             self.failures += 1
         else:
             self._iterate, self._lam, self._cold = sol, lam, job.cold  # goes on at the next step
-
-    def _left_basin(self, job: SolveJob, sol: Solution) -> bool:
-        """Whether a warm solve ended JUMP later than a plan whose meeting is within HOLD_NEAR: near a meeting the
-        warm re-solves from the plan may fail to converge for several calls, their iterates wandering seconds
-        later, and where one ends is another basin, or the near meeting is gone; neither the old plan nor the
-        new one is to be trusted. Both are dropped: the intercept planner drives, as when every re-solve fails,
-        while cold starts look for the earliest meeting afresh. Taken as the plan (bench seed 1272 under the IMM:
-        the meeting 1.2 s ahead went 2.83 -> 6.14 s while the arm reached) the capture missed, 27.25 s; the old
-        plan kept until stale, 2.70 s, but held-out seed 1526 drove straight past its lost meeting, 7.2 -> 14.3 s."""
-        t_plan = self._plan_meet(job.now)
-        return not job.cold and t_plan - job.now < HOLD_NEAR and sol.t0 + sol.T > t_plan + JUMP
 
     def _challenge(self, now: float, state, path: ObjectPath, t_hint: float | None) -> None:
         """Queue a cold start against the plan, at most every CHALLENGE_EVERY s: the warm re-solves refine the plan
