@@ -9,12 +9,14 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import math
 import re
 import signal
 import sys
 import time
 from pathlib import Path
 
+from messages import message_type
 from services.common.config import (
     PAPER_SCENARIO,
     PlannerSection,
@@ -22,6 +24,7 @@ from services.common.config import (
     ScenarioError,
     literal_choices,
     load_scenario,
+    parse_assignments,
     with_overrides,
 )
 from services.runtime.graph import GRAPH_FILE, Graph, GraphError, load_graph
@@ -341,6 +344,15 @@ def cmd_replay(args) -> int:
         raise BadInput(f"--services: {', '.join(bad)}: not a service the replay can run live (choose from {choices})")
     if not live:
         raise BadInput("--services: name at least one service to run live")
+    try:
+        if args.set:
+            scenario = with_overrides(scenario, **parse_assignments(args.set))
+    except (ValueError, ScenarioError) as exc:
+        raise BadInput(str(exc)) from None
+    if args.in_process:
+        return _replay_in_process(args, recording, scenario, graph, live)
+    if args.trace:
+        raise BadInput("--trace: only with --in-process")
     out = run_folder(args.out, f"replay-{scenario.name}")
     prepare_out(out)
     result = replay(recording, scenario, graph, live, out)
@@ -350,6 +362,36 @@ def cmd_replay(args) -> int:
         print(f"capture: replay failed: {result.reason}", file=sys.stderr)
     print(f"recording: {out / 'recording.mcap'}")
     return result.status
+
+
+def _replay_in_process(args, recording: Path, scenario: Scenario, graph: Graph, live: set[str]) -> int:
+    from .replay_in_process import replay_in_process
+
+    trace = tuple(t.strip() for t in (args.trace or "").split(",") if t.strip())
+    published = {t for name in live for t in graph.services[name].publishes}
+    for item in trace:
+        topic, dot, attr = item.partition(".")
+        if not dot or topic not in published or attr not in message_type(topic).__struct_fields__:
+            raise BadInput(f"--trace {item}: not <topic>.<field> of a replayed service's output "
+                           f"({', '.join(sorted(published))})")  # fmt: skip
+    try:
+        result = replay_in_process(recording, scenario, graph, live, trace, args.window)
+    except ValueError as exc:
+        raise BadInput(f"{recording.parent / 'scenario.json'}: {exc}") from None
+    for line in result.lines():
+        print(line)
+    return 1 if result.stopped else 0
+
+
+def _window(text: str) -> tuple[float, float]:
+    """``T0:T1`` sim seconds (either side may be empty)."""
+    lo, sep, hi = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        return (float(lo) if lo else -math.inf, float(hi) if hi else math.inf)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected T0:T1 in sim seconds, got {text!r}") from None
 
 
 def cmd_bench(args) -> int:
@@ -508,6 +550,30 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--services", required=True, help="comma-separated services to run live, e.g. estimator")
     rep.add_argument("--out", help="output folder (default runs/replay-<scenario>-<time>)")
     rep.add_argument("--graph", default=str(GRAPH_FILE), help="dataflow graph file")
+    rep.add_argument(
+        "--in-process",
+        action="store_true",
+        help="step the named services here on the recorded inputs: no bus, no processes, seconds",
+    )
+    rep.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a scenario key for the replayed services, e.g. planner.name='\"intercept\"'",
+    )
+    rep.add_argument(
+        "--trace",
+        metavar="TOPIC.FIELD,...",
+        help="with --in-process: print these output fields per tick, recorded | replayed",
+    )
+    rep.add_argument(
+        "--window",
+        type=_window,
+        default=(-math.inf, math.inf),
+        metavar="T0:T1",
+        help="the sim seconds --trace prints (default all)",
+    )
     rep.set_defaults(func=cmd_replay)
 
     bench = sub.add_parser(

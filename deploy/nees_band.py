@@ -39,7 +39,7 @@ from deploy.evaluation.metrics import truth_state
 from deploy.evaluation.stats import NEES_BAND, wilson_interval
 from deploy.generator import HARD
 from deploy.recorder import Recording
-from deploy.replay_estimator import parse_settings
+from services.common.config import parse_assignments
 from services.estimator import ObjectTracker, TrackerConfig
 
 TICK_S = 0.05  # the camera's frame period in an episode (20 Hz)
@@ -174,7 +174,7 @@ def main(argv=None) -> int:
     if args.sigma <= 0 or args.repeats < 1:
         ap.error("--sigma must be > 0 and --repeats >= 1")
     try:
-        cfg = TrackerConfig(**parse_settings(args.set))
+        cfg = TrackerConfig(**parse_assignments(args.set))
         r = band_share(args.lengths, args.truth, args.sigma, args.repeats, args.seed0, cfg)
     except (OSError, ValueError, TypeError) as exc:
         print(exc, file=sys.stderr)

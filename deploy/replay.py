@@ -8,7 +8,9 @@ recorded outputs exactly, a changed one shows how it differs. The loop is open: 
 not move the recorded world.
 
 The replay is recorded like a run (``recording.mcap`` in its folder, with the recorded run's scenario.json), and
-:class:`Comparison` counts per live topic the messages identical to the recorded ones.
+:class:`Comparison` counts per live topic the messages identical to the recorded ones: the same content
+(``Message.content``: every field but the publisher's sequence number and the wall-clock figures, such as the
+planner's ``compute_ms``). ``--in-process`` steps the named services here instead (replay_in_process.py).
 """
 
 from __future__ import annotations
@@ -61,7 +63,8 @@ class Script:
 
 @dataclass
 class Comparison:
-    """Per live topic: messages expected (recorded), received in the replay, and byte-identical to the recorded."""
+    """Per live topic: messages expected (recorded), received in the replay, and identical to the recorded in
+    content (:func:`same_content`)."""
 
     expected: dict[str, int] = field(default_factory=lambda: defaultdict(int))
     received: dict[str, int] = field(default_factory=lambda: defaultdict(int))
@@ -71,13 +74,25 @@ class Comparison:
         self.expected[name] += 1
         if replayed is not None:
             self.received[name] += 1
-            self.identical[name] += replayed == recorded
+            self.identical[name] += same_content(name, recorded, replayed)
 
     def lines(self) -> list[str]:
         return [
             f"{name}: {self.identical[name]}/{n} identical to the recording ({self.received[name]} received)"
             for name, n in sorted(self.expected.items())
         ]
+
+
+def same_content(name: str, recorded: bytes, replayed: bytes) -> bool:
+    """Whether two payloads of ``<service>/<topic>`` say the same (``Message.content``); bytes first, as the
+    common case is byte-identical but for the wall-clock fields."""
+    if recorded == replayed:
+        return True
+    service, topic = name.split("/")
+    try:
+        return decode(service, topic, recorded).content() == decode(service, topic, replayed).content()
+    except MessageError:
+        return False
 
 
 @dataclass

@@ -16,7 +16,6 @@ filters assume). The robot's pose at each exposure (for ``contact_q``, eq. I1) i
 from __future__ import annotations
 
 import argparse
-import ast
 import sys
 from pathlib import Path
 
@@ -25,6 +24,7 @@ import numpy as np
 from deploy.evaluation import synthetic_tracks as synthetic
 from deploy.evaluation.metrics import free_motion_ticks, truth_state
 from deploy.recorder import Recording
+from services.common.config import parse_assignments
 from services.estimator import ObjectTracker, TrackerConfig
 
 
@@ -72,27 +72,13 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
     }
 
 
-def parse_settings(items: list[str]) -> dict:
-    """``--set KEY=VALUE`` items as TrackerConfig keywords (values as Python literals: 1e-3, True, "imm")."""
-    settings = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        try:
-            if not sep or not key:
-                raise ValueError("expected KEY=VALUE")
-            settings[key] = ast.literal_eval(value)
-        except (ValueError, SyntaxError) as exc:
-            raise ValueError(f"--set {item!r}: {exc}") from None
-    return settings
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("episodes", nargs="+", type=Path, help="episode folders (with recording.mcap)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a TrackerConfig setting")
     args = ap.parse_args(argv)
     try:
-        cfg = TrackerConfig(**parse_settings(args.set))
+        cfg = TrackerConfig(**parse_assignments(args.set))
     except (ValueError, TypeError) as exc:
         ap.error(str(exc))
     for ep in args.episodes:

@@ -62,6 +62,8 @@ class Message(msgspec.Struct, kw_only=True):
 
     #: field -> largest magnitude allowed, where it is not MAX_REAL
     _bounds: ClassVar[dict[str, float]] = {}
+    #: fields that measure the wall clock (a benchmark figure): they differ between two runs of the same seed
+    _wall_clock: ClassVar[tuple[str, ...]] = ()
 
     def __post_init__(self) -> None:
         if self.schema != SCHEMA_VERSION:
@@ -72,6 +74,14 @@ class Message(msgspec.Struct, kw_only=True):
 
     def _check(self) -> None:
         """Checks across fields (raise ValueError ending in "- at `$.<field>`")."""
+
+    def content(self) -> dict:
+        """What the message says, as plain data: every field but the publisher's ``seq`` (set on the way out) and
+        the wall-clock ones. Two lockstep runs of one seed give equal contents topic by topic, tick by tick."""
+        data = msgspec.to_builtins(self)
+        for name in ("seq", *self._wall_clock):
+            data.pop(name, None)
+        return data
 
 
 def _check_real(name: str, value: object, bound: float) -> None:
@@ -330,6 +340,8 @@ class Plan(Message, kw_only=True):
     moves on from each sample (services/common/robot_path.py); all six one length, empty when the planner plans
     no path (the capture service then predicts the robot at constant twist). Defaults keep older payloads
     decoding."""
+
+    _wall_clock: ClassVar[tuple[str, ...]] = ("compute_ms",)
 
     mode: Literal["search", "rotate", "curve", "straight", "capture"]
     planner: Name

@@ -67,5 +67,8 @@ def planned_path(plan: Plan | None) -> RobotPath | None:
     return RobotPath.of(plan.path_t, plan.path_x, plan.path_y, plan.path_heading, plan.path_v, plan.path_omega)
 
 
+STEP = CaptureStep  # the algorithm's binding: the node serves it (main), an in-process replay steps it
+
+
 def main(ctx: RunContext) -> int:
-    return run_service(ctx, CaptureStep)
+    return run_service(ctx, STEP)

@@ -13,6 +13,7 @@ The effective scenario of a run (file plus command-line overrides) is written to
 
 from __future__ import annotations
 
+import ast
 import math
 import re
 import tomllib
@@ -417,6 +418,21 @@ def with_overrides(scenario: Scenario, **changes) -> Scenario:
             node = node.setdefault(p, {})
         node[leaf] = value
     return scenario_from_dict(data, f"{scenario.name} (with overrides)")
+
+
+def parse_assignments(items: list[str], flag: str = "--set") -> dict:
+    """``KEY=VALUE`` flag items as a dict, each value a Python literal (1e-3, True, "imm"); ValueError naming the
+    flag and the item that is not one."""
+    settings = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        try:
+            if not sep or not key:
+                raise ValueError("expected KEY=VALUE")
+            settings[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError) as exc:
+            raise ValueError(f"{flag} {item!r}: {exc}") from None
+    return settings
 
 
 def dump_scenario(scenario: Scenario, path: str | Path) -> Path:

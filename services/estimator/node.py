@@ -112,5 +112,8 @@ class EstimatorStep:
         )
 
 
+STEP = EstimatorStep  # the algorithm's binding: the node serves it (main), an in-process replay steps it
+
+
 def main(ctx: RunContext) -> int:
-    return run_service(ctx, EstimatorStep)
+    return run_service(ctx, STEP)

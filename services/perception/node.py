@@ -122,5 +122,8 @@ class PerceptionStep:
         )  # fmt: skip
 
 
+STEP = PerceptionStep  # the algorithm's binding: the node serves it (main), an in-process replay steps it
+
+
 def main(ctx: RunContext) -> int:
-    return run_service(ctx, PerceptionStep)
+    return run_service(ctx, STEP)

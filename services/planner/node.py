@@ -100,5 +100,8 @@ def _path_fields(path) -> dict:
     return {f"path_{n}": [float(a) for a in getattr(path, n)] for n in names}
 
 
+STEP = PlannerStep  # the algorithm's binding: the node serves it (main), an in-process replay steps it
+
+
 def main(ctx: RunContext) -> int:
-    return run_service(ctx, PlannerStep)
+    return run_service(ctx, STEP)

@@ -427,13 +427,7 @@ class Node:
     def _failed_step(self, step, tick: int, now: float, inbox: Inbox, exc: Exception) -> dict[str, Message]:
         """Count and log a step that raised; what to publish instead (module docstring)."""
         self.count_failure(tick, inbox, exc)
-        fallback = getattr(step, "fallback", None)
-        if callable(fallback):
-            try:
-                return fallback(tick, now)
-            except Exception as again:
-                log.error("%s: fallback for tick %d raised too: %s", self.ctx.service, tick, again)
-        return {t: msgspec.structs.replace(m, tick=tick, stamp=now) for t, m in self._last_outputs.items()}
+        return substitute_outputs(step, tick, now, self._last_outputs, self.ctx.service)
 
     def count_failure(self, tick: int, inbox: Inbox, exc: Exception) -> None:
         """A step (or the world's applying of commands) raised on these inputs: count it, log once per kind."""
@@ -478,6 +472,18 @@ def install_signal_handlers(stop: StopEvent) -> None:
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
+
+
+def substitute_outputs(step, tick: int, now: float, last: dict[str, Message], service: str) -> dict[str, Message]:
+    """What a service publishes for a tick whose step raised: the step's ``fallback(tick, now)`` when it has one
+    (the planner's stops the robot), else its previous outputs re-stamped to this tick (hold)."""
+    fallback = getattr(step, "fallback", None)
+    if callable(fallback):
+        try:
+            return fallback(tick, now)
+        except Exception as again:
+            log.error("%s: fallback for tick %d raised too: %s", service, tick, again)
+    return {t: msgspec.structs.replace(m, tick=tick, stamp=now) for t, m in last.items()}
 
 
 def run_service(ctx: RunContext, make_step: Callable[[RunContext], Step]) -> int:

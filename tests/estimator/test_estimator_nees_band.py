@@ -8,8 +8,8 @@ import pytest
 from deploy import nees_band
 from deploy.recorder import McapSink
 from deploy.replay_estimator import main as replay_main
-from deploy.replay_estimator import parse_settings
 from messages import Detection, Truth, encode
+from services.common.config import parse_assignments
 
 CFG = nees_band.TrackerConfig()
 
@@ -96,7 +96,7 @@ def test_bad_input_names_the_folder_or_the_setting(tmp_path, capsys):
     assert nees_band.main(["--lengths", str(folder), "--set", "no_such_key=1"]) == 2
     assert "no_such_key" in capsys.readouterr().err
     with pytest.raises(ValueError, match="--set 'q_speed=1e-3x'"):
-        parse_settings(["q_speed=1e-3x"])
+        parse_assignments(["q_speed=1e-3x"])
 
 
 def test_the_replay_command_refuses_a_bad_setting_by_name(tmp_path, capsys):

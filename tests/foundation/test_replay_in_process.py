@@ -1,0 +1,170 @@
+"""`capture replay --in-process`: the lockstep join as the node makes it (each input's tick, lagged edges a tick
+late, replayed services feeding each other within the tick), what is compared, and the flags' checks."""
+
+from __future__ import annotations
+
+import pytest
+
+from deploy import cli
+from deploy.recorder import RECORDING, McapSink
+from deploy.replay import same_content
+from deploy.replay_in_process import first_difference, replay_in_process, tick_order
+from messages import ArmCmd, CaptureStatus, Clock, Plan, RobotState, WheelCmd, encode, topic_key
+from services.common.config import dump_scenario, load_scenario, with_overrides
+from services.runtime.graph import load_graph
+
+from . import replay_spy
+
+GRAPH = """
+[services.world]
+module = "sim.node"
+publishes = ["clock", "robot_state"]
+subscribes = ["planner/wheel_cmd"]
+
+[services.planner]
+module = "tests.foundation.replay_spy"
+publishes = ["wheel_cmd", "plan"]
+subscribes = ["world/robot_state", "capture/capture_status"]
+lagged = ["capture/capture_status"]
+
+[services.capture]
+module = "tests.foundation.replay_spy"
+publishes = ["arm_cmd", "capture_status"]
+subscribes = ["planner/plan"]
+"""
+TICKS = 10
+DT = 0.05
+
+
+def _head(service: str, k: int) -> dict:
+    return {"tick": k, "stamp": k * DT, "source": service}
+
+
+def _state(k: int) -> RobotState:
+    return RobotState(**_head("world", k), x=0.0, y=0.0, heading=0.0, v=0.0, omega=0.0, wheel_left=0.0,
+                      wheel_right=0.0, pan=0.0, tilt=0.0, arm=[0.0, 0.0, 0.0], gripper=0.05)  # fmt: skip
+
+
+def _recorded(k: int, tampered: int | None) -> list:
+    """What the spy gives at tick k (tick 6 raises: the node holds tick 5's outputs, re-stamped)."""
+    shown = 5 if k == 6 else k
+    wheels = WheelCmd(**_head("planner", k), left=float(shown), right=float(shown - 1))
+    # its wall clock and sequence number differ from the replay's, and are not compared
+    plan = Plan(**_head("planner", k), mode="search", planner="spy", v=0.0, omega=0.0, speed=0.0, curvature=0.0,
+                compute_ms=3.0 + k, seq=k + 1)  # fmt: skip
+    status = CaptureStatus(**_head("capture", k), phase="idle", attempts=99 if k == tampered else k)
+    arm = ArmCmd(**_head("capture", k), joints=[0.0, 0.0, 0.0], gripper=0.05)
+    return [wheels, plan, status, arm]
+
+
+TOPIC = {Clock: "clock", RobotState: "robot_state", WheelCmd: "wheel_cmd", Plan: "plan",
+         CaptureStatus: "capture_status", ArmCmd: "arm_cmd"}  # fmt: skip
+
+
+def _write(path, ticks: list[list]) -> None:
+    with path.open("wb") as f:
+        sink = McapSink(f, "r1", 0)
+        for k, msgs in enumerate(ticks):
+            for msg in msgs:
+                sink.write(k * DT, topic_key("r1", msg.source, TOPIC[type(msg)]), encode(msg), msg)
+        sink.finish()
+
+
+@pytest.fixture
+def recorded(tmp_path):
+    """A run folder: the spy graph, the paper scenario, a recording of TICKS ticks (capture's tick 3 altered)."""
+    (tmp_path / "graph.toml").write_text(GRAPH)
+    dump_scenario(load_scenario(), tmp_path / "scenario.json")
+    clock = {"tick_s": DT, "mode": "lockstep", "time_limit_s": 9.0}
+    _write(tmp_path / RECORDING, [[Clock(**_head("world", k), **clock), _state(k), *_recorded(k, tampered=3)]
+                                  for k in range(TICKS)])  # fmt: skip
+    return tmp_path
+
+
+def test_each_step_joins_its_inputs_as_the_lockstep_node_does(recorded):
+    graph = load_graph(recorded / "graph.toml")
+    result = replay_in_process(recorded / RECORDING, load_scenario(recorded / "scenario.json"), graph,
+                               {"planner", "capture"})  # fmt: skip
+    planner, capture = dict(replay_spy.SEEN["planner"]), dict(replay_spy.SEEN["capture"])
+    assert sorted(planner) == sorted(capture) == list(range(TICKS))
+    assert planner[0] == {"robot_state": 0}  # a lagged input has nothing to give at the first tick
+    assert all(planner[k] == {"robot_state": k, "capture_status": k - 1} for k in range(1, TICKS))
+    assert all(capture[k] == {"plan": k} for k in range(TICKS))  # the replayed planner's plan of the same tick
+    assert result.errors == {"planner": 1}  # tick 6 raised; the node's substitute (tick 5 held) went on
+    assert result.comparison.identical == {"planner/wheel_cmd": TICKS, "planner/plan": TICKS,
+                                           "capture/arm_cmd": TICKS, "capture/capture_status": TICKS - 1}  # fmt: skip
+    assert result.departures["capture/capture_status"].line("capture/capture_status") == (
+        "capture/capture_status: first departs at tick 3, attempts: recorded 99, replayed 3"
+    )
+    assert result.stopped is None and len(result.step_ms["planner"]) == TICKS
+
+
+def test_the_tick_order_follows_the_unlagged_edges():
+    graph = load_graph()
+    assert tick_order(graph, {"capture", "planner", "estimator"}) == ["estimator", "planner", "capture"]
+    assert tick_order(graph, {"capture", "perception"}) == ["perception", "capture"]
+
+
+def test_a_cut_recording_stops_the_replay_and_says_where(recorded, tmp_path):
+    graph = load_graph(recorded / "graph.toml")
+    cut = tmp_path / "cut.mcap"  # tick 2's state lost on the way
+    _write(cut, [[*([] if k == 2 else [_state(k)]), *_recorded(k, None)] for k in range(4)])
+    result = replay_in_process(cut, load_scenario(), graph, {"planner"})
+    assert result.stopped == "tick 2: an input of planner is not in the recording"
+    assert result.comparison.identical["planner/wheel_cmd"] == 2
+
+
+def test_faults_on_a_replayed_input_are_refused():
+    scenario = with_overrides(load_scenario(), **{"faults": {"planner/robot_state": {"delay_ms": 50.0}}})
+    graph = load_graph()
+    with pytest.raises(ValueError, match=r"faults\.planner/robot_state: an in-process replay applies no fault gates"):
+        replay_in_process(None, scenario, graph, {"planner"})
+
+
+def test_content_leaves_out_the_sequence_and_the_wall_clock():
+    a = Plan(**_head("planner", 1), mode="search", planner="x", v=0.0, omega=0.0, speed=0.0, curvature=0.0,
+             compute_ms=1.0, seq=4)  # fmt: skip
+    b = Plan(**_head("planner", 1), mode="search", planner="x", v=0.0, omega=0.0, speed=0.0, curvature=0.0,
+             compute_ms=9.0, seq=7)  # fmt: skip
+    c = Plan(**_head("planner", 1), mode="search", planner="x", v=0.1, omega=0.0, speed=0.0, curvature=0.0)
+    assert a.content() == b.content() != c.content()
+    assert same_content("planner/plan", encode(a), encode(b))
+    assert not same_content("planner/plan", encode(a), encode(c))
+    assert not same_content("planner/plan", encode(a), b"\x00")
+
+
+def test_first_difference_names_the_leaf():
+    assert first_difference({"a": 1, "b": [1, 2, 3]}, {"a": 1, "b": [1, 5, 3]}) == ("b[1]", 2, 5)
+    assert first_difference({"a": [1]}, {"a": [1, 2]}) == ("a", [1], [1, 2])
+    assert first_difference({"a": 1}, {"a": 1, "z": None, "y": 2}) == ("y", None, 2)
+
+
+def test_the_command_line_checks_its_flags(recorded, capsys):
+    rec = str(recorded / RECORDING)
+    graph = ["--graph", str(recorded / "graph.toml")]
+    assert cli.main(["replay", rec, "--services", "planner", "--in-process", "--trace", "plan.nope", *graph]) == 2
+    assert "--trace plan.nope: not <topic>.<field> of a replayed service's output" in capsys.readouterr().err
+    assert cli.main(["replay", rec, "--services", "planner", "--trace", "plan.mode", *graph]) == 2
+    assert "--trace: only with --in-process" in capsys.readouterr().err
+    assert cli.main(["replay", rec, "--services", "planner", "--in-process", "--set", "planner.name", *graph]) == 2
+    assert "--set 'planner.name': expected KEY=VALUE" in capsys.readouterr().err
+    assert cli.main(["replay", rec, "--services", "planner", "--in-process", "--set", "planner.nope=1", *graph]) == 2
+    assert "planner.nope" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main(["replay", rec, "--services", "planner", "--in-process", "--window", "3", *graph])
+    assert "expected T0:T1" in capsys.readouterr().err
+
+
+def test_the_command_line_prints_the_comparison_and_the_trace(recorded, capsys):
+    args = ["replay", str(recorded / RECORDING), "--services", "planner,capture", "--in-process",
+            "--graph", str(recorded / "graph.toml"), "--trace", "capture_status.attempts,wheel_cmd.left",
+            "--window", "0.1:0.2"]  # fmt: skip
+    assert cli.main(args) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[:3] == [
+        "    0.10  capture_status.attempts 2 | 2   wheel_cmd.left 2 | 2",
+        "    0.15  capture_status.attempts 99 | 3 *   wheel_cmd.left 3 | 3",
+        "    0.20  capture_status.attempts 4 | 4   wheel_cmd.left 4 | 4",
+    ]
+    assert "capture/capture_status: 9/10 identical to the recording (10 received)" in out
+    assert any(line.startswith("planner: 10 steps,") and line.endswith("1 raised") for line in out)
