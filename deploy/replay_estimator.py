@@ -8,7 +8,10 @@ With the episode's own settings it reproduces the report's estimator figures exa
 mean per-state e_i^2 / P_ii, and the detections' own NIS against their stated covariance (mean and median, 2 for
 a calibrated perception) and the lag-10 autocorrelation of their x error (0 for white measurement noise, as the
 filters assume). The robot's pose at each exposure (for ``contact_q``, eq. I1) is the detection's
-``robot_pose``, or the truth's in recordings made before detections carried it.
+``robot_pose``, or the truth's in recordings made before detections carried it. ``nees_mean_ungrasped`` leaves
+out the estimates made while the gripper closed on the object or held it (the capture service's phase of the tick
+before: grasp or holding), when the fingers move the object. Over several episodes a last line counts each mean in
+the band of issue 15 (``NEES_BAND``), and under and over it.
 
     .venv/bin/python deploy/replay_estimator.py runs/bench/episodes/intercept/gen-0000{1,2} [--set q_speed=1e-4 ...]
 """
@@ -23,17 +26,21 @@ import numpy as np
 
 from deploy.evaluation import synthetic_tracks as synthetic
 from deploy.evaluation.metrics import free_motion_ticks, truth_state
+from deploy.evaluation.stats import NEES_BAND
 from deploy.recorder import Recording
 from services.common.config import parse_assignments
 from services.estimator import ObjectTracker, TrackerConfig
+
+GRIPPING = ("grasp", "holding")  # capture phases in which the fingers close on the object or hold it
 
 
 def replay(episode: Path, cfg: TrackerConfig) -> dict:
     rec = Recording(episode / "recording.mcap", skip=("camera",))
     truth = {t.tick: t for t in rec["truth"]}
+    gripping = {c.tick + 1 for c in rec["capture_status"] if c.phase in GRIPPING}  # the estimator's tick after
     last = max(truth.values(), key=lambda t: t.tick, default=None)
     free = free_motion_ticks(truth, last.stamp / last.tick) if last is not None and last.tick else set()
-    tracker, nees, nees_free, pos, parts, meas, err_x = ObjectTracker(cfg), [], [], [], [], [], []
+    tracker, nees, nees_free, nees_ungrasped, pos, parts, meas, err_x = ObjectTracker(cfg), [], [], [], [], [], [], []
     for d in sorted(rec["detection"], key=lambda d: d.tick):
         t = truth.get(d.tick)
         observer = d.robot_pose or (None if t is None else (t.robot_x, t.robot_y, t.robot_heading))
@@ -56,6 +63,8 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
         nees.append(synthetic.nees(e.state, e.cov, state))
         if d.tick in free:
             nees_free.append(nees[-1])
+        if d.tick not in gripping:
+            nees_ungrasped.append(nees[-1])
         parts.append(err**2 / np.diag(e.cov))
         pos.append(float(np.hypot(err[0], err[1])))
     lag = 10
@@ -63,6 +72,7 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
     return {
         "nees_mean": float(np.mean(nees)) if nees else None,
         "nees_mean_free": float(np.mean(nees_free)) if nees_free else None,
+        "nees_mean_ungrasped": float(np.mean(nees_ungrasped)) if nees_ungrasped else None,
         "pos_rmse_m": float(np.sqrt(np.mean(np.square(pos)))) if pos else None,
         "nees_per_state": np.mean(parts, axis=0).round(2).tolist() if parts else None,
         "measurement_nis_mean": float(np.mean(meas)) if meas else None,
@@ -81,10 +91,25 @@ def main(argv=None) -> int:
         cfg = TrackerConfig(**parse_assignments(args.set))
     except (ValueError, TypeError) as exc:
         ap.error(str(exc))
+    results = []
     for ep in args.episodes:
-        r = replay(ep, cfg)
+        results.append(r := replay(ep, cfg))
         print(f"{ep.name}: " + "  ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()))
+    if len(results) > 1:
+        print(band_line(results))
     return 0
+
+
+def band_line(results: list[dict]) -> str:
+    """How many episodes' means fall in ``NEES_BAND``, under it and over it, for each mean the replay gives."""
+    lo, hi = NEES_BAND
+    cells = []
+    for key in ("nees_mean", "nees_mean_free", "nees_mean_ungrasped"):
+        values = [r[key] for r in results if r[key] is not None]
+        inside = sum(lo <= v <= hi for v in values)
+        under, over = sum(v < lo for v in values), sum(v > hi for v in values)
+        cells.append(f"{key} {inside} ({under} under, {over} over)")
+    return f"in [{lo:g}, {hi:g}] of {len(results)}: " + ", ".join(cells)
 
 
 if __name__ == "__main__":
