@@ -325,6 +325,8 @@ def cmd_replay(args) -> int:
     from .replay import replay
 
     recording = Path(args.recording)
+    if recording.is_dir():
+        return _replay_folder(args, recording)
     scenario_path = recording.parent / "scenario.json"
     if not recording.is_file():
         raise BadInput(f"{recording}: no such recording")
@@ -381,6 +383,35 @@ def _replay_in_process(args, recording: Path, scenario: Scenario, graph: Graph, 
     for line in result.lines():
         print(line)
     return 1 if result.stopped else 0
+
+
+def _replay_folder(args, folder: Path) -> int:
+    """``--in-process`` over every run recording under a folder (a bench's episodes): one line each, a summary."""
+    from .replay_in_process import episode_recordings, replay_episodes, summary
+
+    if not args.in_process:
+        raise BadInput(f"{folder}: a folder of recordings is replayed --in-process only")
+    if args.trace:
+        raise BadInput("--trace: with one recording, not a folder")
+    recordings = episode_recordings(folder)
+    if not recordings:
+        raise BadInput(f"{folder}: no recording.mcap with a scenario.json beside it under it")
+    try:
+        graph = load_graph(args.graph)
+        overrides = parse_assignments(args.set)
+    except (GraphError, ValueError) as exc:
+        raise BadInput(str(exc)) from None
+    live = {s.strip() for s in args.services.split(",") if s.strip()}
+    world = graph.publisher_of("clock")
+    if bad := sorted((live - set(graph.services)) | (live & {world})) or not live:
+        raise BadInput(f"--services: {', '.join(bad) or '(none)'}: name services the replay can run "
+                       f"({', '.join(n for n in graph.services if n != world)})")  # fmt: skip
+    done = []
+    for r in replay_episodes(recordings, graph, live, overrides, args.jobs):
+        done.append(r)
+        print(r.line(), flush=True)
+    print(summary(done))
+    return 0
 
 
 def _window(text: str) -> tuple[float, float]:
@@ -546,7 +577,11 @@ def _parser() -> argparse.ArgumentParser:
     echo.set_defaults(func=cmd_echo)
 
     rep = sub.add_parser("replay", help="replay a recorded run, the named services live")
-    rep.add_argument("recording", help="a run folder's recording.mcap (its scenario.json beside it)")
+    rep.add_argument(
+        "recording",
+        help="a run folder's recording.mcap (its scenario.json beside it); with "
+        "--in-process also a folder: every recording under it (a bench's episodes)",
+    )
     rep.add_argument("--services", required=True, help="comma-separated services to run live, e.g. estimator")
     rep.add_argument("--out", help="output folder (default runs/replay-<scenario>-<time>)")
     rep.add_argument("--graph", default=str(GRAPH_FILE), help="dataflow graph file")
@@ -567,6 +602,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="TOPIC.FIELD,...",
         help="with --in-process: print these output fields per tick, recorded | replayed",
     )
+    rep.add_argument("--jobs", type=int, default=1, help="with a folder: episodes replayed at once (processes)")
     rep.add_argument(
         "--window",
         type=_window,

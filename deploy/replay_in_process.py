@@ -218,3 +218,88 @@ def _short(value) -> str:
     if isinstance(value, list) and len(value) > 4:
         return f"[{len(value)} values]"
     return repr(value)
+
+
+# -- many episodes --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EpisodeReplay:
+    """One episode's in-process replay, as plain data (it crosses a process pool): ``ticks`` compared, the topics
+    that reproduced every output, the earliest departure as (tick, topic, field), or why it could not run."""
+
+    name: str
+    ticks: int = 0
+    identical: tuple[str, ...] = ()
+    departed: tuple[str, ...] = ()
+    first: tuple[int, str, str] | None = None
+    tick_s: float = 0.05
+    error: str | None = None
+
+    def line(self) -> str:
+        if self.error:
+            return f"{self.name}: not replayed: {self.error}"
+        if self.first is None:
+            return f"{self.name}: {self.ticks} ticks, every output identical"
+        tick, topic, field_ = self.first
+        return (f"{self.name}: {self.ticks} ticks, departs at tick {tick} ({tick * self.tick_s:.2f} s) on {topic} "
+                f"({field_}); {', '.join(self.departed)} differ")  # fmt: skip
+
+
+def episode_recordings(folder: Path) -> list[Path]:
+    """Every run recording under ``folder`` (a bench's episodes/<planner>/<name>/, or run folders), in path
+    order, each with its scenario.json beside it."""
+    return sorted(p for p in folder.rglob("recording.mcap") if (p.parent / "scenario.json").is_file())
+
+
+def replay_episode(recording: Path, graph: Graph, live: frozenset[str], overrides: dict) -> EpisodeReplay:
+    """:func:`replay_in_process` of one run folder's recording under its own scenario (with ``overrides``)."""
+    from services.common.config import ScenarioError, load_scenario, with_overrides
+
+    name = recording.parent.name
+    try:
+        scenario = load_scenario(recording.parent / "scenario.json")
+        scenario = with_overrides(scenario, **overrides) if overrides else scenario
+        if scenario.clock.mode != "lockstep":
+            raise ValueError(f"clock.mode is {scenario.clock.mode!r}; a replay needs a lockstep recording")
+        result = replay_in_process(recording, scenario, graph, set(live))
+    except (ValueError, ScenarioError) as exc:
+        return EpisodeReplay(name, error=str(exc))
+    c = result.comparison
+    firsts = sorted((d.tick, topic, d.field) for topic, d in result.departures.items())
+    return EpisodeReplay(
+        name,
+        ticks=max(c.expected.values(), default=0),
+        identical=tuple(sorted(t for t in c.expected if c.identical[t] == c.expected[t])),
+        departed=tuple(sorted(result.departures)),
+        first=firsts[0] if firsts else None,
+        tick_s=scenario.clock.tick_s,
+        error=result.stopped,
+    )
+
+
+def replay_episodes(recordings: list[Path], graph: Graph, live: set[str], overrides: dict, jobs: int = 1):
+    """:func:`replay_episode` of each, ``jobs`` at a time in worker processes; yields in the given order."""
+    args = [(r, graph, frozenset(live), overrides) for r in recordings]
+    if jobs <= 1:
+        yield from (replay_episode(*a) for a in args)
+        return
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        yield from pool.map(replay_episode, *zip(*args, strict=True))
+
+
+def summary(replays: list[EpisodeReplay]) -> str:
+    """How many episodes reproduced every output, and when the others first departed."""
+    ran = [r for r in replays if r.error is None]
+    departed = [r for r in ran if r.first is not None]
+    text = f"{len(replays)} episodes: {len(ran) - len(departed)} reproduce every output, {len(departed)} depart"
+    if departed:
+        times = np.array([r.first[0] * r.tick_s for r in departed])
+        text += (
+            f" (first departure p10 / p50 / p90 {' / '.join(f'{t:.2f}' for t in np.percentile(times, [10, 50, 90]))} s)"
+        )
+    if failed := len(replays) - len(ran):
+        text += f", {failed} not replayed"
+    return text

@@ -168,3 +168,48 @@ def test_the_command_line_prints_the_comparison_and_the_trace(recorded, capsys):
     ]
     assert "capture/capture_status: 9/10 identical to the recording (10 received)" in out
     assert any(line.startswith("planner: 10 steps,") and line.endswith("1 raised") for line in out)
+
+
+def _bench(tmp_path):
+    """A bench-like folder: two episodes of the spy graph (the first with capture's tick 3 altered), and one whose
+    scenario is realtime."""
+    (tmp_path / "graph.toml").write_text(GRAPH)
+    clock = {"tick_s": DT, "mode": "lockstep", "time_limit_s": 9.0}
+    realtime = with_overrides(load_scenario(), **{"clock.mode": "realtime"})
+    for name, tampered, scenario in (("a", 3, load_scenario()), ("b", None, load_scenario()), ("c", None, realtime)):
+        ep = tmp_path / "episodes" / "spy" / name
+        ep.mkdir(parents=True)
+        dump_scenario(scenario, ep / "scenario.json")
+        _write(ep / RECORDING, [[Clock(**_head("world", k), **clock), _state(k), *_recorded(k, tampered)]
+                                for k in range(TICKS)])  # fmt: skip
+    return tmp_path
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_a_folder_replays_every_episode_and_sums_up(tmp_path, capsys, jobs):
+    folder = _bench(tmp_path)
+    args = ["replay", str(folder), "--services", "planner,capture", "--in-process", "--jobs", jobs,
+            "--graph", str(folder / "graph.toml")]  # fmt: skip
+    assert cli.main(args) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "a: 10 ticks, departs at tick 3 (0.15 s) on capture/capture_status (attempts); capture/capture_status differ",
+        "b: 10 ticks, every output identical",
+        "c: not replayed: clock.mode is 'realtime'; a replay needs a lockstep recording",
+        "3 episodes: 1 reproduce every output, 1 depart (first departure p10 / p50 / p90 0.15 / 0.15 / 0.15 s), "
+        "1 not replayed",
+    ]
+
+
+def test_a_folder_is_refused_where_it_cannot_be_replayed(tmp_path, capsys):
+    folder = _bench(tmp_path)
+    graph = ["--graph", str(folder / "graph.toml")]
+    assert cli.main(["replay", str(folder), "--services", "planner", *graph]) == 2
+    assert "a folder of recordings is replayed --in-process only" in capsys.readouterr().err
+    assert cli.main(["replay", str(folder), "--services", "planner", "--in-process", "--trace", "plan.mode",
+                     *graph]) == 2  # fmt: skip
+    assert "--trace: with one recording, not a folder" in capsys.readouterr().err
+    assert cli.main(["replay", str(folder), "--services", "world", "--in-process", *graph]) == 2
+    assert "--services: world: name services the replay can run (planner, capture)" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert cli.main(["replay", str(tmp_path / "empty"), "--services", "planner", "--in-process"]) == 2
+    assert "no recording.mcap with a scenario.json beside it under it" in capsys.readouterr().err
