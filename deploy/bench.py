@@ -15,6 +15,9 @@ are paired. Output folder:
                       steps that raised (each counted and replaced by the node's fallback: a defect to look
                       at, never a result), per service, and the episodes they happened in
     bench.png         success per planner and the time-ratio, optimality-ratio and capture-time distributions
+
+``--reuse PREV --changed planner``: episodes whose recorded run the changed services replay exactly are copied
+from the previous bench PREV instead of run (deploy/reuse.py).
 """
 
 from __future__ import annotations
@@ -24,10 +27,12 @@ import sys
 from pathlib import Path
 
 from deploy.evaluation.stats import NEES_BAND, mean, quantile, wilson_interval
+from services.runtime.graph import load_graph
 
 from .batch import Episode, run_all
-from .executors import executor_for
+from .executors import default_jobs, executor_for
 from .generator import ranges_of, write_scenarios
+from .reuse import copy_episode, reusable
 
 #: a stall: the object within the arm's reach this long uncaught (the capture issue's criterion: none)
 STALL_S = 5.0
@@ -194,6 +199,23 @@ def _optimum_flag(args) -> tuple[str, ...]:
     return ("--no-optimum",) if getattr(args, "no_optimum", False) else ()
 
 
+def _reusable(args, episodes: list[Episode]) -> dict:
+    """The episodes ``--reuse`` may take from a previous bench (deploy/reuse.py), by index; none without it."""
+    if not args.reuse:
+        return {}
+    prev = Path(args.reuse)
+    if not (prev / "episodes").is_dir():
+        raise ValueError(f"--reuse {prev}: not a bench output folder (no episodes/ in it)")
+    graph = load_graph()
+    changed = {s.strip() for s in args.changed.split(",") if s.strip()}
+    world = graph.publisher_of("clock")
+    bad = sorted((changed - set(graph.services)) | (changed & {world}))
+    if bad or not changed:
+        choices = ", ".join(n for n in graph.services if n != world)
+        raise ValueError(f"--changed: {', '.join(bad) or '(none)'}: name the services whose code changed ({choices})")
+    return reusable(episodes, prev, graph, changed, args.jobs or default_jobs())
+
+
 def bench(args) -> int:
     executor = executor_for(args.jobs, args.scheduler)  # its flags checked before any file is written
     out = Path(args.out)
@@ -208,10 +230,19 @@ def bench(args) -> int:
         Episode(s, out / "episodes" / p / s.stem, ("--planner", p, *_optimum_flag(args)), {"planner": p})
         for s in scenarios for p in planners
     ]  # fmt: skip
-    results = run_all(episodes, executor, progress=not args.quiet)
+    reused = _reusable(args, episodes)
+    ran = run_all([ep for i, ep in enumerate(episodes) if i not in reused], executor, progress=not args.quiet)
+    fresh = iter(ran)
+    results = [copy_episode(ep, reused[i]) if i in reused else next(fresh) for i, ep in enumerate(episodes)]
     summary = summarise(results, planners)
-    (out / "summary.json").write_text(json.dumps({"planners": summary, "episodes": len(scenarios)}, indent=2) + "\n")
+    head = {"planners": summary, "episodes": len(scenarios)}
+    if args.reuse:
+        head |= {"reused_from": str(args.reuse), "reused": len(reused)}
+    (out / "summary.json").write_text(json.dumps(head, indent=2) + "\n")
     print_table(summary)
+    if args.reuse:
+        print(f"reused {len(reused)} of {len(episodes)} episodes from {args.reuse}: their replay of "
+              f"{args.changed} gave every recorded output (the rest ran)")  # fmt: skip
     plot_bench(results, summary, out / "bench.png")
     print(f"summary: {out / 'summary.json'}")
     return 0

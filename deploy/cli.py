@@ -403,7 +403,8 @@ def _replay_folder(args, folder: Path) -> int:
         raise BadInput(str(exc)) from None
     live = {s.strip() for s in args.services.split(",") if s.strip()}
     world = graph.publisher_of("clock")
-    if bad := sorted((live - set(graph.services)) | (live & {world})) or not live:
+    bad = sorted((live - set(graph.services)) | (live & {world}))
+    if bad or not live:
         raise BadInput(f"--services: {', '.join(bad) or '(none)'}: name services the replay can run "
                        f"({', '.join(n for n in graph.services if n != world)})")  # fmt: skip
     done = []
@@ -620,6 +621,11 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--planners", default=f"{DEFAULT_PLANNER},intercept,paper",
                        help=f"comma-separated planner names (default: {DEFAULT_PLANNER},intercept,paper)")  # fmt: skip
     bench.add_argument("--folder", help="run these scenario files instead of generated ones")
+    bench.add_argument("--reuse", metavar="PREV",
+                       help="copy from this earlier bench the episodes a change cannot alter")  # fmt: skip
+    bench.add_argument("--changed", default="estimator,planner,capture", metavar="SERVICES",
+                       help="with --reuse: the services whose code changed (default estimator,planner,capture); "
+                       "an episode they replay exactly is copied")  # fmt: skip
     _add_generator_flags(bench)
     bench.set_defaults(func=cmd_bench)
 

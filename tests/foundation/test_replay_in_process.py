@@ -6,78 +6,22 @@ from __future__ import annotations
 import pytest
 
 from deploy import cli
-from deploy.recorder import RECORDING, McapSink
+from deploy.recorder import RECORDING
 from deploy.replay import same_content
 from deploy.replay_in_process import first_difference, replay_in_process, tick_order
-from messages import ArmCmd, CaptureStatus, Clock, Plan, RobotState, WheelCmd, encode, topic_key
-from services.common.config import dump_scenario, load_scenario, with_overrides
+from messages import Plan, encode
+from services.common.config import load_scenario, with_overrides
 from services.runtime.graph import load_graph
 
 from . import replay_spy
-
-GRAPH = """
-[services.world]
-module = "sim.node"
-publishes = ["clock", "robot_state"]
-subscribes = ["planner/wheel_cmd"]
-
-[services.planner]
-module = "tests.foundation.replay_spy"
-publishes = ["wheel_cmd", "plan"]
-subscribes = ["world/robot_state", "capture/capture_status"]
-lagged = ["capture/capture_status"]
-
-[services.capture]
-module = "tests.foundation.replay_spy"
-publishes = ["arm_cmd", "capture_status"]
-subscribes = ["planner/plan"]
-"""
-TICKS = 10
-DT = 0.05
-
-
-def _head(service: str, k: int) -> dict:
-    return {"tick": k, "stamp": k * DT, "source": service}
-
-
-def _state(k: int) -> RobotState:
-    return RobotState(**_head("world", k), x=0.0, y=0.0, heading=0.0, v=0.0, omega=0.0, wheel_left=0.0,
-                      wheel_right=0.0, pan=0.0, tilt=0.0, arm=[0.0, 0.0, 0.0], gripper=0.05)  # fmt: skip
-
-
-def _recorded(k: int, tampered: int | None) -> list:
-    """What the spy gives at tick k (tick 6 raises: the node holds tick 5's outputs, re-stamped)."""
-    shown = 5 if k == 6 else k
-    wheels = WheelCmd(**_head("planner", k), left=float(shown), right=float(shown - 1))
-    # its wall clock and sequence number differ from the replay's, and are not compared
-    plan = Plan(**_head("planner", k), mode="search", planner="spy", v=0.0, omega=0.0, speed=0.0, curvature=0.0,
-                compute_ms=3.0 + k, seq=k + 1)  # fmt: skip
-    status = CaptureStatus(**_head("capture", k), phase="idle", attempts=99 if k == tampered else k)
-    arm = ArmCmd(**_head("capture", k), joints=[0.0, 0.0, 0.0], gripper=0.05)
-    return [wheels, plan, status, arm]
-
-
-TOPIC = {Clock: "clock", RobotState: "robot_state", WheelCmd: "wheel_cmd", Plan: "plan",
-         CaptureStatus: "capture_status", ArmCmd: "arm_cmd"}  # fmt: skip
-
-
-def _write(path, ticks: list[list]) -> None:
-    with path.open("wb") as f:
-        sink = McapSink(f, "r1", 0)
-        for k, msgs in enumerate(ticks):
-            for msg in msgs:
-                sink.write(k * DT, topic_key("r1", msg.source, TOPIC[type(msg)]), encode(msg), msg)
-        sink.finish()
+from .replay_spy import GRAPH, TICKS, head, recorded_outputs, state, write_recording, write_run
 
 
 @pytest.fixture
 def recorded(tmp_path):
     """A run folder: the spy graph, the paper scenario, a recording of TICKS ticks (capture's tick 3 altered)."""
     (tmp_path / "graph.toml").write_text(GRAPH)
-    dump_scenario(load_scenario(), tmp_path / "scenario.json")
-    clock = {"tick_s": DT, "mode": "lockstep", "time_limit_s": 9.0}
-    _write(tmp_path / RECORDING, [[Clock(**_head("world", k), **clock), _state(k), *_recorded(k, tampered=3)]
-                                  for k in range(TICKS)])  # fmt: skip
+    write_run(tmp_path, tampered=3)
     return tmp_path
 
 
@@ -108,7 +52,7 @@ def test_the_tick_order_follows_the_unlagged_edges():
 def test_a_cut_recording_stops_the_replay_and_says_where(recorded, tmp_path):
     graph = load_graph(recorded / "graph.toml")
     cut = tmp_path / "cut.mcap"  # tick 2's state lost on the way
-    _write(cut, [[*([] if k == 2 else [_state(k)]), *_recorded(k, None)] for k in range(4)])
+    write_recording(cut, [[*([] if k == 2 else [state(k)]), *recorded_outputs(k, None)] for k in range(4)])
     result = replay_in_process(cut, load_scenario(), graph, {"planner"})
     assert result.stopped == "tick 2: an input of planner is not in the recording"
     assert result.comparison.identical["planner/wheel_cmd"] == 2
@@ -122,11 +66,11 @@ def test_faults_on_a_replayed_input_are_refused():
 
 
 def test_content_leaves_out_the_sequence_and_the_wall_clock():
-    a = Plan(**_head("planner", 1), mode="search", planner="x", v=0.0, omega=0.0, speed=0.0, curvature=0.0,
+    a = Plan(**head("planner", 1), mode="search", planner="x", v=0.0, omega=0.0, speed=0.0, curvature=0.0,
              compute_ms=1.0, seq=4)  # fmt: skip
-    b = Plan(**_head("planner", 1), mode="search", planner="x", v=0.0, omega=0.0, speed=0.0, curvature=0.0,
+    b = Plan(**head("planner", 1), mode="search", planner="x", v=0.0, omega=0.0, speed=0.0, curvature=0.0,
              compute_ms=9.0, seq=7)  # fmt: skip
-    c = Plan(**_head("planner", 1), mode="search", planner="x", v=0.1, omega=0.0, speed=0.0, curvature=0.0)
+    c = Plan(**head("planner", 1), mode="search", planner="x", v=0.1, omega=0.0, speed=0.0, curvature=0.0)
     assert a.content() == b.content() != c.content()
     assert same_content("planner/plan", encode(a), encode(b))
     assert not same_content("planner/plan", encode(a), encode(c))
@@ -174,14 +118,9 @@ def _bench(tmp_path):
     """A bench-like folder: two episodes of the spy graph (the first with capture's tick 3 altered), and one whose
     scenario is realtime."""
     (tmp_path / "graph.toml").write_text(GRAPH)
-    clock = {"tick_s": DT, "mode": "lockstep", "time_limit_s": 9.0}
     realtime = with_overrides(load_scenario(), **{"clock.mode": "realtime"})
-    for name, tampered, scenario in (("a", 3, load_scenario()), ("b", None, load_scenario()), ("c", None, realtime)):
-        ep = tmp_path / "episodes" / "spy" / name
-        ep.mkdir(parents=True)
-        dump_scenario(scenario, ep / "scenario.json")
-        _write(ep / RECORDING, [[Clock(**_head("world", k), **clock), _state(k), *_recorded(k, tampered)]
-                                for k in range(TICKS)])  # fmt: skip
+    for name, tampered, scenario in (("a", 3, None), ("b", None, None), ("c", None, realtime)):
+        write_run(tmp_path / "episodes" / "spy" / name, tampered, scenario)
     return tmp_path
 
 
