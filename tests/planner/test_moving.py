@@ -288,9 +288,9 @@ def _unsure(args, std_per_s):
     "std_per_s, T, fallback",
     [
         (0.1, mp.FAR_MEETING + 2.0, True),  # far, and the forecast unsure there: the intercept planner drives
-        (0.005, mp.FAR_MEETING + 2.0, False),  # far, but the forecast certain of it (4 cm std): the plan drives
+        (0.003, mp.FAR_MEETING + 2.0, False),  # far, but the forecast certain of it (3 cm std): the plan drives
         (0.2, mp.FAR_MEETING - 2.0, False),  # near: the plan drives however unsure
-        (0.0, mp.FAR_MEETING + 4.0, False),  # a certain forecast (the closed loop's): none too far within it ...
+        (0.0, mp.FAR_MEETING + 2.5, False),  # a certain forecast (the closed loop's): none too far within it ...
         (0.0, 14.0, True),  # ... but past its 12 s horizon the path is nobody's prediction
         (None, mp.FAR_MEETING + 2.0, True),  # a forecast stating no std: the meeting's time alone
         (None, mp.FAR_MEETING - 2.0, False),
@@ -315,6 +315,29 @@ def test_a_far_meeting_is_driven_to_by_the_intercept_planner(monkeypatch, std_pe
     args = _unsure(_inputs(0.05), std_per_s)
     assert planner.plan_ is not None
     assert (planner.plan(*args) == reference.plan(*args)) is fallback
+
+
+@pytest.mark.parametrize(
+    "velocity, limit",
+    [
+        ((0.16, 0.0), mp.FAR_MEETING_RECEDING),  # straight away at 0.16 m/s: a tail chase closing at 0.04 m/s
+        ((0.12, 0.0), mp.FAR_MEETING_RECEDING),  # away faster than RECEDING v_max (0.10 m/s)
+        ((0.08, 0.0), mp.FAR_MEETING),  # away, slower than that: the robot closes at 0.12 m/s or more
+        ((0.0, 0.16), mp.FAR_MEETING),  # across the line of sight
+        ((-0.16, 0.0), mp.FAR_MEETING),  # towards the robot
+        ((0.16 * math.cos(1.2), 0.16 * math.sin(1.2)), mp.FAR_MEETING),  # 69 deg off: 0.058 m/s away
+    ],
+)
+def test_the_far_limit_is_shorter_behind_a_receding_object(velocity, limit):
+    """The meeting time behind an object moving away moves seconds with each cm/s of its forecast speed (the
+    closing speed is v_max less the object's), so there the plan is trusted only FAR_MEETING_RECEDING ahead."""
+    t = np.arange(0.0, 3.0, 0.1)
+    xy = np.array([1.0, 0.5]) + np.outer(t, velocity)
+    path = ObjectPath(t=t, xy=xy, heading=np.full(len(t), math.atan2(velocity[1], velocity[0])),
+                      speed=float(np.hypot(*velocity)), turn_rate=0.0)  # fmt: skip
+    robot = RobotSnapshot(x=0.0, y=0.5, heading=0.3, v=0.1, omega=0.0)  # the object 1 m ahead along +x
+    assert mp.far_limit(0.0, robot, path, PAPER_LIMITS) == limit
+    assert mp.FAR_MEETING_RECEDING < mp.FAR_MEETING
 
 
 @pytest.mark.parametrize("challenge", [True, False])

@@ -15,7 +15,7 @@ Each call (docs/planner.md, "The moving planner"):
    as far as the plan's meeting (:func:`_guard_horizon`).
 4. The command carries the robot path the plan drives (:func:`tracked_path`: the tracker rolled out over
    PATH_AHEAD s), which the capture service predicts the robot by.
-5. Fallback: no plan yet, a plan older than PLAN_STALE, a meeting FAR_MEETING ahead where the forecast is
+5. Fallback: no plan yet, a plan older than PLAN_STALE, a meeting far ahead (far_limit) where the forecast is
    unsure (FAR_STD), or the progress rule (below) tripped: the ``intercept`` planner's command for this tick (a
    planner of its own, kept here, never copied). The solves go on meanwhile, so the plan takes over once its
    meeting comes near.
@@ -73,9 +73,14 @@ BACK_OFF_MAX = 2.0  # s of backing away once stalled, at most ...
 BACK_OFF_CLEAR = 0.05  # m: ... ending once the object is this far beyond the arm's reach (a 1 s back-off at half
 # speed, as before, moved the robot less than 0.1 m: an object 0.4 m away, or one coming at it, stayed in reach)
 HAND_OVER = 1.0  # s the intercept planner drives after a back-off, while the new cold starts are solved
-FAR_MEETING = 6.0  # s: a meeting farther ahead is aimed at through a forecast the object will have changed by
-# then (the paper's case: plans 11-26 s ahead flipped sides of the path, 63.5 s against intercept's 22.2 s); the
-# intercept planner (straight past the forecast, tail chase) drives until the meeting comes within this ...
+FAR_MEETING = 9.0  # s: a meeting farther ahead is aimed at through a forecast the object will have changed by
+# then; the intercept planner drives until the meeting comes within this (6 s before: on the 200-episode bench
+# the robot then drove at 0.09 m/s on average in that phase, and 9 s took its p90 1.606 -> 1.548, the held-out
+# 40's 1.730 -> 1.458; docs/planner.md "The far limit by closing speed") ...
+FAR_MEETING_RECEDING = 6.0  # s: ... or within this behind an object moving away faster than RECEDING v_max, which
+RECEDING = 0.5  # the robot closes on at v_max less its speed: there the meeting's time moves seconds with each
+# cm/s of the forecast's speed (the paper's case, a tail chase: plans 11-26 s ahead flipped sides of the path,
+# 63.5 s against intercept's 22.2 s; at 9 s, 24.55 s against 22.3 s rendered)
 FAR_STD = 0.05  # m: ... unless the forecast is certain of it: its position std there at most this (a perfect
 # forecast, the closed loop's; an object on a known track). Not the estimator's: its std, from white process
 # noise, cannot foresee a leg change, and at 0.5 m (its std 6 s ahead of a 0.1 m/s object) slow first legs that
@@ -151,7 +156,7 @@ class MovingPlanner(PlannerFrame):
                 return self._back_off(now, dt, robot, path)
             self._backing, self._hand_over_until = False, now + HAND_OVER
         plan = self.plan_
-        far = plan is not None and _far(plan.t0 + plan.T, now, path)
+        far = plan is not None and _far(plan.t0 + plan.T, now, path, far_limit(now, robot, path, self.limits))
         if plan is None or far or now - plan.t0 > PLAN_STALE or now < self._hand_over_until:
             cmd = self.fallback.chase(now, dt, robot, path)
             self._hint = cmd.intercept_t
@@ -347,10 +352,19 @@ def _guard_horizon(to_meeting: float, v: float, limits: RobotLimits) -> float:
     return min(GUARD_HORIZON, max(to_meeting, abs(v) / limits.a_max) + GUARD_STEP)
 
 
-def _far(t_meet: float, now: float, path: ObjectPath) -> bool:
-    """Whether a meeting at ``t_meet`` is too far ahead to aim at: more than FAR_MEETING ahead, where the
-    forecast is not sure of the object (std above FAR_STD, or none stated)."""
-    if t_meet - now <= FAR_MEETING:
+def far_limit(now: float, robot: RobotSnapshot, path: ObjectPath, limits: RobotLimits) -> float:
+    """How far ahead a meeting may be aimed at: FAR_MEETING, or FAR_MEETING_RECEDING while the object's speed
+    away from the robot (along the line of sight, over the forecast's next 0.5 s) is above RECEDING v_max."""
+    (p0, _), (p1, _) = path.at(now), path.at(now + 0.5)
+    los = p0 - np.array([robot.x, robot.y])
+    away = float(np.dot(p1 - p0, los)) / (0.5 * max(float(np.hypot(*los)), 1e-6))
+    return FAR_MEETING_RECEDING if away > RECEDING * limits.v_max else FAR_MEETING
+
+
+def _far(t_meet: float, now: float, path: ObjectPath, limit: float = FAR_MEETING) -> bool:
+    """Whether a meeting at ``t_meet`` is too far ahead to aim at: more than ``limit`` ahead (far_limit), where
+    the forecast is not sure of the object (std above FAR_STD, or none stated)."""
+    if t_meet - now <= limit:
         return False
     std = path.std_at(t_meet)
     return std is None or std > FAR_STD
