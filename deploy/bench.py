@@ -32,6 +32,7 @@ from services.runtime.graph import load_graph
 from .batch import Episode, run_all
 from .executors import default_jobs, executor_for
 from .generator import ranges_of, write_scenarios
+from .replay import replayable
 from .reuse import copy_episode, reusable
 
 #: a stall: the object within the arm's reach this long uncaught (the capture issue's criterion: none)
@@ -207,12 +208,7 @@ def _reusable(args, episodes: list[Episode]) -> dict:
     if not (prev / "episodes").is_dir():
         raise ValueError(f"--reuse {prev}: not a bench output folder (no episodes/ in it)")
     graph = load_graph()
-    changed = {s.strip() for s in args.changed.split(",") if s.strip()}
-    world = graph.publisher_of("clock")
-    bad = sorted((changed - set(graph.services)) | (changed & {world}))
-    if bad or not changed:
-        choices = ", ".join(n for n in graph.services if n != world)
-        raise ValueError(f"--changed: {', '.join(bad) or '(none)'}: name the services whose code changed ({choices})")
+    changed = replayable(graph, args.changed, "--changed")
     return reusable(episodes, prev, graph, changed, args.jobs or default_jobs())
 
 

@@ -322,7 +322,7 @@ def cmd_echo(args) -> int:
 
 
 def cmd_replay(args) -> int:
-    from .replay import replay
+    from .replay import replay, replayable
 
     recording = Path(args.recording)
     if recording.is_dir():
@@ -339,13 +339,10 @@ def cmd_replay(args) -> int:
     if scenario.clock.mode != "lockstep":
         raise BadInput(f"{scenario_path}: clock.mode: replay needs a lockstep recording, got {scenario.clock.mode!r}")
     graph = _graph(args, scenario)
-    live = {s.strip() for s in args.services.split(",") if s.strip()}
-    world = graph.publisher_of("clock")  # the clock's owner is always replayed: it stands for the recorded world
-    if bad := sorted((live - set(graph.services)) | (live & {world})):
-        choices = ", ".join(n for n in graph.services if n != world)
-        raise BadInput(f"--services: {', '.join(bad)}: not a service the replay can run live (choose from {choices})")
-    if not live:
-        raise BadInput("--services: name at least one service to run live")
+    try:
+        live = replayable(graph, args.services)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
     try:
         if args.set:
             scenario = with_overrides(scenario, **parse_assignments(args.set))
@@ -387,6 +384,7 @@ def _replay_in_process(args, recording: Path, scenario: Scenario, graph: Graph, 
 
 def _replay_folder(args, folder: Path) -> int:
     """``--in-process`` over every run recording under a folder (a bench's episodes): one line each, a summary."""
+    from .replay import replayable
     from .replay_in_process import episode_recordings, replay_episodes, summary
 
     if not args.in_process:
@@ -401,12 +399,10 @@ def _replay_folder(args, folder: Path) -> int:
         overrides = parse_assignments(args.set)
     except (GraphError, ValueError) as exc:
         raise BadInput(str(exc)) from None
-    live = {s.strip() for s in args.services.split(",") if s.strip()}
-    world = graph.publisher_of("clock")
-    bad = sorted((live - set(graph.services)) | (live & {world}))
-    if bad or not live:
-        raise BadInput(f"--services: {', '.join(bad) or '(none)'}: name services the replay can run "
-                       f"({', '.join(n for n in graph.services if n != world)})")  # fmt: skip
+    try:
+        live = replayable(graph, args.services)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
     done = []
     for r in replay_episodes(recordings, graph, live, overrides, args.jobs):
         done.append(r)

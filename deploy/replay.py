@@ -83,6 +83,19 @@ class Comparison:
         ]
 
 
+def replayable(graph: Graph, names: str, flag: str = "--services") -> set[str]:
+    """The comma-separated service names a replay may run (every service but the clock's owner, which stands
+    for the recorded world); ValueError naming the flag and the names that are not, or that there are none."""
+    chosen = {s.strip() for s in names.split(",") if s.strip()}
+    world = graph.publisher_of("clock")
+    bad = sorted((chosen - set(graph.services)) | (chosen & {world}))
+    if bad or not chosen:
+        choices = ", ".join(n for n in graph.services if n != world)
+        raise ValueError(f"{flag}: {', '.join(bad) or '(none)'}: not a service the replay can run live "
+                         f"(choose from {choices})")  # fmt: skip
+    return chosen
+
+
 def same_content(name: str, recorded: bytes, replayed: bytes) -> bool:
     """Whether two payloads of ``<service>/<topic>`` say the same (``Message.content``); bytes first, as the
     common case is byte-identical but for the wall-clock fields."""

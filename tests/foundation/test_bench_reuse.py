@@ -82,8 +82,9 @@ def test_the_flags_are_checked_by_name(tmp_path):
     with pytest.raises(ValueError, match="not a bench output folder"):
         _reusable(args, [])
     (tmp_path / "episodes").mkdir()
-    for changed, says in (("world", "--changed: world: name the services"), ("", "--changed: \\(none\\)"),
-                          ("planer", "--changed: planer")):  # fmt: skip
+    cases = (("world", "--changed: world: not a service the replay can run live"), ("", "--changed: \\(none\\)"),
+             ("planer", "--changed: planer: not a service"))  # fmt: skip
+    for changed, says in cases:
         with pytest.raises(ValueError, match=says):
             _reusable(SimpleNamespace(reuse=str(tmp_path), changed=changed, jobs=1), [])
     assert _reusable(SimpleNamespace(reuse=None, changed="planner", jobs=1), []) == {}

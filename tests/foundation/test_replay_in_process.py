@@ -148,7 +148,9 @@ def test_a_folder_is_refused_where_it_cannot_be_replayed(tmp_path, capsys):
                      *graph]) == 2  # fmt: skip
     assert "--trace: with one recording, not a folder" in capsys.readouterr().err
     assert cli.main(["replay", str(folder), "--services", "world", "--in-process", *graph]) == 2
-    assert "--services: world: name services the replay can run (planner, capture)" in capsys.readouterr().err
+    assert "--services: world: not a service the replay can run live (choose from planner, capture)" in (
+        capsys.readouterr().err
+    )
     (tmp_path / "empty").mkdir()
     assert cli.main(["replay", str(tmp_path / "empty"), "--services", "planner", "--in-process"]) == 2
     assert "no recording.mcap with a scenario.json beside it under it" in capsys.readouterr().err
