@@ -53,7 +53,7 @@ def run_episode_process(ep: Episode, scenario_text: str, timeout: float = 1800.0
         out.parent.mkdir(parents=True, exist_ok=True)
         scenario.write_text(scenario_text)
         status, stderr = _run_in_group(_run_cmd(scenario, part, ep.flags, ep.hosts), timeout)
-        report = _read_report(part / "report.json")
+        report = read_report(part / "report.json")
         replace_folder(part, out)
     except OSError as exc:
         shutil.rmtree(part, ignore_errors=True)
@@ -70,7 +70,7 @@ def batch_fields(ep: Episode, status: int, stderr: str, wall_s: float) -> dict:
             "batch_wall_s": wall_s}  # fmt: skip
 
 
-def _read_report(path: Path) -> dict:
+def read_report(path: Path) -> dict:
     """The run's report; none when the run wrote none (or, killed mid-write, a cut one)."""
     try:
         return json.loads(path.read_text())

@@ -322,31 +322,19 @@ def cmd_echo(args) -> int:
 
 
 def cmd_replay(args) -> int:
-    from .replay import replay, replayable
+    from .replay import recorded_scenario, replay, replayable
 
     recording = Path(args.recording)
     if recording.is_dir():
         return _replay_folder(args, recording)
-    scenario_path = recording.parent / "scenario.json"
-    if not recording.is_file():
-        raise BadInput(f"{recording}: no such recording")
-    if not scenario_path.is_file():
-        raise BadInput(f"{recording}: no scenario.json beside it (replay a run folder's recording)")
     try:
-        scenario = load_scenario(scenario_path)
-    except ScenarioError as exc:
+        scenario = recorded_scenario(recording, parse_assignments(args.set))
+    except ValueError as exc:
         raise BadInput(str(exc)) from None
-    if scenario.clock.mode != "lockstep":
-        raise BadInput(f"{scenario_path}: clock.mode: replay needs a lockstep recording, got {scenario.clock.mode!r}")
     graph = _graph(args, scenario)
     try:
         live = replayable(graph, args.services)
     except ValueError as exc:
-        raise BadInput(str(exc)) from None
-    try:
-        if args.set:
-            scenario = with_overrides(scenario, **parse_assignments(args.set))
-    except (ValueError, ScenarioError) as exc:
         raise BadInput(str(exc)) from None
     if args.in_process:
         return _replay_in_process(args, recording, scenario, graph, live)

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from messages import MessageError, alive_pattern, decode, parse_key, topic_key
-from services.common.config import Scenario, dump_scenario
+from services.common.config import Scenario, dump_scenario, load_scenario, with_overrides
 from services.runtime.graph import Graph
 from services.runtime.session import ZenohSettings, free_tcp_port, open_session
 
@@ -81,6 +81,21 @@ class Comparison:
             f"{name}: {self.identical[name]}/{n} identical to the recording ({self.received[name]} received)"
             for name, n in sorted(self.expected.items())
         ]
+
+
+def recorded_scenario(recording: Path, overrides: dict | None = None) -> Scenario:
+    """The scenario a run folder's recording ran (its scenario.json), with ``overrides``; ValueError naming the
+    file and the reason when there is none, it does not validate, or it is not lockstep (a replay's ticks are)."""
+    scenario_path = recording.parent / "scenario.json"
+    if not recording.is_file():
+        raise ValueError(f"{recording}: no such recording")
+    if not scenario_path.is_file():
+        raise ValueError(f"{recording}: no scenario.json beside it (replay a run folder's recording)")
+    scenario = load_scenario(scenario_path)  # a ScenarioError is a ValueError naming the key
+    scenario = with_overrides(scenario, **overrides) if overrides else scenario
+    if scenario.clock.mode != "lockstep":
+        raise ValueError(f"{scenario_path}: clock.mode: replay needs a lockstep recording, got {scenario.clock.mode!r}")
+    return scenario
 
 
 def replayable(graph: Graph, names: str, flag: str = "--services") -> set[str]:

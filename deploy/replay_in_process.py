@@ -33,7 +33,7 @@ from services.runtime.graph import Graph
 from services.runtime.node import Inbox, RunContext, substitute_outputs
 from services.runtime.session import ZenohSettings
 
-from .replay import Comparison, Script
+from .replay import Comparison, Script, recorded_scenario
 
 
 @dataclass(frozen=True)
@@ -254,16 +254,11 @@ def episode_recordings(folder: Path) -> list[Path]:
 
 def replay_episode(recording: Path, graph: Graph, live: frozenset[str], overrides: dict) -> EpisodeReplay:
     """:func:`replay_in_process` of one run folder's recording under its own scenario (with ``overrides``)."""
-    from services.common.config import ScenarioError, load_scenario, with_overrides
-
     name = recording.parent.name
     try:
-        scenario = load_scenario(recording.parent / "scenario.json")
-        scenario = with_overrides(scenario, **overrides) if overrides else scenario
-        if scenario.clock.mode != "lockstep":
-            raise ValueError(f"clock.mode is {scenario.clock.mode!r}; a replay needs a lockstep recording")
+        scenario = recorded_scenario(recording, overrides)
         result = replay_in_process(recording, scenario, graph, set(live))
-    except (ValueError, ScenarioError) as exc:
+    except ValueError as exc:  # a ScenarioError too
         return EpisodeReplay(name, error=str(exc))
     c = result.comparison
     firsts = sorted((d.tick, topic, d.field) for topic, d in result.departures.items())

@@ -21,7 +21,7 @@ from pathlib import Path
 from services.common.config import ScenarioError, load_scenario, with_overrides
 from services.runtime.graph import Graph
 
-from .batch import Episode, _read_report, batch_fields, replace_folder
+from .batch import Episode, batch_fields, read_report, replace_folder
 from .replay_in_process import replay_episode
 
 
@@ -33,7 +33,7 @@ def previous_episode(ep: Episode, prev: Path) -> Path:
 def same_run(ep: Episode, before: Path) -> bool:
     """Whether ``before`` (a run folder) ran the episode's effective scenario, to a report, with an optimum if
     the bench computes one."""
-    report = _read_report(before / "report.json")
+    report = read_report(before / "report.json")
     if not report or not (before / "recording.mcap").is_file():
         return False
     if "--no-optimum" not in ep.flags and report.get("optimum") is None:
@@ -74,6 +74,6 @@ def copy_episode(ep: Episode, before: Path) -> dict:
     out.parent.mkdir(parents=True, exist_ok=True)
     shutil.copytree(before, part)
     replace_folder(part, out)
-    report = _read_report(out / "report.json")
+    report = read_report(out / "report.json")
     fields = batch_fields(Episode(ep.scenario, out, ep.flags, ep.label), 0, "", time.monotonic() - t0)
     return report | fields | {"reused_from": str(before)}

@@ -133,7 +133,8 @@ def test_a_folder_replays_every_episode_and_sums_up(tmp_path, capsys, jobs):
     assert capsys.readouterr().out.splitlines() == [
         "a: 10 ticks, departs at tick 3 (0.15 s) on capture/capture_status (attempts); capture/capture_status differ",
         "b: 10 ticks, every output identical",
-        "c: not replayed: clock.mode is 'realtime'; a replay needs a lockstep recording",
+        f"c: not replayed: {folder / 'episodes' / 'spy' / 'c' / 'scenario.json'}: clock.mode: replay needs a "
+        "lockstep recording, got 'realtime'",
         "3 episodes: 1 reproduce every output, 1 depart (first departure p10 / p50 / p90 0.15 / 0.15 / 0.15 s), "
         "1 not replayed",
     ]
