@@ -1,7 +1,9 @@
 """The `capture` command line: run, service, echo (bench, bench-speed and stress: deploy/bench.py,
 deploy/bench_speed.py, deploy/stress.py).
 
-Bad input (scenario, flags, graph) is reported before anything starts, with exit status 2.
+Bad input (scenario, flags, graph) is reported before anything starts, with exit status 2. A reader that closes
+the output early (``capture replay ... | head``) ends the command quietly with the shell's status for a broken
+pipe, 141.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ import argparse
 import importlib
 import logging
 import math
+import os
 import re
 import signal
 import sys
@@ -35,6 +38,7 @@ from .choices import REGISTRIES, check_choices, names
 from .generator import GENERATORS
 
 EXIT_BAD_INPUT = 2
+EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE  # what a shell reports for a command its reader stopped reading
 FOXGLOVE_PORT = 8765  # Foxglove's default for a WebSocket connection
 
 BENCH_DESCRIPTION = """\
@@ -62,6 +66,10 @@ def main(argv: list[str] | None = None) -> int:
     except BadInput as exc:
         print(f"capture: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        # the reader is gone: point stdout at /dev/null so the interpreter's last flush does not fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 # ---------------------------------------------------------------- shared flag handling -------------------------

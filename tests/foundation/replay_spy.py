@@ -98,8 +98,10 @@ def write_recording(path, ticks: list[list]) -> None:
         sink.finish()
 
 
-def write_run(folder, tampered: int | None = None, scenario=None, report: dict | None = None) -> None:
-    """A run folder of the spy graph: its scenario.json (the paper's by default), a recording of TICKS ticks
+def write_run(
+    folder, tampered: int | None = None, scenario=None, report: dict | None = None, ticks: int = TICKS
+) -> None:
+    """A run folder of the spy graph: its scenario.json (the paper's by default), a recording of ``ticks`` ticks
     (capture's status at tick ``tampered`` altered), and ``report`` as report.json when given."""
     import json
 
@@ -109,7 +111,7 @@ def write_run(folder, tampered: int | None = None, scenario=None, report: dict |
     folder.mkdir(parents=True, exist_ok=True)
     dump_scenario(scenario or load_scenario(), folder / "scenario.json")
     clock = {"tick_s": DT, "mode": "lockstep", "time_limit_s": 9.0}
-    ticks = [[Clock(**head("world", k), **clock), state(k), *recorded_outputs(k, tampered)] for k in range(TICKS)]
-    write_recording(folder / RECORDING, ticks)
+    messages = [[Clock(**head("world", k), **clock), state(k), *recorded_outputs(k, tampered)] for k in range(ticks)]
+    write_recording(folder / RECORDING, messages)
     if report is not None:
         (folder / "report.json").write_text(json.dumps(report))

@@ -3,6 +3,10 @@ late, replayed services feeding each other within the tick), what is compared, a
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
 from deploy import cli
@@ -15,6 +19,8 @@ from services.runtime.graph import load_graph
 
 from . import replay_spy
 from .replay_spy import GRAPH, TICKS, head, recorded_outputs, state, write_recording, write_run
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture
@@ -155,3 +161,25 @@ def test_a_folder_is_refused_where_it_cannot_be_replayed(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     assert cli.main(["replay", str(tmp_path / "empty"), "--services", "planner", "--in-process"]) == 2
     assert "no recording.mcap with a scenario.json beside it under it" in capsys.readouterr().err
+
+
+def test_a_reader_that_stops_early_ends_the_command_quietly(tmp_path):
+    """``capture replay ... | head -1``: the reader closes the pipe after one line; the command ends with the
+    shell's broken-pipe status and no traceback. 3000 ticks of trace (about 90 kB) overfill the pipe's buffer,
+    so the command is still writing when the reader goes, however its output is buffered."""
+    (tmp_path / "graph.toml").write_text(GRAPH)
+    write_run(tmp_path, ticks=3000)
+    code = "import sys; from deploy import cli; sys.exit(cli.main(sys.argv[1:]))"
+    args = [sys.executable, "-c", code, "replay", str(tmp_path / RECORDING), "--services", "planner,capture",
+            "--in-process", "--graph", str(tmp_path / "graph.toml"), "--trace", "wheel_cmd.left"]  # fmt: skip
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    try:
+        assert proc.stdout.readline()  # one line read, then the reader is gone
+        proc.stdout.close()
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == cli.EXIT_BROKEN_PIPE == 141
+    assert b"Traceback" not in stderr, stderr.decode()
