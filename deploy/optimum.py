@@ -1,7 +1,8 @@
 """The computed optimum of an episode: the earliest capture found by minimum-time optimal control.
 
-Pure: scenario numbers in (robot start pose at rest, the object's true legs, the limits, the geometry, the
-capture service's parameters), an :class:`Optimum` out. Run after an episode, never by a service.
+Pure: scenario numbers in (robot start pose, at rest or at the scenario's ``robot_twist``, the object's true legs,
+the limits, the geometry, the capture service's parameters), an :class:`Optimum` out. Run after an episode, never
+by a service.
 
 Problem (SI units, radians; world frame x east, y north). State ``X = (x, y, theta, u_l, u_r)`` (axle midpoint,
 heading, wheel speeds), control ``a = (a_l, a_r)`` (wheel accelerations)::
@@ -9,16 +10,17 @@ heading, wheel speeds), control ``a = (a_l, a_r)`` (wheel accelerations)::
     v = (u_l + u_r) / 2,   omega = (u_r - u_l) / (2 b)                    (paper eq. 1-2, b = half-track)
     x' = v cos theta,  y' = v sin theta,  theta' = omega,  u_l' = a_l,  u_r' = a_r
 
-    minimise T   subject to   |u_l|, |u_r| <= v_max,   |a_l|, |a_r| <= a_max,   X(0) = (pose0, 0, 0)
+    minimise T   subject to   |u_l|, |u_r| <= v_max,   |a_l|, |a_r| <= a_max,   X(0) = (pose0, u0)
                               G(X(T), o(T), o'(T)) holds                        (the arm can catch at T)
 
 These are the limits ``services.common.wheels.limit`` applies per tick (wheel speeds in the box, each wheel's
 change <= a_max dt; |v| <= v_max follows). The limiter holds each tick's wheel speeds u_k over the tick, with
-|u_k - u_(k-1)| <= a_max dt from u_(-1) = 0: the same distance as the piecewise-linear u(t) through
-u((k + 1/2) dt) = u_k, which starts at |u(0)| <= a_max dt / 2. So the start is "at rest" in that sense, and the
-replay asks tick k for u((k + 1/2) dt). ``o(t)`` is the object's true path: piecewise constant speed s_k and
-turn rate w_k from the leg starts (t_k, x_k, y_k, h_k), ``o(t) = (x_k, y_k) + (s_k / w_k)(sin(h_k + w_k tau) -
-sin h_k, cos h_k - cos(h_k + w_k tau))``, tau = t - t_k (the straight line when w_k = 0).
+|u_k - u_(k-1)| <= a_max dt from u_(-1) = u0 (0 at rest, else the wheel speeds of ``robot_twist``): the same
+distance as the piecewise-linear u(t) through u((k + 1/2) dt) = u_k, which starts at |u(0) - u0| <= a_max dt / 2.
+So the start is "at u0" in that sense, and the replay asks tick k for u((k + 1/2) dt). ``o(t)`` is the object's
+true path: piecewise constant speed s_k and turn rate w_k from the leg starts (t_k, x_k, y_k, h_k),
+``o(t) = (x_k, y_k) + (s_k / w_k)(sin(h_k + w_k tau) - sin h_k, cos h_k - cos(h_k + w_k tau))``, tau = t - t_k
+(the straight line when w_k = 0).
 
 Terminal condition G: :func:`services.capture.grasp.graspable` in symbolic form. With the object in the
 base frame ``r = R(-theta)(o - p)`` and its velocity relative to the base ``u = R(-theta)(o' - v e_theta) -
@@ -70,7 +72,7 @@ from deploy.evaluation.oracle import lower_bound
 from services.capture.controller import CaptureController
 from services.common.capture_model import graspable, legs_path, relative_state, rk4, straight_drive, unicycle
 from services.common.geometry import RobotGeometry, RobotLimits
-from services.common.wheels import body_speeds
+from services.common.wheels import body_speeds, wheel_speeds
 from services.planner.stages.command import command
 
 N_INTERVALS = 60
@@ -141,11 +143,13 @@ def build_nlp(scenario: Scenario, limits: RobotLimits, controller: CaptureContro
     lbg = np.r_[np.zeros(n_eq), np.zeros(g_ineq.numel())]
     ubg = np.r_[np.zeros(n_eq), np.full(g_ineq.numel(), np.inf)]
     x0, y0, th0 = scenario.robot_pose
+    ul0, ur0 = start_wheels(scenario, limits)
     vm, am, jl = limits.v_max, limits.a_max, controller.geometry.joint_limit
     lbx = [max(t_min, DT)] + [-np.inf, -np.inf, -np.inf, -vm, -vm] * (n + 1) + [-am, -am] * n + [-jl] * 3
     ubx = [scenario.time_limit] + [np.inf, np.inf, np.inf, vm, vm] * (n + 1) + [am, am] * n + [jl] * 3
-    # the run starts at rest; the limiter's first tick already moves each wheel by up to a_max dt (module doc)
-    lbx[1:6], ubx[1:6] = [x0, y0, th0, -am * dt / 2, -am * dt / 2], [x0, y0, th0, am * dt / 2, am * dt / 2]
+    # the run starts at u0; the limiter's first tick already moves each wheel by up to a_max dt (module doc)
+    lbx[1:6] = [x0, y0, th0, ul0 - am * dt / 2, ur0 - am * dt / 2]
+    ubx[1:6] = [x0, y0, th0, ul0 + am * dt / 2, ur0 + am * dt / 2]
     solver = ca.nlpsol("optimum", "ipopt", {"x": w, "f": T, "g": g}, IPOPT)
     return solver, {"lbx": np.array(lbx), "ubx": np.array(ubx), "lbg": lbg, "ubg": ubg}
 
@@ -174,10 +178,16 @@ def start_from_path(name: str, t, pose, wheels, n: int, half_track: float) -> St
     return Start(name, float(t[-1] - t[0]), X, U, np.array([0.5, 1.0, 0.5]))
 
 
-def straight_start(name: str, scenario: Scenario, T: float, n: int, stand_off: float = 0.4) -> Start:
+def start_wheels(scenario: Scenario, limits: RobotLimits) -> tuple[float, float]:
+    """The wheel speeds (left, right) of the scenario's start twist (eq. 5)."""
+    return wheel_speeds(*scenario.robot_twist, limits.half_track)
+
+
+def straight_start(name: str, scenario: Scenario, limits: RobotLimits, T: float, n: int, stand_off: float = 0.4
+                   ) -> Start:  # fmt: skip
     """Turn to the bearing of o(T) and drive straight to ``stand_off`` short of it, evenly over [0, T]."""
     X, _ = straight_drive(scenario.robot_pose, scenario.object_state(T)[0][0], T, n, stand_off)
-    X[0, 3:] = 0.0  # from rest
+    X[0, 3:] = start_wheels(scenario, limits)  # from the start's wheel speeds (at rest: 0)
     return Start(name, T, X, np.diff(X[:, 3:5], axis=0) / (T / n), np.array([0.5, 1.0, 0.5]))
 
 
@@ -219,9 +229,12 @@ def optimum(scenario: Scenario, limits: RobotLimits, geometry: RobotGeometry, ru
     controller = CaptureController(geometry)
     tt = np.arange(0.0, scenario.time_limit + dt / 2, dt)
     xy, heading, _, _ = scenario.object_state(tt)
-    lb = lower_bound(tt, xy, heading, scenario.robot_pose, 0.0, limits, geometry) or dt
+    # the oracle's wheel distance from the fastest wheel's speed: never less than the robot can cover (a bound)
+    v0 = max(abs(u) for u in start_wheels(scenario, limits))
+    lb = lower_bound(tt, xy, heading, scenario.robot_pose, v0, limits, geometry) or dt
     solver, bounds = build_nlp(scenario, limits, controller, n, t_min=lb, dt=dt)
-    starts = [straight_start(f"straight x{f:g}", scenario, min(f * lb, scenario.time_limit), n) for f in (1.2, 1.6)]
+    starts = [straight_start(f"straight x{f:g}", scenario, limits, min(f * lb, scenario.time_limit), n)
+              for f in (1.2, 1.6)]  # fmt: skip
     candidates: list[tuple[str, np.ndarray, np.ndarray]] = []  # name, node times, wheel speeds
     rows = []
     if run is not None and len(run["t"]) > 1:

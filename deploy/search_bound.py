@@ -7,11 +7,11 @@ start before ``t_found`` (the report's ``perception.first_found_s``). The *searc
 
     (t_found + T_found) / optimum_s
 
-with ``T_found`` the optimum of the problem that starts at ``t_found``: the robot where it truly was then (at
-rest; it was turning in its search, so the bound is not strict), the object at its scheduled state then, on the
-rest of its legs. A planner that played perfectly from the first detection would score this. The rest of the
-ratio, ``capture_time_s / (t_found + T_found)``, is what the planning after the search lost, including what no
-causal planner can know (the object's later legs, which the optimum does).
+with ``T_found`` the optimum of the problem that starts at ``t_found``: the robot where it truly was then and moving
+as it was (most often spinning in its search: a robot that must first stop a spin pays for it), the object at its
+scheduled state then, on the rest of its legs. A planner that played perfectly from the first detection would score
+this. The rest of the ratio, ``capture_time_s / (t_found + T_found)``, is what the planning after the search lost,
+including what no causal planner can know (the object's later legs, which the optimum does).
 
 With ``--closed-loop`` the same problem from ``t_found`` is also driven by the bench's planner in the small
 closed-loop simulator (deploy/evaluation/closed_loop.py: commands applied exactly, no camera, no estimator),
@@ -58,13 +58,15 @@ def legs_from(legs: tuple[ObjectLeg, ...], t: float) -> tuple[ObjectLeg, ...]:
     return tuple(rest) or (legs[-1],)
 
 
-def found_start(scenario: Scenario, robot_pose: tuple[float, float, float], t_found: float) -> LoopScenario:
-    """The problem from ``t_found`` on (module doc), on a clock that starts there."""
+def found_start(scenario: Scenario, robot_pose: tuple[float, float, float], t_found: float,
+                robot_twist: tuple[float, float] = (0.0, 0.0)) -> LoopScenario:  # fmt: skip
+    """The problem from ``t_found`` on (module doc), on a clock that starts there, the robot at ``robot_pose``
+    moving at ``robot_twist`` (v, omega)."""
     whole = LoopScenario(scenario.robot_pose, scenario.object_pose, tuple(scenario.object_legs))
     xy, heading, _, _ = whole.object_state([t_found])
     object_pose = (float(xy[0, 0]), float(xy[0, 1]), float(heading[0]))
     return LoopScenario(robot_pose, object_pose, legs_from(tuple(scenario.object_legs), t_found),
-                        time_limit=max(scenario.time_limit_s - t_found, 10.0))  # fmt: skip
+                        time_limit=max(scenario.time_limit_s - t_found, 10.0), robot_twist=robot_twist)  # fmt: skip
 
 
 def episode_bound(folder: Path, closed_loop: bool = False) -> dict | None:
@@ -80,7 +82,7 @@ def episode_bound(folder: Path, closed_loop: bool = False) -> dict | None:
     scenario = load_scenario(folder / "scenario.json")
     truth = Recording(folder / "recording.mcap", skip=("camera",))["truth"]
     at = min(truth, key=lambda m: abs(m.stamp - t_found))
-    problem = found_start(scenario, (at.robot_x, at.robot_y, at.robot_heading), t_found)
+    problem = found_start(scenario, (at.robot_x, at.robot_y, at.robot_heading), t_found, (at.robot_v, at.robot_omega))
     t_rest = optimum(problem, scenario.limits, scenario.geometry, dt=scenario.clock.tick_s).time_s
     if t_rest is None:
         return None

@@ -37,6 +37,7 @@ class Scenario:
     object_pose: tuple[float, float, float]
     legs: tuple[Leg, ...]
     time_limit: float = 120.0
+    robot_twist: tuple[float, float] = (0.0, 0.0)  # v (m/s), omega (rad/s) at t = 0: at rest unless given
 
     def _leg_starts(self):
         """Times and object states (x, y, heading) where each leg begins."""
@@ -138,7 +139,7 @@ def run_episode(
     arm = CaptureController(geometry)
     ep = Episode()
     x, y, h = scenario.robot_pose
-    v = omega = 0.0
+    v, omega = scenario.robot_twist
     fractions = np.arange(1, SUBSTEPS + 1) / SUBSTEPS
     lag = round(command_delay / dt)
     driver = LatencyCompensated(planner, limits, dt, compensation)

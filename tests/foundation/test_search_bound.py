@@ -78,3 +78,10 @@ def test_a_folder_without_episodes_is_refused_by_name(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         main([str(tmp_path)])
     assert info.value.code == 2 and str(tmp_path) in capsys.readouterr().err
+
+
+def test_the_problem_from_the_detection_starts_moving_as_the_robot_was():
+    """The robot at the detection is most often spinning in its search: the problem keeps its twist."""
+    problem = found_start(load_scenario(), (0.5, -0.2, 1.0), 1.5, (0.05, 1.3))
+    assert problem.robot_twist == (0.05, 1.3)
+    assert found_start(load_scenario(), (0.5, -0.2, 1.0), 1.5).robot_twist == (0.0, 0.0)

@@ -122,3 +122,22 @@ def test_bound_never_above_optimum(seed):
     assert bound is not None
     if res.time_s is not None:
         assert bound <= res.time_s
+
+
+def test_a_moving_start_is_kept_and_can_only_be_faster_for_the_way_it_moves():
+    """``robot_twist``: the optimum starts at that twist, as the replay does. Already driving at v_max towards an
+    object ahead, the robot meets it sooner than from rest; spinning away from it, later (it must stop the spin
+    first). At rest the result is the one without the field."""
+    ahead = Scenario((0, 0, 0), (1.5, 0.0, 0.0), (Leg(100.0, 0.0, 0.0),), time_limit=20.0)
+    rest = optimum(ahead, PAPER_LIMITS, GEOMETRY).time_s
+    assert optimum(replace(ahead, robot_twist=(0.0, 0.0)), PAPER_LIMITS, GEOMETRY).time_s == rest
+    driving = optimum(replace(ahead, robot_twist=(PAPER_LIMITS.v_max, 0.0)), PAPER_LIMITS, GEOMETRY).time_s
+    # the ramp from rest to v_max costs v_max / (2 a_max) of distance-time, which a driving start saves
+    assert driving == pytest.approx(rest - PAPER_LIMITS.v_max / (2 * PAPER_LIMITS.a_max), abs=0.1)
+    beside = Scenario((0, 0, 0), (0.0, -1.0, 0.0), (Leg(100.0, 0.0, 0.0),), time_limit=20.0)  # to the right
+    spin = PAPER_LIMITS.v_max / PAPER_LIMITS.half_track  # full rate to the left, away from it
+    beside_rest = optimum(beside, PAPER_LIMITS, GEOMETRY).time_s
+    assert optimum(replace(beside, robot_twist=(0.0, spin)), PAPER_LIMITS, GEOMETRY).time_s > beside_rest
+    ep = run_episode(make_planner("intercept", PAPER_LIMITS, GEOMETRY), replace(ahead, robot_twist=(0.2, 0.0)),
+                     GEOMETRY, record=True)  # fmt: skip
+    assert ep.robot_path[0][4] == pytest.approx(0.2, abs=PAPER_LIMITS.a_max * DT)  # the replay starts moving too
