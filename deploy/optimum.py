@@ -42,7 +42,8 @@ caller whose capture instant comes after a full close.
 
 Transcription: multiple shooting, N intervals of h = T / N, piecewise-constant accelerations, RK4 with two
 substeps per interval; CasADi builds it, IPOPT solves it from several starts: the run's own trajectory (if
-given), and straight approaches timed at 1.2 and 1.6 times the oracle lower bound.
+given), and straight approaches timed at 1.2 and 1.6 times the oracle lower bound (from a spinning start, each
+both the short way round and the way the spin makes quicker).
 
 Check: every start's solution is replayed open loop through the project's own closed-loop simulator
 (``deploy/evaluation/closed_loop.run_episode``: the per-tick wheel limiter ``services.common.wheels.limit``
@@ -183,10 +184,12 @@ def start_wheels(scenario: Scenario, limits: RobotLimits) -> tuple[float, float]
     return wheel_speeds(*scenario.robot_twist, limits.half_track)
 
 
-def straight_start(name: str, scenario: Scenario, limits: RobotLimits, T: float, n: int, stand_off: float = 0.4
-                   ) -> Start:  # fmt: skip
-    """Turn to the bearing of o(T) and drive straight to ``stand_off`` short of it, evenly over [0, T]."""
-    X, _ = straight_drive(scenario.robot_pose, scenario.object_state(T)[0][0], T, n, stand_off)
+def straight_start(name: str, scenario: Scenario, limits: RobotLimits, T: float, n: int, stand_off: float = 0.4,
+                   spin: bool = False) -> Start:  # fmt: skip
+    """Turn to the bearing of o(T) and drive straight to ``stand_off`` short of it, evenly over [0, T]; the turn
+    the short way, or with ``spin`` the way that ends first from the start's yaw rate (``fastest_turn``)."""
+    rates = (scenario.robot_twist[1], limits.turn_rate_max, limits.turn_accel_max) if spin else None
+    X, _ = straight_drive(scenario.robot_pose, scenario.object_state(T)[0][0], T, n, stand_off, spin=rates)
     X[0, 3:] = start_wheels(scenario, limits)  # from the start's wheel speeds (at rest: 0)
     return Start(name, T, X, np.diff(X[:, 3:5], axis=0) / (T / n), np.array([0.5, 1.0, 0.5]))
 
@@ -233,8 +236,10 @@ def optimum(scenario: Scenario, limits: RobotLimits, geometry: RobotGeometry, ru
     v0 = max(abs(u) for u in start_wheels(scenario, limits))
     lb = lower_bound(tt, xy, heading, scenario.robot_pose, v0, limits, geometry) or dt
     solver, bounds = build_nlp(scenario, limits, controller, n, t_min=lb, dt=dt)
-    starts = [straight_start(f"straight x{f:g}", scenario, limits, min(f * lb, scenario.time_limit), n)
-              for f in (1.2, 1.6)]  # fmt: skip
+    spins = (False, True) if scenario.robot_twist[1] != 0.0 else (False,)  # a spinning start: both ways round
+    starts = [straight_start(f"straight x{f:g}{' spin' if spin else ''}", scenario, limits,
+                             min(f * lb, scenario.time_limit), n, spin=spin)
+              for spin in spins for f in (1.2, 1.6)]  # fmt: skip
     candidates: list[tuple[str, np.ndarray, np.ndarray]] = []  # name, node times, wheel speeds
     rows = []
     if run is not None and len(run["t"]) > 1:

@@ -9,9 +9,11 @@ start before ``t_found`` (the report's ``perception.first_found_s``). The *searc
 
 with ``T_found`` the optimum of the problem that starts at ``t_found``: the robot where it truly was then and moving
 as it was (most often spinning in its search: a robot that must first stop a spin pays for it), the object at its
-scheduled state then, on the rest of its legs. A planner that played perfectly from the first detection would score
-this. The rest of the ratio, ``capture_time_s / (t_found + T_found)``, is what the planning after the search lost,
-including what no causal planner can know (the object's later legs, which the optimum does).
+scheduled state then, on the rest of its legs; the run's own path from then on is one of the optimum's starts and
+candidates, so where the simulator replays it to a capture the bound is no later than the run. A planner that played
+perfectly from the first detection would score this. The rest of the ratio,
+``capture_time_s / (t_found + T_found)``, is what the planning after the search lost, including what no causal
+planner can know (the object's later legs, which the optimum does).
 
 With ``--closed-loop`` the same problem from ``t_found`` is also driven by the bench's planner in the small
 closed-loop simulator (deploy/evaluation/closed_loop.py: commands applied exactly, no camera, no estimator),
@@ -83,7 +85,13 @@ def episode_bound(folder: Path, closed_loop: bool = False) -> dict | None:
     truth = Recording(folder / "recording.mcap", skip=("camera",))["truth"]
     at = min(truth, key=lambda m: abs(m.stamp - t_found))
     problem = found_start(scenario, (at.robot_x, at.robot_y, at.robot_heading), t_found, (at.robot_v, at.robot_omega))
-    t_rest = optimum(problem, scenario.limits, scenario.geometry, dt=scenario.clock.tick_s).time_s
+    after = sorted((t for t in truth if t.tick >= at.tick), key=lambda t: t.tick)
+    run = {  # the run itself from the detection on: one start, and a candidate (module doc)
+        "t": np.array([t.stamp - at.stamp for t in after]),
+        "pose": np.array([[t.robot_x, t.robot_y, t.robot_heading] for t in after]),
+        "wheels": np.array([[t.wheel_left, t.wheel_right] for t in after]),
+    }
+    t_rest = optimum(problem, scenario.limits, scenario.geometry, run=run, dt=scenario.clock.tick_s).time_s
     if t_rest is None:
         return None
     row = {"episode": folder.name, "t_found": t_found, "t_from_found": t_rest, "optimum_s": opt,
