@@ -41,6 +41,7 @@ import numpy as np
 
 from deploy.evaluation.closed_loop import FORECASTS, run_episode
 from deploy.evaluation.closed_loop import Scenario as LoopScenario
+from deploy.evaluation.metrics import run_path
 from deploy.recorder import Recording
 from services.common.config import ObjectLeg, Scenario, load_scenario
 from services.planner.registry import make_planner
@@ -85,12 +86,7 @@ def episode_bound(folder: Path, closed_loop: bool = False) -> dict | None:
     truth = Recording(folder / "recording.mcap", skip=("camera",))["truth"]
     at = min(truth, key=lambda m: abs(m.stamp - t_found))
     problem = found_start(scenario, (at.robot_x, at.robot_y, at.robot_heading), t_found, (at.robot_v, at.robot_omega))
-    after = sorted((t for t in truth if t.tick >= at.tick), key=lambda t: t.tick)
-    run = {  # the run itself from the detection on: one start, and a candidate (module doc)
-        "t": np.array([t.stamp - at.stamp for t in after]),
-        "pose": np.array([[t.robot_x, t.robot_y, t.robot_heading] for t in after]),
-        "wheels": np.array([[t.wheel_left, t.wheel_right] for t in after]),
-    }
+    run = run_path(sorted((t for t in truth if t.tick >= at.tick), key=lambda t: t.tick))  # a start and a candidate
     t_rest = optimum(problem, scenario.limits, scenario.geometry, run=run, dt=scenario.clock.tick_s).time_s
     if t_rest is None:
         return None

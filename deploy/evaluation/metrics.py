@@ -242,6 +242,17 @@ def lower_bound_s(scenario, truth: list[Truth]) -> float | None:
     )
 
 
+def run_path(ordered: list[Truth]) -> dict:
+    """The robot's path over these truth messages (in tick order), in ``deploy.optimum.optimum``'s ``run`` form:
+    times from the first one, poses, and the wheel speeds applied over each tick."""
+    t0 = ordered[0].stamp
+    return {
+        "t": np.array([t.stamp - t0 for t in ordered]),
+        "pose": np.array([[t.robot_x, t.robot_y, t.robot_heading] for t in ordered]),
+        "wheels": np.array([[t.wheel_left, t.wheel_right] for t in ordered]),
+    }
+
+
 def optimum_of_run(scenario, truth: list[Truth]):
     """The computed optimum (deploy/optimum.py) for this run: the earliest replay-verified minimum-time capture
     from the run's true start, knowing the object's true legs, with the run's own path as one start.
@@ -259,12 +270,7 @@ def optimum_of_run(scenario, truth: list[Truth]):
     start, t0 = ordered[0], ordered[0].stamp
     loop = LoopScenario((start.robot_x, start.robot_y, start.robot_heading), scenario.object_pose,
                         tuple(scenario.object_legs), time_limit=scenario.time_limit_s)  # fmt: skip
-    run = {
-        "t": np.array([t.stamp - t0 for t in ordered]),
-        "pose": np.array([[t.robot_x, t.robot_y, t.robot_heading] for t in ordered]),
-        "wheels": np.array([[t.wheel_left, t.wheel_right] for t in ordered]),
-    }
-    result = optimum(loop, scenario.limits, scenario.geometry, run=run, dt=scenario.clock.tick_s)
+    result = optimum(loop, scenario.limits, scenario.geometry, run=run_path(ordered), dt=scenario.clock.tick_s)
     if result.time_s is not None:
         result.time_s += t0  # on the run's clock, like capture_time_s
     return result
