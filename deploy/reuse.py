@@ -15,14 +15,13 @@ from __future__ import annotations
 import shutil
 import time
 import uuid
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from services.common.config import ScenarioError, load_scenario, with_overrides
 from services.runtime.graph import Graph
 
 from .batch import Episode, batch_fields, read_report, replace_folder
-from .replay_in_process import replay_episode
+from .replay_in_process import replay_episodes
 
 
 def previous_episode(ep: Episode, prev: Path) -> Path:
@@ -47,23 +46,12 @@ def same_run(ep: Episode, before: Path) -> bool:
         return False
 
 
-def _check(ep: Episode, before: Path, graph: Graph, changed: frozenset[str]) -> bool:
-    if not same_run(ep, before):
-        return False
-    r = replay_episode(before / "recording.mcap", graph, changed, {})
-    return r.error is None and r.first is None
-
-
 def reusable(episodes: list[Episode], prev: Path, graph: Graph, changed: set[str], jobs: int) -> dict[int, Path]:
     """Index -> previous run folder of each episode that may be copied (module doc); ``jobs`` replays at once."""
     befores = [previous_episode(ep, prev) for ep in episodes]
-    args = (episodes, befores, [graph] * len(episodes), [frozenset(changed)] * len(episodes))
-    if jobs <= 1:
-        checks = list(map(_check, *args))
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            checks = list(pool.map(_check, *args))
-    return {i: b for i, (b, ok) in enumerate(zip(befores, checks, strict=True)) if ok}
+    same = [i for i, (ep, before) in enumerate(zip(episodes, befores, strict=True)) if same_run(ep, before)]
+    replays = replay_episodes([befores[i] / "recording.mcap" for i in same], graph, changed, {}, jobs)
+    return {i: befores[i] for i, r in zip(same, replays, strict=True) if r.error is None and r.first is None}
 
 
 def copy_episode(ep: Episode, before: Path) -> dict:

@@ -355,9 +355,8 @@ def _guard_horizon(to_meeting: float, v: float, limits: RobotLimits) -> float:
 def far_limit(now: float, robot: RobotSnapshot, path: ObjectPath, limits: RobotLimits) -> float:
     """How far ahead a meeting may be aimed at: FAR_MEETING, or FAR_MEETING_RECEDING while the object's speed
     away from the robot (along the line of sight, over the forecast's next 0.5 s) is above RECEDING v_max."""
-    (p0, _), (p1, _) = path.at(now), path.at(now + 0.5)
-    los = p0 - np.array([robot.x, robot.y])
-    away = float(np.dot(p1 - p0, los)) / (0.5 * max(float(np.hypot(*los)), 1e-6))
+    los = path.at(now)[0] - np.array([robot.x, robot.y])
+    away = float(np.dot(path.velocity(now, 0.5), los)) / max(float(np.hypot(*los)), 1e-6)
     return FAR_MEETING_RECEDING if away > RECEDING * limits.v_max else FAR_MEETING
 
 
