@@ -3,7 +3,7 @@ deploy/bench_speed.py, deploy/stress.py).
 
 Bad input (scenario, flags, graph) is reported before anything starts, with exit status 2. A reader that closes
 the output early (``capture replay ... | head``) ends the command quietly with the shell's status for a broken
-pipe, 141.
+pipe, 141. Every process the command starts runs the code it runs (:func:`pin_code_root`).
 """
 
 from __future__ import annotations
@@ -54,13 +54,28 @@ Feasible objects are slower than the robot (0.16 against 0.20 m/s), so pursuit c
 the limit; --infeasible-fraction adds objects faster than the robot running straight away."""
 
 
+CODE_ROOT = Path(__file__).resolve().parents[1]  # the checkout whose code this command runs
+
+
 class BadInput(Exception):
     pass
+
+
+def pin_code_root(environ=os.environ) -> None:
+    """Make every ``python -m deploy...`` this command starts (the episodes of a bench, a run's services)
+    import the code it imports itself: CODE_ROOT first on their PYTHONPATH, and no working directory put before
+    it (PYTHONSAFEPATH). Without it a child puts its working directory first, so with two checkouts sharing one
+    environment, ``capture bench --reuse`` run in one checked its episodes with the installed checkout's code and
+    ran them with the other's."""
+    paths = [p for p in environ.get("PYTHONPATH", "").split(os.pathsep) if p and p != str(CODE_ROOT)]
+    environ["PYTHONPATH"] = os.pathsep.join([str(CODE_ROOT), *paths])
+    environ["PYTHONSAFEPATH"] = "1"
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    pin_code_root()
     try:
         return args.func(args)
     except BadInput as exc:
