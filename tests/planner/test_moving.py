@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from deploy.evaluation.closed_loop import PAPER_LIMITS, Leg, Scenario, perfect_forecast, run_episode
+from deploy.evaluation.closed_loop import FORECAST_HORIZON, PAPER_LIMITS, Leg, Scenario, perfect_forecast, run_episode
 from deploy.optimum import optimum
 from services.capture.controller import CaptureController
 from services.common.capture_model import legs_path
@@ -93,10 +93,10 @@ def test_same_scenario_same_capture():
     assert a.captured and a.capture_time == b.capture_time and a.robot_path == b.robot_path
 
 
-def _inputs(now=0.0):
+def _inputs(now=0.0, horizon=FORECAST_HORIZON):
     sc = SHAPES["robot ahead, parallel line 0.5 m off"]
     robot = RobotSnapshot(*sc.robot_pose, v=0.05, omega=0.1)
-    return now, 0.05, robot, perfect_forecast(sc, now)
+    return now, 0.05, robot, perfect_forecast(sc, now, horizon)
 
 
 def test_failed_solves_fall_back_to_intercept(monkeypatch):
@@ -284,6 +284,9 @@ def _unsure(args, std_per_s):
     return now, dt, robot, replace(f, path_std=std)
 
 
+FAR_TEST_HORIZON = mp.FAR_MEETING + 6.0  # s of forecast: the far meetings below are within it
+
+
 @pytest.mark.parametrize(
     "std_per_s, T, fallback",
     [
@@ -291,7 +294,7 @@ def _unsure(args, std_per_s):
         (0.003, mp.FAR_MEETING + 2.0, False),  # far, but the forecast certain of it (3 cm std): the plan drives
         (0.2, mp.FAR_MEETING - 2.0, False),  # near: the plan drives however unsure
         (0.0, mp.FAR_MEETING + 2.5, False),  # a certain forecast (the closed loop's): none too far within it ...
-        (0.0, 14.0, True),  # ... but past its 12 s horizon the path is nobody's prediction
+        (0.0, FAR_TEST_HORIZON + 2.0, True),  # ... but past its horizon the path is nobody's prediction
         (None, mp.FAR_MEETING + 2.0, True),  # a forecast stating no std: the meeting's time alone
         (None, mp.FAR_MEETING - 2.0, False),
     ],
@@ -310,9 +313,9 @@ def test_a_far_meeting_is_driven_to_by_the_intercept_planner(monkeypatch, std_pe
 
     monkeypatch.setattr(planner.ocp, "solve", solved)
     reference = make_planner("intercept", PAPER_LIMITS, GEOMETRY)
-    args = _unsure(_inputs(0.0), std_per_s)
+    args = _unsure(_inputs(0.0, FAR_TEST_HORIZON), std_per_s)
     planner.plan(*args), reference.plan(*args)  # the first call solves; the plan drives from the next
-    args = _unsure(_inputs(0.05), std_per_s)
+    args = _unsure(_inputs(0.05, FAR_TEST_HORIZON), std_per_s)
     assert planner.plan_ is not None
     assert (planner.plan(*args) == reference.plan(*args)) is fallback
 

@@ -73,10 +73,11 @@ BACK_OFF_MAX = 2.0  # s of backing away once stalled, at most ...
 BACK_OFF_CLEAR = 0.05  # m: ... ending once the object is this far beyond the arm's reach (a 1 s back-off at half
 # speed, as before, moved the robot less than 0.1 m: an object 0.4 m away, or one coming at it, stayed in reach)
 HAND_OVER = 1.0  # s the intercept planner drives after a back-off, while the new cold starts are solved
-FAR_MEETING = 9.0  # s: a meeting farther ahead is aimed at through a forecast the object will have changed by
-# then; the intercept planner drives until the meeting comes within this (6 s before: on the 200-episode bench
-# the robot then drove at 0.09 m/s on average in that phase, and 9 s took its p90 1.606 -> 1.548, the held-out
-# 40's 1.730 -> 1.458; docs/planner.md "The far limit by closing speed") ...
+FAR_MEETING = 12.0  # s: a meeting farther ahead is aimed at through a forecast the object will have changed by
+# then; the intercept planner drives until the meeting comes within this. It drives slowly there (it paces its
+# reference to a right-angle capture pose), so each step out has paid: 6 -> 9 s took the 200-episode bench's p90
+# 1.606 -> 1.548; 9 -> 12 s took it 1.605 -> 1.546 and that of 200 fresh seeds 1.544 -> 1.467, no held-out
+# episode worse by over 0.05 (docs/planner.md "The far limit by closing speed") ...
 FAR_MEETING_RECEDING = 6.0  # s: ... or within this behind an object moving away faster than RECEDING v_max, which
 RECEDING = 0.5  # the robot closes on at v_max less its speed: there the meeting's time moves seconds with each
 # cm/s of the forecast's speed (the paper's case, a tail chase: plans 11-26 s ahead flipped sides of the path,
