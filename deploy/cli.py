@@ -218,7 +218,7 @@ def prepare_out(out: Path) -> list[str]:
 
 
 def cmd_run(args) -> int:
-    from .launcher import Placement, RunOptions, new_run_id, raise_terminated, run_episode
+    from .launcher import Placement, RunOptions, handle_stop_signals, new_run_id, run_episode
     from .report import finish_run
 
     scenario = _scenario(args)
@@ -241,7 +241,7 @@ def cmd_run(args) -> int:
     if cleared := prepare_out(out):
         print(f"capture: {out} held a previous run; cleared its {len(cleared)} outputs", file=sys.stderr)
     opts.live = _live_view(args, scenario, graph, opts)
-    signal.signal(signal.SIGTERM, raise_terminated)  # like Ctrl-C: stop the children, write the partial report
+    handle_stop_signals()
     try:
         result = run_episode(scenario, graph, opts)
     finally:
@@ -457,9 +457,9 @@ def cmd_stress(args) -> int:
 def _batch(verb, args) -> int:
     """A bench or stress: bad flags exit 2; Ctrl-C or SIGTERM stop the running episodes (each in its own process
     group, out of the terminal's reach) and exit 130 or 143."""
-    from .launcher import Terminated, raise_terminated
+    from .launcher import Terminated, handle_stop_signals
 
-    signal.signal(signal.SIGTERM, raise_terminated)
+    handle_stop_signals()
     try:
         return verb(args)
     except ValueError as exc:

@@ -99,6 +99,16 @@ def raise_terminated(signum, _frame) -> None:
     raise Terminated
 
 
+def handle_stop_signals() -> None:
+    """Ctrl-C (SIGINT) and SIGTERM both stop the children and write the partial report (130 and 143).
+
+    SIGINT is set explicitly: a process started from a script's background job (``capture run ... &``, nohup,
+    most CI runners) inherits SIGINT as ignored, and Python then leaves it so; a supervisor asked to stop by
+    ``kill -INT <pid>`` must stop all the same."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, raise_terminated)
+
+
 class _Watch:
     """What the launcher learns from the bus while it supervises (filled from zenoh threads)."""
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -50,6 +51,12 @@ def processes_with(marker: str) -> list[int]:
         if marker in cmdline:
             found.append(int(entry.name))
     return found
+
+
+def ignore_sigint() -> None:
+    """A child's ``preexec_fn``: start it with SIGINT ignored, as a script's background job (``&``, nohup, many CI
+    runners) starts it, so that a test of Ctrl-C holds however pytest itself was started."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def capture_cmd(*args: str) -> list[str]:

@@ -20,7 +20,7 @@ from deploy.bench import without_wall_clock
 from deploy.executors import DaskExecutor
 from deploy.report import WALL_CLOCK_KEYS
 
-from .conftest import ROOT, capture_cmd, processes_with
+from .conftest import ROOT, capture_cmd, ignore_sigint, processes_with
 
 pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
@@ -79,7 +79,7 @@ def test_an_interrupted_bench_stops_its_running_episodes(tmp_path):
 
     out = tmp_path / "bench"
     proc = subprocess.Popen(capture_cmd(*BENCH, "--out", str(out), "--jobs", "2"), cwd=ROOT, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=ignore_sigint)  # fmt: skip
     try:
         deadline = time.monotonic() + 120
         while not list((out / "episodes").glob("*/.*.part-*/logs/world.log")) and time.monotonic() < deadline:

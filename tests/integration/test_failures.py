@@ -18,7 +18,7 @@ from messages import alive_pattern, stats_key, topic_key
 from services.runtime.session import ZenohSettings, free_tcp_port, open_session
 
 from ..foundation.test_user_credentials import Authority
-from .conftest import ROOT, capture_cmd, processes_with, scenario_file, wait_for
+from .conftest import ROOT, capture_cmd, ignore_sigint, processes_with, scenario_file, wait_for
 
 pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
@@ -39,7 +39,8 @@ def _interrupt_running(tmp_path, interrupt, replace: dict | None = None) -> tupl
     path = scenario_file(tmp_path, {'mode = "render"': 'mode = "model"', **(replace or {})})
     out = tmp_path / "run"
     cmd = capture_cmd("run", str(path), "--out", str(out), "--no-images")
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=ignore_sigint)  # fmt: skip
     try:
         recording = out / "recording.mcap"
         wait_for(lambda: recording.exists() and recording.stat().st_size > 50_000, 60, "the run to be going")
