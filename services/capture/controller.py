@@ -27,6 +27,14 @@ Phases (exact strings, as in ``messages.CaptureStatus``)::
   then puts it several centimetres too far (6.5 cm in the rendered paper scenario), and a controller that
   trusted only the estimate would hold an open gripper around the object and never close.
 
+TENTATIVE: the arm moves for confirmed tracks (tracking, coasting), and for a tentative one within
+``tentative_near`` of ``reach_max``. A track is confirmed 0.4 s after its first detection (the estimator's
+initiation); an object found that near, coming at the robot, is then 5-10 cm from the finger tips with no time
+left to move the gripper sideways without sweeping a finger into it (bench seed 3024: 4 cm off the gripper's
+axis, against 2.5 cm of finger clearance, head-on at 0.2 m/s relative). A tentative track's forecast is a
+position with no velocity, so the relative path is the robot's own motion towards it: enough to put the open
+gripper on the object's line, and re-planned from the confirmed track's forecast once there is one.
+
 The controller keeps a model of its actuators (joints and gripper moving towards their commands at their rated
 speeds) to know where the gripper is; measured joints and opening, when given, replace the model.
 """
@@ -84,7 +92,10 @@ class CaptureParams:
     miss_dwell: float = 0.1  # s: ... for this long is a miss
     lost_grace: float = 0.5  # s a closed gripper ignores an unusable estimate (the gripper may hide the object)
     default_tick: float = 0.05  # s, used until two steps have shown the real period
-    statuses: tuple[str, ...] = CONFIRMED_STATUSES  # "tentative" is too young to move an arm for
+    statuses: tuple[str, ...] = CONFIRMED_STATUSES  # "tentative" is too young to move an arm for ...
+    # m: ... unless within this of reach_max (module doc, TENTATIVE): the 0.14 m an object covers at the 0.36 m/s
+    # relative of a moving meeting in the estimator's 0.4 s of initiation; below -reach_max never (off)
+    tentative_near: float = 0.15
 
 
 @dataclass(frozen=True)
@@ -159,7 +170,7 @@ class CaptureController:
                 self.attempts += 1  # a catch from idle or missed is an attempt of its own
             self._enter("grasp", now)  # something is between the open fingers: close on it, whatever the estimate
             return self._command()
-        usable = robot_pose is not None and target is not None and target.status in self.params.statuses
+        usable = robot_pose is not None and target is not None and self._usable(target, robot_pose)
         forecast = target if usable else None  # no pose: no frame to see the object in
         self._rel = None
         if beam and self.phase in ("grasp", "holding"):
@@ -187,6 +198,15 @@ class CaptureController:
             self._q_est = np.asarray(arm_joints, dtype=float).copy()
         if gripper is not None:
             self._g_est = float(gripper)
+
+    def _usable(self, target: TargetForecast, robot_pose: tuple[float, float, float]) -> bool:
+        """Is the target's status one to move the arm for (a tentative one only near: module doc, TENTATIVE)?"""
+        if target.status in self.params.statuses:
+            return True
+        if target.status != "tentative":
+            return False
+        reach = self.geometry.reach_max + self.params.tentative_near
+        return math.hypot(target.x - robot_pose[0], target.y - robot_pose[1]) <= reach
 
     # ------------------------------------------------------------ phase handlers
     def _on_unusable(self, now: float) -> None:

@@ -6,7 +6,7 @@ tick-old path still says where the robot goes; the controller uses it where it i
 from __future__ import annotations
 
 from messages import ArmCmd, CaptureStatus, Plan
-from services.common.forecast import CONFIRMED_STATUSES, TargetForecast
+from services.common.forecast import CHASED_STATUSES, TargetForecast
 from services.common.latency import LinkLatency
 from services.common.robot_path import RobotPath, predict_robot
 from services.runtime.node import Inbox, Latest, RunContext, run_service
@@ -25,7 +25,7 @@ class CaptureStep:
     def __call__(self, tick: int, now: float, inbox: Inbox) -> dict:
         self.latest.update(inbox)
         rs = self.latest.get("robot_state")
-        est = TargetForecast.from_estimate(self.latest.get("estimate"), CONFIRMED_STATUSES)
+        est = TargetForecast.from_estimate(self.latest.get("estimate"), CHASED_STATUSES)
         path = planned_path(self.latest.get("plan"))
         if rs is None:  # realtime start-up: the controller holds the ready pose
             cmd = self.controller.step(now, None, 0.0, 0.0, est)

@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from services.capture import PHASES, CaptureController
+from services.capture import PHASES, CaptureController, CaptureParams
 from services.common.forecast import CONFIRMED_STATUSES, TargetForecast
 from services.common.geometry import RobotGeometry
 from services.common.planar import base_to_world
@@ -122,6 +122,31 @@ def test_unusable_target_returns_to_idle_and_ready_pose(status):
     assert cmd.joints == (0.0, 0.0, 0.0)
     assert cmd.gripper == G.gripper_open
     assert cmd.grasp_xy is None
+
+
+def _head_on_gripper_offset(tentative_near: float) -> float:
+    """An object 0.62 m ahead and 4 cm to the right, coming straight at a robot that drives at it at 0.1 m/s
+    (bench seed 3024, where it accelerated to that), its track tentative (a position, no velocity) for its
+    first 0.4 s: how far the gripper's axis is from the object's line when the track is confirmed."""
+    ctl = CaptureController(G, CaptureParams(tentative_near=tentative_near))
+    v, lateral = 0.1, -0.04
+    for k in range(9):
+        t = k * TICK
+        pose = (POSE[0] + v * t * math.cos(POSE[2]), POSE[1] + v * t * math.sin(POSE[2]), POSE[2])
+        obj = base_to_world(np.array([0.62 - (0.12 + v) * t, lateral]), *pose)
+        ctl.step(t, pose, v, 0.0, TargetForecast.from_state("tentative", (*obj, 0.0, 0.0, 0.0), t))
+    grasp, phi = ctl.kin.fk(ctl._q_est)
+    assert abs(phi) < D(30.0)  # the fingers still face the object's way in
+    return abs(float(grasp[1]) - lateral)
+
+
+def test_a_near_tentative_track_moves_the_gripper_onto_its_line():
+    """TENTATIVE: a near object may reach the finger tips before its track is confirmed. The gripper moves onto
+    its line while it is tentative; held at the ready pose, the right finger (2.5 cm of clearance) would meet
+    the object's face."""
+    clearance = 0.5 * (G.gripper_open - G.object_size)
+    assert _head_on_gripper_offset(tentative_near=0.15) < 0.5 * clearance
+    assert _head_on_gripper_offset(tentative_near=-1.0) > clearance  # off: the ready pose, 4 cm beside it
 
 
 def test_no_robot_pose_yet_means_idle_even_with_a_good_estimate():
