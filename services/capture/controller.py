@@ -33,7 +33,9 @@ initiation); an object found that near, coming at the robot, is then 5-10 cm fro
 left to move the gripper sideways without sweeping a finger into it (bench seed 3024: 4 cm off the gripper's
 axis, against 2.5 cm of finger clearance, head-on at 0.2 m/s relative). A tentative track's forecast is a
 position with no velocity, so the relative path is the robot's own motion towards it: enough to put the open
-gripper on the object's line, and re-planned from the confirmed track's forecast once there is one.
+gripper on the object's line, and re-planned from the confirmed track's forecast once there is one. A closing or
+closed gripper does not judge a hold by it (a track begun again while the gripper hides half the object puts it
+centimetres off): there a tentative track is unusable, as before.
 
 The controller keeps a model of its actuators (joints and gripper moving towards their commands at their rated
 speeds) to know where the gripper is; measured joints and opening, when given, replace the model.
@@ -200,10 +202,11 @@ class CaptureController:
             self._g_est = float(gripper)
 
     def _usable(self, target: TargetForecast, robot_pose: tuple[float, float, float]) -> bool:
-        """Is the target's status one to move the arm for (a tentative one only near: module doc, TENTATIVE)?"""
+        """Is the target's status one to move the arm for (a tentative one only near, and only to reach: module
+        doc, TENTATIVE)?"""
         if target.status in self.params.statuses:
             return True
-        if target.status != "tentative":
+        if target.status != "tentative" or self.phase in ("grasp", "holding"):
             return False
         reach = self.geometry.reach_max + self.params.tentative_near
         return math.hypot(target.x - robot_pose[0], target.y - robot_pose[1]) <= reach

@@ -149,6 +149,18 @@ def test_a_near_tentative_track_moves_the_gripper_onto_its_line():
     assert _head_on_gripper_offset(tentative_near=-1.0) > clearance  # off: the ready pose, 4 cm beside it
 
 
+def test_a_tentative_track_does_not_judge_a_hold():
+    """TENTATIVE: once closed, a track begun again (tentative) is not read as the object leaving the gripper."""
+    ctl = CaptureController(G)
+    records = crossing().run(9.0, ctl)
+    assert records[-1].cmd.phase == "holding"
+    grasp, _ = ctl.kin.fk(ctl._q_est)
+    beside = base_to_world(grasp + np.array([0.0, 0.08]), *POSE)  # 8 cm off: past miss_dist
+    for k in range(1, 6):  # 0.25 s: within lost_grace
+        cmd = ctl.step(9.0 + k * TICK, POSE, 0.0, 0.0, TargetForecast.from_state("tentative", (*beside, 0, 0, 0), 9.0))
+        assert cmd.phase == "holding"
+
+
 def test_no_robot_pose_yet_means_idle_even_with_a_good_estimate():
     run, ctl = crossing(), CaptureController(G)
     assert run.run(4.0, ctl)[-1].cmd.phase == "reach"
