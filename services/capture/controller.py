@@ -28,14 +28,17 @@ Phases (exact strings, as in ``messages.CaptureStatus``)::
   trusted only the estimate would hold an open gripper around the object and never close.
 
 TENTATIVE: the arm moves for confirmed tracks (tracking, coasting), and for a tentative one within
-``tentative_near`` of ``reach_max``. A track is confirmed 0.4 s after its first detection (the estimator's
-initiation); an object found that near, coming at the robot, is then 5-10 cm from the finger tips with no time
-left to move the gripper sideways without sweeping a finger into it (bench seed 3024: 4 cm off the gripper's
-axis, against 2.5 cm of finger clearance, head-on at 0.2 m/s relative). A tentative track's forecast is a
-position with no velocity, so the relative path is the robot's own motion towards it: enough to put the open
-gripper on the object's line, and re-planned from the confirmed track's forecast once there is one. A closing or
-closed gripper does not judge a hold by it (a track begun again while the gripper hides half the object puts it
-centimetres off): there a tentative track is unusable, as before.
+``tentative_near`` of ``reach_max`` and ahead of the base's front (``object_min_x``). A track is confirmed 0.4 s
+after its first detection (the estimator's initiation); an object found that near, coming at the robot, is then 5-10
+cm from the finger tips with no time left to move the gripper sideways without sweeping a finger into it (bench seed
+3024: 4 cm off the gripper's axis, against 2.5 cm of finger clearance, head-on at 0.2 m/s relative). A tentative
+track's forecast is a position with no velocity, so the relative path is the robot's own motion towards it: enough
+to put the open gripper on the object's line, and re-planned from the confirmed track's forecast once there is one.
+A closing or closed gripper does not judge a hold by it (a track begun again while the gripper hides half the object
+puts it centimetres off): there a tentative track is unusable, as before. Nor does a tentative object beside or
+behind the base count: with no velocity, a base that spins in its search would sweep it round through the workspace
+in the relative path, and the arm would reach for where it will never be (held-out seed 1511: the object found
+behind at 0.37 m, the arm out for it, and the base touching it later).
 
 The controller keeps a model of its actuators (joints and gripper moving towards their commands at their rated
 speeds) to know where the gripper is; measured joints and opening, when given, replace the model.
@@ -53,6 +56,7 @@ from numpy.typing import NDArray
 from services.common.capture_set import CaptureSet, GraspTolerances
 from services.common.forecast import CONFIRMED_STATUSES, TargetForecast
 from services.common.geometry import RobotGeometry
+from services.common.planar import world_to_base
 from services.common.robot_path import RobotPath
 
 from .arm_kinematics import READY, ArmKinematics
@@ -208,8 +212,9 @@ class CaptureController:
             return True
         if target.status != "tentative" or self.phase in ("grasp", "holding"):
             return False
-        reach = self.geometry.reach_max + self.params.tentative_near
-        return math.hypot(target.x - robot_pose[0], target.y - robot_pose[1]) <= reach
+        ahead, beside = world_to_base(np.array([target.x, target.y]), *robot_pose)
+        near = math.hypot(ahead, beside) <= self.geometry.reach_max + self.params.tentative_near
+        return near and ahead >= self.select.object_min_x
 
     # ------------------------------------------------------------ phase handlers
     def _on_unusable(self, now: float) -> None:

@@ -149,6 +149,21 @@ def test_a_near_tentative_track_moves_the_gripper_onto_its_line():
     assert _head_on_gripper_offset(tentative_near=-1.0) > clearance  # off: the ready pose, 4 cm beside it
 
 
+def test_a_tentative_track_behind_a_spinning_base_does_not_move_the_arm():
+    """TENTATIVE: with no velocity, a spin would sweep a tentative object behind the base round through the
+    workspace; the arm stays (held-out seed 1511). A confirmed one there, at rest, is reached for."""
+
+    def phase(status: str) -> str:
+        ctl = CaptureController(G)
+        behind = base_to_world(np.array([-0.36, -0.05]), *POSE)
+        for k in range(4):
+            cmd = ctl.step(k * TICK, POSE, 0.0, 1.33, TargetForecast.from_state(status, (*behind, 0, 0, 0), 0.0))
+        return cmd.phase
+
+    assert phase("tentative") == "idle"
+    assert phase("tracking") == "reach"
+
+
 def test_a_tentative_track_does_not_judge_a_hold():
     """TENTATIVE: once closed, a track begun again (tentative) is not read as the object leaving the gripper."""
     ctl = CaptureController(G)
