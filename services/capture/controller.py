@@ -33,12 +33,14 @@ after its first detection (the estimator's initiation); an object found that nea
 cm from the finger tips with no time left to move the gripper sideways without sweeping a finger into it (bench seed
 3024: 4 cm off the gripper's axis, against 2.5 cm of finger clearance, head-on at 0.2 m/s relative). A tentative
 track's forecast is a position with no velocity, so the relative path is the robot's own motion towards it: enough
-to put the open gripper on the object's line, and re-planned from the confirmed track's forecast once there is one.
-A closing or closed gripper does not judge a hold by it (a track begun again while the gripper hides half the object
-puts it centimetres off): there a tentative track is unusable, as before. Nor does a tentative object beside or
-behind the base count: with no velocity, a base that spins in its search would sweep it round through the workspace
-in the relative path, and the arm would reach for where it will never be (held-out seed 1511: the object found
-behind at 0.37 m, the arm out for it, and the base touching it later).
+to put the open gripper on the object's line. Once the track is confirmed the grasp is chosen afresh, neither held
+near the tentative one nor turned towards the new direction gradually: the tentative grasp aims where the object is,
+and an object crossing obliquely towards the robot ran into the fingers while the new grasp was held near it (fresh
+seed 2128). A closing or closed gripper does not judge a hold by it (a track begun again while the gripper hides
+half the object puts it centimetres off): there a tentative track is unusable, as before. Nor does a tentative
+object beside or behind the base count: with no velocity, a base that spins in its search would sweep it round
+through the workspace in the relative path, and the arm would reach for where it will never be (held-out seed 1511:
+the object found behind at 0.37 m, the arm out for it, and the base touching it later).
 
 The controller keeps a model of its actuators (joints and gripper moving towards their commands at their rated
 speeds) to know where the gripper is; measured joints and opening, when given, replace the model.
@@ -147,6 +149,8 @@ class CaptureController:
         self._none_since: float | None = None  # reach: since when no grasp plan has been found
         self._lost_since: float | None = None
         self._rel: RelativePath | None = None  # this step's relative path (None: no usable forecast)
+        self._tentative = False  # this step's forecast is a tentative track's (TENTATIVE)
+        self._plan_tentative = False  # the reach under way was chosen on a tentative track's
 
     # ------------------------------------------------------------ the step
     def step(
@@ -187,7 +191,7 @@ class CaptureController:
             self._lost_since = None
             p = self.params
             rel = relative_path(now, robot_pose, robot_v, robot_omega, forecast, p.horizon, p.dtau, robot_path)
-            self._rel = rel
+            self._rel, self._tentative = rel, forecast.status == "tentative"
             getattr(self, f"_on_{self.phase}")(now, rel)
         return self._command()
 
@@ -231,13 +235,18 @@ class CaptureController:
         if self._entering(rel):
             self._enter("grasp", now)
             return
-        plan = select_grasp(rel, self.kin, self._q_est, self.select, anchor=self.plan.point)
+        confirmed = self._plan_tentative and not self._tentative  # TENTATIVE: chosen afresh on the confirmed track
+        anchor = None if confirmed else self.plan.point
+        plan = select_grasp(rel, self.kin, self._q_est, self.select, anchor=anchor)
         if plan is None:  # missed once none has been found for miss_dwell (one noisy tick is not a miss)
             self._none_since = now if self._none_since is None else self._none_since
             if now - self._none_since >= self.params.miss_dwell:
                 self._enter("missed", now)
             return  # meanwhile the plan under way is kept, the arm going on to it
         self._none_since = None
+        if confirmed:
+            self.plan, self._plan_tentative = plan, False
+            return
         # the wrist turns only as fast as the time to the arrival requires (grasp.steady_direction); with the
         # object at the finger tips the grasp point stays (moved, a finger would sweep into the object)
         held = self.plan.point if self._at_the_tips(rel) else None
@@ -267,7 +276,7 @@ class CaptureController:
         if plan is None:
             self._enter(otherwise, now)
             return
-        self.plan = plan
+        self.plan, self._plan_tentative = plan, self._tentative
         self.attempts += 1
         self._enter("reach", now)
 

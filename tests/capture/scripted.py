@@ -43,6 +43,7 @@ class ScriptedRun:
     sticky: bool = True
     catch_tol: float = 0.02
     hide: tuple[float, float] | None = None  # time span in which the estimate is None
+    tentative_until: float = 0.0  # before this the track is tentative: its position, no velocity, no path
     measured: bool = True  # pass the actuators' readings (else the controller relies on its own model)
     geometry: RobotGeometry = field(default_factory=RobotGeometry)
     robot_path: RobotPath | None = None  # the robot moves along this (planned) path instead of a constant twist
@@ -122,6 +123,8 @@ class ScriptedRun:
     def _forecast(self, t: float, state: np.ndarray, held: bool) -> TargetForecast | None:
         if self.hide is not None and self.hide[0] <= t < self.hide[1]:
             return None
+        if t < self.tentative_until:
+            return TargetForecast.from_state("tentative", (*state[:2], 0.0, 0.0, 0.0), t)
         path_t = t + np.arange(0.0, 3.0, 0.1)
         if held:  # moves with the robot: the constant-twist robot path shifted to the object
             path_xy = base_to_world(_to_base(state[:2], self.robot_at(t)), *self.robot_at(path_t))

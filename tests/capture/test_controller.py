@@ -149,6 +149,21 @@ def test_a_near_tentative_track_moves_the_gripper_onto_its_line():
     assert _head_on_gripper_offset(tentative_near=-1.0) > clearance  # off: the ready pose, 4 cm beside it
 
 
+@pytest.mark.parametrize("lateral", [0.03, 0.0, -0.03])
+def test_a_grasp_begun_on_a_tentative_track_is_chosen_afresh_once_confirmed(lateral):
+    """TENTATIVE: the reach begun on a tentative track (a position, no velocity) aims where the object is now. An
+    object crossing obliquely towards the robot then ran into the fingers while the confirmed track's grasp was
+    held near the tentative one (fresh seed 2128: 0.58 m ahead, crossing at 0.12 m/s); chosen afresh, it is
+    caught. (Held near it, all three miss.)"""
+    start = base_to_world(np.array([0.6, lateral]), *POSE)
+    run = ScriptedRun(robot_pose=POSE, object_pose=(*start, POSE[2] - D(135.0)), legs=[(math.inf, 0.124, 0.0)],
+                      robot_v=0.08, tentative_until=0.4)  # fmt: skip
+    records = run.run(4.0)
+    assert records[4].cmd.phase == "reach"  # reaching while tentative (0.2 s)
+    assert phases(records)[-2:] == ["grasp", "holding"]
+    assert_contact_on_target(run)
+
+
 def test_a_tentative_track_behind_a_spinning_base_does_not_move_the_arm():
     """TENTATIVE: with no velocity, a spin would sweep a tentative object behind the base round through the
     workspace; the arm stays (held-out seed 1511). A confirmed one there, at rest, is reached for."""
