@@ -9,11 +9,11 @@ only holds near the horizon). The command is proportional: ``target = current + 
 **Lost.** For ``hold_frames`` frames after the object was last seen the head holds still (a missed detection
 is more often a bad frame than a lost object; before the first detection there is nothing to hold on to, so the
 search starts at once). After that, when the caller has a prediction of where the object is (the estimator's),
-the head points there; without one it sweeps: tilt at ``search_tilt`` (looking down to cover about 0.3 to 5 m
-of floor), pan at ``sweep_speed`` (the joints' full speed), first towards the side the object was last seen
-drifting to, or, after pointing at a prediction, on the way the head was turning to it (a prediction behind a
-pan limit is reached the long way round; a sweep that turned back would undo that). Any detection ends the
-search.
+the head points there; without one it sweeps: tilt at ``search_tilt`` (looking down to see the floor ahead from
+about 0.25 m to the horizon; beside the base, the base hides the floor near it: docs/perception.md), pan at
+``sweep_speed`` (the joints' full speed), first towards the side the object was last seen drifting to, or,
+after pointing at a prediction, on the way the head was turning to it (a prediction behind a pan limit is
+reached the long way round; a sweep that turned back would undo that). Any detection ends the search.
 
 **At a pan limit** the sweep turns back, unless the base is turning the sweep's way (``base_turn``, faster than
 ``hold_turn``): then the head holds at the limit and the base carries the camera on round. Turning back would
