@@ -7,8 +7,14 @@ With the episode's own settings it reproduces the report's estimator figures exa
 (over all estimates, and over free motion only as ``metrics.free_motion_ticks`` picks it), position RMSE, the
 mean per-state e_i^2 / P_ii, and the detections' own NIS against their stated covariance (mean and median, 2 for
 a calibrated perception) and the lag-10 autocorrelation of their x error (0 for white measurement noise, as the
-filters assume). The robot's pose at each exposure (for ``contact_q``, eq. I1) is the detection's
-``robot_pose``, or the truth's in recordings made before detections carried it. ``nees_mean_ungrasped`` leaves
+filters assume). From the tracker's own side, which needs no truth: the mean NIS of its accepted updates
+(``innovation_nis_mean``, 2 for a consistent filter) and how white the innovations are,
+``innovation_whiteness`` = mean of eq. M2's bias statistic over mean NIS: the fading mean's statistic has the
+innovations' own scale when they are white (1, however wrong their scale), more when successive ones agree
+(correlated measurement errors, a manoeuvre) and less when they alternate (a filter with more process noise than
+the motion needs over-reacts); None with ``manoeuvre_q`` off, which keeps no bias. The robot's
+pose at each exposure (for ``contact_q``, eq. I1) is the detection's ``robot_pose``, or the truth's in recordings
+made before detections carried it. ``nees_mean_ungrasped`` leaves
 out the estimates made while the gripper closed on the object or held it (the capture service's phase of the tick
 before: grasp or holding), when the fingers move the object. Over several episodes a last line counts each mean in
 the band of issue 15 (``NEES_BAND``), and under and over it.
@@ -29,7 +35,7 @@ from deploy.evaluation.metrics import free_motion_ticks, truth_state
 from deploy.evaluation.stats import NEES_BAND
 from deploy.recorder import Recording
 from services.common.config import parse_assignments
-from services.estimator import ObjectTracker, TrackerConfig
+from services.estimator import ObjectTracker, TrackerConfig, manoeuvre
 
 GRIPPING = ("grasp", "holding")  # capture phases in which the fingers close on the object or hold it
 
@@ -41,14 +47,18 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
     last = max(truth.values(), key=lambda t: t.tick, default=None)
     free = free_motion_ticks(truth, last.stamp / last.tick) if last is not None and last.tick else set()
     tracker, nees, nees_free, nees_ungrasped, pos, parts, meas, err_x = ObjectTracker(cfg), [], [], [], [], [], [], []
+    innovation_nis, bias_statistic = [], []
     for d in sorted(rec["detection"], key=lambda d: d.tick):
         t = truth.get(d.tick)
         observer = d.robot_pose or (None if t is None else (t.robot_x, t.robot_y, t.robot_heading))
         if d.found and d.x is not None:
             R = np.asarray(d.cov, dtype=float).reshape(2, 2)
-            tracker.update(
+            result = tracker.update(
                 d.stamp, [d.x, d.y], R, corr_time_s=d.corr_time_s, corr_share=d.corr_share, observer=observer
             )
+            if result.reason == "updated":
+                innovation_nis.append(result.nis)
+                bias_statistic.append(manoeuvre.bias_statistic(tracker.innovation_bias, cfg.manoeuvre_memory))
             if t is not None:
                 r = np.array([d.x - t.object_x, d.y - t.object_y])
                 meas.append(float(r @ np.linalg.solve(R, r)))
@@ -78,8 +88,15 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
         "measurement_nis_mean": float(np.mean(meas)) if meas else None,
         "measurement_nis_median": float(np.median(meas)) if meas else None,
         "measurement_error_autocorr_lag10": autocorr,
+        "innovation_nis_mean": float(np.mean(innovation_nis)) if innovation_nis else None,
+        "innovation_whiteness": _whiteness(innovation_nis, bias_statistic) if cfg.manoeuvre_q else None,
         "contact_predictions": tracker.counters.contact_predictions,
     }
+
+
+def _whiteness(nis: list[float], statistic: list[float]) -> float | None:
+    """Mean bias statistic over mean NIS (module doc); None without updates."""
+    return float(np.mean(statistic) / np.mean(nis)) if nis and np.mean(nis) > 0.0 else None
 
 
 def main(argv=None) -> int:

@@ -115,6 +115,11 @@ class ObjectTracker:
     def status(self) -> str:
         return self._history.latest.status
 
+    @property
+    def innovation_bias(self) -> tuple[float, float]:
+        """The fading mean of the whitened innovations after the newest event (manoeuvre.py, eq. M1)."""
+        return self._history.latest.innovation_bias
+
     def update(
         self, stamp: float, z, R, arrival: float | None = None, corr_time_s: float = 0.0, corr_share: float = 0.0,
         observer=None,
