@@ -1,0 +1,31 @@
+"""deploy/search_view.py: the search view's coverage that docs/perception.md quotes, and the default tilt's."""
+
+import math
+
+from deploy.search_view import default_intrinsics, floor_reach, main, ring_deg
+from services.common.geometry import RobotGeometry
+from services.perception.active_camera import ActiveCameraConfig
+
+GEOMETRY = RobotGeometry()
+
+
+def test_the_table_of_the_docs():
+    k = default_intrinsics()
+    assert [ring_deg(k, GEOMETRY, math.radians(d)) for d in (-25, -35, -40)] == [50, 125, 180]
+    assert floor_reach(k, GEOMETRY, math.radians(-25)) == (0.24, None)  # to the horizon
+    assert floor_reach(k, GEOMETRY, math.radians(-35))[1] == 4.54
+    assert floor_reach(k, GEOMETRY, math.radians(-40))[1] == 2.21
+
+
+def test_a_steeper_tilt_sees_more_of_the_base_side_and_less_far():
+    k = default_intrinsics()
+    rings = [ring_deg(k, GEOMETRY, math.radians(d)) for d in range(-25, -41, -3)]
+    fars = [floor_reach(k, GEOMETRY, math.radians(d))[1] or math.inf for d in range(-25, -41, -3)]
+    assert rings == sorted(rings) and fars == sorted(fars, reverse=True)
+
+
+def test_the_default_search_tilt_sees_the_base_side_only_ahead(capsys):
+    """The known limit of the default (docs/perception.md): beside the spinning base the far view sees nothing."""
+    assert ring_deg(default_intrinsics(), GEOMETRY, ActiveCameraConfig().search_tilt) < 90
+    assert main(["--tilts", "-25"]) == 0
+    assert capsys.readouterr().out.splitlines()[1].split() == ["-25", "50", "0.24", "horizon"]
