@@ -14,6 +14,7 @@ if os.environ.get("CI"):  # CI installs the cluster extra (make test): there the
 else:
     distributed = pytest.importorskip("distributed", reason="the cluster extra: pip install -e '.[cluster]'")
 import psutil  # distributed's own dependency
+from dask import config as dask_config  # distributed's own dependency
 
 from deploy.batch import Episode, run_episode_process
 from deploy.bench import without_wall_clock
@@ -41,11 +42,25 @@ def _report(folder: Path) -> dict:
     return {k: v for k, v in report.items() if k not in WALL_CLOCK_KEYS}
 
 
-def test_a_dask_cluster_gives_the_local_summary_and_a_retried_episode_is_harmless(tmp_path):
+def test_a_dask_cluster_gives_the_local_summary_and_a_retried_episode_is_harmless(tmp_path, monkeypatch):
     local = _bench(tmp_path / "local", "--jobs", "2")
     before = {p.pid for p in psutil.Process().children(recursive=True)}
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None, scheduler_port=0) as cluster:  # fmt: skip
+    # every dask server (scheduler, nanny, worker) makes a scratch space with lock files, by default in
+    # /tmp/dask-scratch-space, which outlives the cluster: here, in the test's folder (the environment for the
+    # worker processes, the config for this one's scheduler)
+    scratch = str(tmp_path / "dask-scratch")
+    monkeypatch.setenv("DASK_TEMPORARY_DIRECTORY", scratch)
+    with (
+        dask_config.set({"temporary-directory": scratch}),
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            scheduler_port=0,
+        ) as cluster,
+    ):
         dask = _bench(tmp_path / "dask", "--scheduler", cluster.scheduler_address)
         # a task run again (a lost worker's task is rescheduled) replaces the same folder whole
         folder = tmp_path / "dask" / "episodes" / "intercept" / "hard-00003"
@@ -68,6 +83,7 @@ def test_a_dask_cluster_gives_the_local_summary_and_a_retried_episode_is_harmles
     assert sorted(p.name for p in folder.parent.iterdir()) == ["hard-00003", "hard-00004"]  # no attempt left over
     assert seen and seen[0].startswith("tcp://127.0.0.1:")  # it ran on a worker, which said so
     assert not processes_with(str(tmp_path))
+    assert (tmp_path / "dask-scratch" / "dask-scratch-space").is_dir()  # the servers' scratch went there
     left = [p.cmdline() for p in psutil.Process().children(recursive=True) if p.pid not in before]
     assert not [c for c in left if "resource_tracker" not in " ".join(c)], left  # the workers are gone too
 
