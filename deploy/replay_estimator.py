@@ -11,8 +11,8 @@ filters assume). From the tracker's own side, which needs no truth: the mean NIS
 (``innovation_nis_mean``, 2 for a consistent filter) and how white the innovations are,
 ``innovation_whiteness`` = mean of eq. M2's bias statistic over mean NIS: the fading mean's statistic has the
 innovations' own scale when they are white (1, however wrong their scale), more when successive ones agree
-(correlated measurement errors, a manoeuvre) and less when they alternate (a filter with more process noise than
-the motion needs over-reacts); None with ``manoeuvre_q`` off, which keeps no bias. The robot's
+(a model that lags the motion) and less when they alternate (a filter with more process noise than
+the motion needs over-reacts; whiteness.py, eq. W1). The robot's
 pose at each exposure (for ``contact_q``, eq. I1) is the detection's ``robot_pose``, or the truth's in recordings
 made before detections carried it. ``nees_mean_ungrasped`` leaves
 out the estimates made while the gripper closed on the object or held it (the capture service's phase of the tick
@@ -89,7 +89,7 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
         "measurement_nis_median": float(np.median(meas)) if meas else None,
         "measurement_error_autocorr_lag10": autocorr,
         "innovation_nis_mean": float(np.mean(innovation_nis)) if innovation_nis else None,
-        "innovation_whiteness": _whiteness(innovation_nis, bias_statistic) if cfg.manoeuvre_q else None,
+        "innovation_whiteness": _whiteness(innovation_nis, bias_statistic),
         "contact_predictions": tracker.counters.contact_predictions,
     }
 

@@ -165,6 +165,9 @@ class EstimatorSection(_Section):
     contact_mode: Literal["filter", "covariance"] | None = None
     correlated_r: bool | None = None
     corr_window_s: _Pos | None = None  # s
+    whiteness_cov: bool | None = None  # widen the reported covariance by the innovations' whiteness (W3)
+    whiteness_memory: Annotated[int, msgspec.Meta(ge=1)] | None = None
+    whiteness_threshold: _Pos | None = None
     init_strategy: Literal["least_squares", "two_point"] | None = None
     init_min_points: Annotated[int, msgspec.Meta(ge=2)] | None = None
     init_min_span_s: _NonNeg | None = None

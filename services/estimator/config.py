@@ -58,6 +58,9 @@ class TrackerConfig:
     contact_gap: float = 0.05  # m, g_C of (I1): robot-object gap at or below which a push is possible
     contact_mode: str = "covariance"  # or "filter" (contact.py: where kappa_C acts)
     correlated_r: bool = True  # scale R for the error's stated correlation time (correlation.py, eq. C2)
+    whiteness_cov: bool = False  # widen the reported covariance by the innovations' whiteness (whiteness.py, W3)
+    whiteness_memory: int = 40  # updates averaged by (W2)
+    whiteness_threshold: float = 2.0  # c of (W3): the whiteness above which the reported covariance widens
     corr_window_s: float = 0.5  # s, the filter's averaging time in (C2), see below
     init_strategy: str = "least_squares"  # or "two_point" (first and last tentative point)
     init_min_points: int = 3  # tentative measurements needed before the track starts
@@ -101,10 +104,12 @@ class TrackerConfig:
             raise ValueError(f"contact_q_scale must be a finite number >= 1, got {self.contact_q_scale!r}")
         if not (_is_real(self.contact_gap) and abs(self.contact_gap) <= MAX_CONTACT_GAP):
             raise ValueError(f"contact_gap must be a finite number in [-1, 1] m, got {self.contact_gap!r}")
-        for name in ("delay_compensation", "adaptive_r", "correlated_r", "manoeuvre_q", "contact_q"):
+        for name in ("delay_compensation", "adaptive_r", "correlated_r", "manoeuvre_q", "contact_q", "whiteness_cov"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         _integer(self, "adaptive_r_memory", minimum=1)
+        _integer(self, "whiteness_memory", minimum=1)
+        _positive(self, "whiteness_threshold")
         if not (_is_real(self.adaptive_r_max) and self.adaptive_r_max >= 1.0):
             raise ValueError(f"adaptive_r_max must be a finite number >= 1, got {self.adaptive_r_max!r}")
         p = self.gate_probability

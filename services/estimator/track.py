@@ -22,6 +22,9 @@
 - manoeuvres (``manoeuvre_q``): the fading mean of the accepted innovations, whitened, scales the process noise
   of the following predictions while it is biased (``manoeuvre``, eq. M1-M3); it travels in the track
   (``innovation_bias``, ``q_scale``), so replays reproduce it.
+- whiteness (``whiteness_cov``, off by default): moving averages of that mean's statistic and of the innovations'
+  squares, kept in the track (``whiteness_statistic``, ``whiteness_nis``), give how much successive innovations
+  agree; above ``whiteness_threshold`` the estimate's reported covariance widens by it (``whiteness``, W1-W3).
 - contact (``contact_q``): an event that carries the robot's pose at its stamp (``observer``) and finds the robot
   within ``contact_gap`` of the track's position has its prediction's process noise scaled by at least
   ``contact_q_scale`` (``contact``, eq. I1): in the filter itself (``contact_mode`` "filter"), or, by default
@@ -48,7 +51,7 @@ import numpy as np
 
 from services.common.geometry import RobotGeometry
 
-from . import adaptive, contact, correlation, manoeuvre
+from . import adaptive, contact, correlation, manoeuvre, whiteness
 from .config import TrackerConfig
 from .covariance import guarded
 from .filters import MEAS_DIM, position_std, quadratic_2x2
@@ -92,6 +95,8 @@ class Track(NamedTuple):
     q_scale: float = 1.0  # the process-noise scale it sets for the next predictions (manoeuvre, M3)
     contact: bool = False  # the last prediction found the robot close enough to push the object (contact, I1)
     C: np.ndarray | None = None  # the reported covariance of contact_mode "covariance" (contact, I2); None: P
+    whiteness_statistic: float = 0.0  # D of (W2): moving average of the bias statistic (whiteness)
+    whiteness_nis: float = 0.0  # S of (W2): moving average of the whitened innovations' |w|^2
 
 
 def nis(y: np.ndarray, S: np.ndarray) -> float:
@@ -151,24 +156,32 @@ class TrackLogic:
         mean = track.r_scale_mean
         if cfg.adaptive_r:
             mean = adaptive.smoothed(mean, adaptive.scale_sample(y0, y1, stated, track.P), cfg.adaptive_r_memory)
-        bias, q_scale = self._manoeuvre(track, y0, y1, R)
+        bias, statistic, square = self._innovation(track, y0, y1, R)
+        q_scale = manoeuvre.q_scale(statistic, cfg.manoeuvre_threshold, cfg.manoeuvre_q_max) if cfg.manoeuvre_q else 1.0
+        memory = cfg.whiteness_memory
         track = track._replace(
             status=TRACKING, x=x, P=P, misses_in_row=0, nis=value, last_measurement_stamp=m.stamp,
             r_scale_mean=mean, innovation_bias=bias, q_scale=q_scale, C=C,
+            whiteness_statistic=adaptive.smoothed(track.whiteness_statistic, statistic, memory),
+            whiteness_nis=adaptive.smoothed(track.whiteness_nis, square, memory),
         )  # fmt: skip
         return track, UpdateResult(True, value, "updated")
 
-    def _manoeuvre(self, track: Track, y0: float, y1: float, R: np.ndarray) -> tuple[tuple[float, float], float]:
-        """The innovations' bias after (y0, y1) and the process-noise scale it sets (eq. M1-M3)."""
-        cfg = self.config
-        if not cfg.manoeuvre_q:
-            return track.innovation_bias, 1.0
-        P = track.P
+    def _innovation(self, track: Track, y0: float, y1: float, R) -> tuple[tuple[float, float], float, float]:
+        """The innovations' fading mean after (y0, y1) (eq. M1), its statistic (M2), and |w|^2 of this one."""
+        P, alpha = track.P, self.config.manoeuvre_memory
         w = manoeuvre.whitened(y0, y1, P.item(0, 0) + R.item(0, 0), P.item(0, 1) + R.item(0, 1),
                                P.item(1, 1) + R.item(1, 1))  # fmt: skip
-        bias = manoeuvre.smoothed(track.innovation_bias, w, cfg.manoeuvre_memory)
-        statistic = manoeuvre.bias_statistic(bias, cfg.manoeuvre_memory)
-        return bias, manoeuvre.q_scale(statistic, cfg.manoeuvre_threshold, cfg.manoeuvre_q_max)
+        bias = manoeuvre.smoothed(track.innovation_bias, w, alpha)
+        return bias, manoeuvre.bias_statistic(bias, alpha), w[0] * w[0] + w[1] * w[1]
+
+    def reported_scale(self, track: Track) -> float:
+        """The factor on the reported covariance (whiteness.py, eq. W3; 1 without ``whiteness_cov``)."""
+        cfg = self.config
+        if not cfg.whiteness_cov:
+            return 1.0
+        w = whiteness.ratio(track.whiteness_statistic, track.whiteness_nis)
+        return whiteness.cov_scale(w, cfg.whiteness_threshold)
 
     def correlated_R(self, m: Measurement, last_stamp: float | None) -> np.ndarray:
         """The stated R scaled for its correlation with the measurement applied at ``last_stamp`` (eq. C2)."""

@@ -232,6 +232,9 @@ class ObjectTracker:
         if C is not None:  # contact_mode "covariance": the filter's state, the covariance of (I2)
             cov = self._filter.output(x, C)[1]
             std = self._filter.path(x, C, self._path_dts)[1]
+        widen = logic.reported_scale(track)  # (W3): successive innovations agree, the model lags the motion
+        if widen != 1.0:
+            cov, std = cov * widen, std * math.sqrt(widen)
         # the filter has not seen the evidence yet, but a prediction this uncertain is no longer a track
         status = LOST if position_std(P) > self.config.max_pos_std else track.status
         return _finite(self._estimate(track, status, now, _wrapped(state), cov.copy(), xy, std))

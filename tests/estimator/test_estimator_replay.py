@@ -77,4 +77,3 @@ def test_the_innovations_whiteness_is_one_for_white_errors_and_more_for_correlat
     white_mean = np.mean([r["innovation_whiteness"] for r in white])
     assert 0.2 < white_mean < 1.2
     assert np.mean([r["innovation_whiteness"] for r in correlated]) > max(1.5, 2.5 * white_mean)
-    assert replay(tmp_path, TrackerConfig(manoeuvre_q=False))["innovation_whiteness"] is None
