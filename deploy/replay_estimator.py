@@ -8,16 +8,14 @@ With the episode's own settings it reproduces the report's estimator figures exa
 mean per-state e_i^2 / P_ii, and the detections' own NIS against their stated covariance (mean and median, 2 for
 a calibrated perception) and the lag-10 autocorrelation of their x error (0 for white measurement noise, as the
 filters assume). From the tracker's own side, which needs no truth: the mean NIS of its accepted updates
-(``innovation_nis_mean``, 2 for a consistent filter) and how white the innovations are,
-``innovation_whiteness`` = mean of eq. M2's bias statistic over mean NIS: the fading mean's statistic has the
-innovations' own scale when they are white (1, however wrong their scale), more when successive ones agree
-(a model that lags the motion) and less when they alternate (a filter with more process noise than
-the motion needs over-reacts; whiteness.py, eq. W1). The robot's
-pose at each exposure (for ``contact_q``, eq. I1) is the detection's ``robot_pose``, or the truth's in recordings
-made before detections carried it. ``nees_mean_ungrasped`` leaves
-out the estimates made while the gripper closed on the object or held it (the capture service's phase of the tick
-before: grasp or holding), when the fingers move the object. Over several episodes a last line counts each mean in
-the band of issue 15 (``NEES_BAND``), and under and over it.
+(``innovation_nis_mean``, 2 for a consistent filter) and how white the innovations are over the whole track,
+``innovation_whiteness`` = mean of eq. M2's bias statistic over mean NIS (whiteness.py, eq. W1-W2): 1 when they
+are white, however wrong their scale, more when successive ones agree (a model that lags the motion) and less
+when they alternate (more process noise than the motion needs). The robot's pose at each exposure (for
+``contact_q``, eq. I1) is the detection's ``robot_pose``, or the truth's in recordings made before detections
+carried it. ``nees_mean_ungrasped`` leaves out the estimates made while the gripper closed on the object or held
+it (the capture service's phase of the tick before: grasp or holding), when the fingers move the object. Over
+several episodes a last line counts each mean in the band of issue 15 (``NEES_BAND``), and under and over it.
 
     .venv/bin/python deploy/replay_estimator.py runs/bench/episodes/intercept/gen-0000{1,2} [--set q_speed=1e-4 ...]
 """
@@ -35,7 +33,7 @@ from deploy.evaluation.metrics import free_motion_ticks, truth_state
 from deploy.evaluation.stats import NEES_BAND
 from deploy.recorder import Recording
 from services.common.config import parse_assignments
-from services.estimator import ObjectTracker, TrackerConfig, manoeuvre
+from services.estimator import ObjectTracker, TrackerConfig, manoeuvre, whiteness
 
 GRIPPING = ("grasp", "holding")  # capture phases in which the fingers close on the object or hold it
 
@@ -95,8 +93,8 @@ def replay(episode: Path, cfg: TrackerConfig) -> dict:
 
 
 def _whiteness(nis: list[float], statistic: list[float]) -> float | None:
-    """Mean bias statistic over mean NIS (module doc); None without updates."""
-    return float(np.mean(statistic) / np.mean(nis)) if nis and np.mean(nis) > 0.0 else None
+    """W of (W2) over the whole track (module doc); None without updates."""
+    return whiteness.ratio(float(np.mean(statistic)), float(np.mean(nis))) if nis else None
 
 
 def main(argv=None) -> int:
