@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from deploy.generator import HARD
 from services.common.geometry import RobotGeometry
 from services.perception.active_camera import ActiveCamera, ActiveCameraConfig
 from services.perception.camera_model import camera_pose
@@ -167,15 +166,6 @@ def test_the_search_has_looked_everywhere_sooner_at_full_speed_holding_at_the_li
     assert new is not None and new <= 1.6
     assert old is not None and old >= new + 0.2
     assert turning_back is None or turning_back > 3.0  # a full-speed sweep that turned back would leave a gap
-
-
-def test_the_search_view_covers_the_floor_from_near_the_base_to_beyond_the_bench_starts(k160):
-    """The module doc's "from about 0.25 m to the horizon": ahead, an object is on the search view from 0.25 m
-    out to past the hard generator's farthest start plus what its fastest object covers in two sweeps."""
-    tilt, size = ActiveCameraConfig().search_tilt, GEOMETRY.object_size
-    far = HARD.distance[1] + HARD.speed[1] * 2 * 1.6
-    for distance in (0.25, 0.5, 1.0, 2.0, far):
-        assert _pixel(k160, 0.0, tilt, np.array([distance, 0.0, size / 2])) is not None, distance
 
 
 def test_point_at_is_speed_limited_and_exact(k160):

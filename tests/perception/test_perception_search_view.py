@@ -2,6 +2,7 @@
 
 import math
 
+from deploy.generator import HARD
 from deploy.search_view import default_intrinsics, floor_reach, main, ring_deg
 from services.common.geometry import RobotGeometry
 from services.perception.active_camera import ActiveCameraConfig
@@ -22,6 +23,14 @@ def test_a_steeper_tilt_sees_more_of_the_base_side_and_less_far():
     rings = [ring_deg(k, GEOMETRY, math.radians(d)) for d in range(-25, -41, -3)]
     fars = [floor_reach(k, GEOMETRY, math.radians(d))[1] or math.inf for d in range(-25, -41, -3)]
     assert rings == sorted(rings) and fars == sorted(fars, reverse=True)
+
+
+def test_the_default_search_view_covers_the_floor_from_near_the_base_to_beyond_the_bench_starts():
+    """The active camera's doc, "from about 0.25 m to the horizon": past the hard generator's farthest start plus
+    what its fastest object covers in two sweeps."""
+    near, far = floor_reach(default_intrinsics(), GEOMETRY, ActiveCameraConfig().search_tilt)
+    farthest_start = HARD.distance[1] + HARD.speed[1] * 2 * 1.6
+    assert near <= 0.25 and (far is None or far > farthest_start)
 
 
 def test_the_default_search_tilt_sees_the_base_side_only_ahead(capsys):
