@@ -438,3 +438,36 @@ def test_a_plan_the_long_way_round_is_replaced_by_the_short_way():
     plan = planner.plan_
     assert plan is not long_way and np.max(np.abs(plan.X[:, 2] - state[2])) <= np.pi
     assert plan.T < long_way.T - 0.5
+
+
+def _planner_with_meetings(history):
+    """A moving planner whose plans, renewed at each (now, meeting) of ``history``, met the object then."""
+    planner = make_planner("moving", PAPER_LIMITS, GEOMETRY)
+    for now, t_meet in history:
+        planner.plan_ = _solution(now, t_meet - now)
+        planner._history.append((now, t_meet))
+    return planner
+
+
+def test_a_steady_meeting_within_the_capture_time_is_a_capture_not_a_stall():
+    ticks = [0.05 * k for k in range(40)]  # 2 s of renewals, the last at 1.95 s
+    steady = _planner_with_meetings([(t, 2.5) for t in ticks])
+    assert steady._capturing(1.95)
+    slides = _planner_with_meetings([(t, 2.3 + 0.5 * t) for t in ticks])  # later by 0.25 s in the last 0.5 s
+    assert not slides._capturing(1.95)
+    far = _planner_with_meetings([(t, 4.0) for t in ticks])  # 2 s ahead: not yet the capture
+    assert not far._capturing(1.95)
+    new = _planner_with_meetings([(1.8, 2.5), (1.95, 2.5)])  # no plan of half a second ago to compare with
+    assert not new._capturing(1.95)
+    passed = _planner_with_meetings([(t, 1.9) for t in ticks])  # the meeting is behind: it did not happen
+    assert not passed._capturing(1.95)
+
+
+def test_a_robot_turning_to_an_object_found_within_reach_behind_it_is_not_stalled():
+    """Seed 1211 from its detection, the forecast perfect: the object within reach behind the spinning robot
+    from the start, turned to for 2 s, met 3.4 s in. The stall clock ran out 0.33 s before that meeting, and the
+    back-off made it a capture of 10.4 s."""
+    sc = Scenario((0.0, 0.0, -3.083), (0.382, 0.187, -3.400), (Leg(5.68, 0.0812, -0.426), Leg(60.0, 0.141, 0.22)),
+                  robot_twist=(0.0, 1.333))  # fmt: skip
+    ep = run_episode(make_planner("moving", PAPER_LIMITS, GEOMETRY), sc, GEOMETRY, PAPER_LIMITS)
+    assert ep.captured and ep.capture_time < mp.NEAR_STALL + 1.0 and ep.min_gap > 0.05

@@ -28,9 +28,9 @@ Progress rule (no stalls): a plan whose meeting is near (SLIDE_NEAR) but slides 
 (less than SLIDE of the elapsed time gained over SLIDE_WINDOW) is replaced: the next solves start cold, the
 guess beside the path on the other side, the intercept planner driving meanwhile. An object near the gripper
 for longer than a capture takes (NEAR_STALL; the clock goes on through a loss of the track shorter than
-NEAR_LOST) without being taken is a stall: the robot moves away from it along its heading until the object
-is out of reach (at most BACK_OFF_MAX s), the intercept planner drives for HAND_OVER s, and the plan is
-replaced likewise.
+NEAR_LOST) without being taken, and not about to be (``_capturing``: a steady meeting within CAPTURE_MODE_T),
+is a stall: the robot moves away from it along its heading until the object is out of reach (at most
+BACK_OFF_MAX s), the intercept planner drives for HAND_OVER s, and the plan is replaced likewise.
 """
 
 from __future__ import annotations
@@ -67,6 +67,10 @@ NEAR_STALL = 3.0  # s the object may be within the arm's reach of the axle witho
 # about 1 s from there (on the 200-episode bench 197 of 200 stayed within reach at most 1.5 s); at 5 s the back-off,
 # which must first brake the robot from the object's speed, left the object within reach past the criterion's 5 s
 # (seed 1242: a finger pushing the object in a tail chase, 6.3 s)
+NEAR_CAPTURING_STEADY = 0.5  # s: ... unless the plan is taking it: its meeting within CAPTURE_MODE_T, and no more
+NEAR_CAPTURING_SLIP = 0.1  # s later than the plan of this long ago had it (seed 1211, perfect forecast from its
+# detection: found within reach behind the robot, turned to over 3 s, the stall fired 0.33 s before a steady
+# meeting and the back-off made a 3.4 s capture one of 10.4 s)
 NEAR_LOST = 1.0  # s: a loss of the track this short does not restart the stall clock (seed 1266: the object was
 # lost for 0.6 s 3 s into a stall, and the clock started afresh; it stayed within reach 7.2 s)
 BACK_OFF_MAX = 2.0  # s of backing away once stalled, at most ...
@@ -316,8 +320,19 @@ class MovingPlanner(PlannerFrame):
             self._near_since = None
         elif self._near_since is None:
             self._near_since = now
-        elif now - self._near_since > NEAR_STALL:
+        elif now - self._near_since > NEAR_STALL and not self._capturing(now):
             self._stall(now)
+
+    def _capturing(self, now: float) -> bool:
+        """Whether the plan is taking the object: renewed within PLAN_STALE, its meeting ahead within
+        CAPTURE_MODE_T and no more than NEAR_CAPTURING_SLIP later than the plan of NEAR_CAPTURING_STEADY ago had
+        it. A meeting that passes without a capture slides, and the stall fires then."""
+        plan = self.plan_
+        if plan is None or now - plan.t0 > PLAN_STALE:
+            return False
+        t_meet = plan.t0 + plan.T
+        before = [t for at, t in self._history if at <= now - NEAR_CAPTURING_STEADY]
+        return 0.0 < t_meet - now < CAPTURE_MODE_T and bool(before) and t_meet <= before[-1] + NEAR_CAPTURING_SLIP
 
     def _distance(self, now: float, robot: RobotSnapshot, path: ObjectPath) -> float:
         obj = path.at(now)[0]
