@@ -7,7 +7,9 @@ The camera model of perception (services/perception/camera_model.py) at the scen
   the circle the base sweeps as it spins on the spot (``hypot(base_half) + object_radius`` from the axle) is on the
   image with its line of sight passing above the base box, at every bearing in between;
 - ``near`` and ``far``: the nearest and farthest object centre straight ahead on the image (``far`` is None when
-  the image reaches the horizon: farther than ``HORIZON_M``).
+  the image reaches the horizon: farther than ``HORIZON_M``);
+- ``behind``: the nearest object centre on the image, seen over the base, with the head at its pan limit (where
+  the sweep holds it while the search turn carries it round, perception/active_camera.py).
 
     .venv/bin/python -m deploy.search_view --tilts -25 -30 -35 -38 -40
 """
@@ -73,10 +75,15 @@ def ring_deg(k: Intrinsics, geometry: RobotGeometry, tilt: float) -> int | None:
     return widest
 
 
-def floor_reach(k: Intrinsics, geometry: RobotGeometry, tilt: float) -> tuple[float | None, float | None]:
-    """Nearest and farthest object centre straight ahead on the image, m (far None: to the horizon)."""
+def floor_reach(
+    k: Intrinsics, geometry: RobotGeometry, tilt: float, pan: float = 0.0
+) -> tuple[float | None, float | None]:
+    """Nearest and farthest object centre on the image along the head's bearing ``pan``, its line of sight over
+    the base, m (far None: to the horizon)."""
     distances = np.arange(STEP_M, HORIZON_M + STEP_M, STEP_M)
-    seen = [d for d in distances if on_image(k, geometry, 0.0, tilt, (d, 0.0, geometry.object_size / 2))]
+    along = np.array([math.cos(pan), math.sin(pan), 0.0])
+    centre = np.array([0.0, 0.0, geometry.object_size / 2])
+    seen = [d for d in distances if seen_over_the_base(k, geometry, pan, tilt, centre + d * along)]
     if not seen:
         return None, None
     far = None if seen[-1] >= HORIZON_M else round(float(seen[-1]), 2)
@@ -88,11 +95,15 @@ def main(argv=None) -> int:
     ap.add_argument("--tilts", type=float, nargs="+", default=[-25.0, -30.0, -35.0, -38.0, -40.0], metavar="DEG")
     args = ap.parse_args(argv)
     k, geometry = default_intrinsics(), RobotGeometry()
-    print("tilt_deg  ring_deg  near_m  far_m")
+    print("tilt_deg  ring_deg  near_m  far_m    behind_m")
     for deg in args.tilts:
         tilt = math.radians(deg)
         near, far = floor_reach(k, geometry, tilt)
-        print(f"{deg:8g}  {ring_deg(k, geometry, tilt)!s:>8}  {near!s:>6}  {'horizon' if far is None else far!s:>7}")
+        behind = floor_reach(k, geometry, tilt, geometry.pan_limit)[0]
+        print(
+            f"{deg:8g}  {ring_deg(k, geometry, tilt)!s:>8}  {near!s:>6}  {'horizon' if far is None else far!s:>7}"
+            f"  {behind!s:>8}"
+        )
     return 0
 
 

@@ -16,6 +16,8 @@ def test_the_table_of_the_docs():
     assert floor_reach(k, GEOMETRY, math.radians(-25)) == (0.24, None)  # to the horizon
     assert floor_reach(k, GEOMETRY, math.radians(-35))[1] == 4.54
     assert floor_reach(k, GEOMETRY, math.radians(-40))[1] == 2.21
+    behind = [floor_reach(k, GEOMETRY, math.radians(d), GEOMETRY.pan_limit)[0] for d in (-25, -35, -40)]
+    assert behind == [0.40, 0.30, 0.25]  # the head at its stop, over the base
 
 
 def test_a_steeper_tilt_sees_more_of_the_base_side_and_less_far():
@@ -33,8 +35,17 @@ def test_the_default_search_view_covers_the_floor_from_near_the_base_to_beyond_t
     assert near <= 0.25 and (far is None or far > farthest_start)
 
 
+def test_behind_the_base_a_steeper_tilt_sees_nearer_and_still_past_the_bench_starts():
+    """docs/perception.md, "The tilt behind": with the head at its pan limit, -35 deg sees the floor behind from
+    nearer than the search tilt does, and as far as the farthest start plus two sweeps of the fastest object."""
+    k, c = default_intrinsics(), ActiveCameraConfig()
+    near, far = floor_reach(k, GEOMETRY, math.radians(-35), GEOMETRY.pan_limit)
+    assert near < floor_reach(k, GEOMETRY, c.search_tilt, GEOMETRY.pan_limit)[0]
+    assert far is not None and far > HARD.distance[1] + HARD.speed[1] * 2 * 1.6
+
+
 def test_the_default_search_tilt_sees_the_base_side_only_ahead(capsys):
     """The known limit of the default (docs/perception.md): beside the spinning base the far view sees nothing."""
     assert ring_deg(default_intrinsics(), GEOMETRY, ActiveCameraConfig().search_tilt) < 90
     assert main(["--tilts", "-25"]) == 0
-    assert capsys.readouterr().out.splitlines()[1].split() == ["-25", "50", "0.24", "horizon"]
+    assert capsys.readouterr().out.splitlines()[1].split() == ["-25", "50", "0.24", "horizon", "0.4"]
