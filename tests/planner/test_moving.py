@@ -465,8 +465,8 @@ def test_a_steady_meeting_within_the_capture_time_is_a_capture_not_a_stall():
 
 def test_a_robot_turning_to_an_object_found_within_reach_behind_it_is_not_stalled():
     """Seed 1211 from its detection, the forecast perfect: the object within reach behind the spinning robot
-    from the start, turned to for 2 s, met 3.4 s in. The stall clock ran out 0.33 s before that meeting, and the
-    back-off made it a capture of 10.4 s."""
+    from the start, turned to for 2 s, met 3.3 s in. The stall clock ran out 0.33 s before that meeting, and the
+    back-off made it a capture 11.9 s in."""
     sc = Scenario((0.0, 0.0, -3.083), (0.382, 0.187, -3.400), (Leg(5.68, 0.0812, -0.426), Leg(60.0, 0.141, 0.22)),
                   robot_twist=(0.0, 1.333))  # fmt: skip
     ep = run_episode(make_planner("moving", PAPER_LIMITS, GEOMETRY), sc, GEOMETRY, PAPER_LIMITS)

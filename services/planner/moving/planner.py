@@ -69,8 +69,8 @@ NEAR_STALL = 3.0  # s the object may be within the arm's reach of the axle witho
 # (seed 1242: a finger pushing the object in a tail chase, 6.3 s)
 NEAR_CAPTURING_STEADY = 0.5  # s: ... unless the plan is taking it: its meeting within CAPTURE_MODE_T, and no more
 NEAR_CAPTURING_SLIP = 0.1  # s later than the plan of this long ago had it (seed 1211, perfect forecast from its
-# detection: found within reach behind the robot, turned to over 3 s, the stall fired 0.33 s before a steady
-# meeting and the back-off made a 3.4 s capture one of 10.4 s)
+# detection: found within reach behind the robot, turned to over 2 s, the stall fired 0.33 s before a meeting
+# steady for 0.85 s, and the back-off made a capture 3.3 s after the detection one of 12.0 s)
 NEAR_LOST = 1.0  # s: a loss of the track this short does not restart the stall clock (seed 1266: the object was
 # lost for 0.6 s 3 s into a stall, and the clock started afresh; it stayed within reach 7.2 s)
 BACK_OFF_MAX = 2.0  # s of backing away once stalled, at most ...
