@@ -331,8 +331,8 @@ class MovingPlanner(PlannerFrame):
         if plan is None or now - plan.t0 > PLAN_STALE:
             return False
         t_meet = plan.t0 + plan.T
-        before = [t for at, t in self._history if at <= now - NEAR_CAPTURING_STEADY]
-        return 0.0 < t_meet - now < CAPTURE_MODE_T and bool(before) and t_meet <= before[-1] + NEAR_CAPTURING_SLIP
+        then = next((t for at, t in reversed(self._history) if at <= now - NEAR_CAPTURING_STEADY), None)
+        return 0.0 < t_meet - now < CAPTURE_MODE_T and then is not None and t_meet <= then + NEAR_CAPTURING_SLIP
 
     def _distance(self, now: float, robot: RobotSnapshot, path: ObjectPath) -> float:
         obj = path.at(now)[0]
